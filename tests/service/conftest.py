@@ -1,24 +1,28 @@
-"""Fixtures of the service tests: a real Redis (a DB of its own, flushed around each test), real
-``python -m worker`` processes, the app in-process (TestClient) or served by uvicorn on loopback.
-
-``RAILDYN_TEST_REDIS_URL`` overrides the Redis used (default redis://127.0.0.1:6379/15).
+"""Fixtures of the service tests: a real Redis of the suite's own (a redis-server started on a free port
+in a temporary directory, checked to be ours, flushed around each test), real ``python -m worker``
+processes, the app in-process (TestClient) or served by uvicorn on loopback.
 """
 
 from __future__ import annotations
 
-import os
+import atexit
 from collections.abc import Iterator
 
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
+from redis_server import RedisServer
 
 from app.core.config import Settings
 from app.main import create_app
 
 from .utils import FAST, LiveServer, Workers
 
-TEST_REDIS_URL = os.environ.get("RAILDYN_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
+# started at import, not in a fixture: test_openapi builds its app at collection time
+_SERVER = RedisServer()
+_SERVER.start()
+atexit.register(_SERVER.stop)
+TEST_REDIS_URL = _SERVER.url
 
 
 @pytest.fixture(scope="session")
@@ -27,7 +31,7 @@ def redis_url() -> str:
     try:
         conn.ping()
     except Exception as e:  # the service tests need the real thing
-        pytest.fail(f"Redis at {TEST_REDIS_URL} does not answer ({e}); start redis-server first")
+        pytest.fail(f"the suite's own Redis at {TEST_REDIS_URL} does not answer ({e})")
     finally:
         conn.close()
     return TEST_REDIS_URL

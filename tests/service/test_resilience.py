@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import os
-import shutil
 import signal
-import subprocess
-import tempfile
 from collections.abc import Iterator
 
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
+from redis_server import RedisServer
 from rq.job import Job
 
 from app.core.config import Settings
@@ -77,44 +75,12 @@ def test_job_lost_too_often_fails_with_reason(client, redis: Redis, settings: Se
     assert state["status"] == "failed" and "lost 3 times" in state["error"]
 
 
-class RedisServer:
-    """A redis-server of our own with append-only persistence (fsync always), restartable."""
-
-    def __init__(self, port: int, directory: str) -> None:
-        self.port, self.dir, self.proc = port, directory, None
-
-    def start(self) -> None:
-        self.proc = subprocess.Popen(
-            ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1", "--dir", self.dir,
-             "--appendonly", "yes", "--appendfsync", "always", "--save", "", "--logfile", "redis.log"],
-            stdout=subprocess.DEVNULL)
-        conn = Redis(port=self.port)
-        wait_until(lambda: _pong(conn), 20, what="redis-server to load")
-        conn.close()
-
-    def crash(self) -> None:
-        self.proc.send_signal(signal.SIGKILL)
-        self.proc.wait(10)
-
-
-def _pong(conn: Redis) -> bool:
-    try:
-        return bool(conn.ping())
-    except Exception:
-        return False
-
-
 @pytest.fixture
 def own_redis() -> Iterator[RedisServer]:
-    if shutil.which("redis-server") is None:
-        pytest.fail("redis-server is needed for the restart test")
-    directory = tempfile.mkdtemp(prefix="raildyn-redis-")
-    server = RedisServer(int(os.environ.get("RAILDYN_TEST_REDIS_PORT", "6390")), directory)
+    server = RedisServer(persistent=True)
     server.start()
     yield server
-    if server.proc.poll() is None:
-        server.crash()
-    shutil.rmtree(directory, ignore_errors=True)
+    server.stop()
 
 
 def test_redis_restart_loses_no_accepted_scenario(own_redis: RedisServer):
