@@ -49,6 +49,40 @@ def steady_state(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: float,
     return x, u
 
 
+def steady_states(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray,
+                  amplitude_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(x (38, n), u (8, n)) phasors of the periodic steady state at many angular frequencies omega (n,).
+
+    One eigendecomposition A = V diag(lambda) V^-1 serves every frequency: x = V (V^-1 B u) / (i omega -
+    lambda). When V is ill-conditioned (near-defective eigenvalues) that can lose digits, so the residual
+    of (i omega I - A) x = B u is checked and, above 1e-8 of |B u|, the frequencies are solved one by one.
+    """
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    z = amplitude_m * np.exp(1j * np.outer(wheelset_positions(P) / P[SPEED], omega))
+    u = np.vstack([z, 1j * omega * z])
+    bu = B @ u
+    lam, vec = np.linalg.eig(A)
+    x = vec @ (np.linalg.solve(vec, bu) / (1j * omega[np.newaxis, :] - lam[:, np.newaxis]))
+    resid = np.abs(1j * omega * x - A @ x - bu).max(axis=0)
+    bad = np.flatnonzero(resid > 1e-8 * np.maximum(np.abs(bu).max(axis=0), 1e-300))
+    eye = np.eye(N_STATE)
+    for k in bad:
+        x[:, k] = np.linalg.solve(1j * omega[k] * eye - A, bu[:, k])
+    return x, u
+
+
+def creepage_components(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(nu_x (8, n), nu_y (8, n)) phasors per contact from (38, n) and (8, n) phasors (CONTACT_LABELS order)."""
+    nx = np.empty((8,) + x.shape[1:], dtype=complex)
+    ny = np.empty_like(nx)
+    for j in range(4):
+        w = 9 + 2 * j
+        nx[2 * j], nx[2 * j + 1], ny[2 * j] = linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1],
+                                                               x[2 * N_Q + j], u[4 + j], P)
+        ny[2 * j + 1] = ny[2 * j]
+    return nx, ny
+
+
 def creepage_phasors(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(nu_x (8,), nu_y (8,)) phasors per contact in ``CONTACT_LABELS`` order (wheel 1, 2 of wheelset 1, ...)."""
     nx = np.empty(8, dtype=complex)
@@ -133,5 +167,6 @@ def frequency_response(speed_kmh: float, frequencies_hz: list[float] | np.ndarra
     }
 
 
-__all__ = ["frequency_response", "harmonic_response", "steady_state", "creepage_phasors", "ellipse_max",
+__all__ = ["frequency_response", "harmonic_response", "steady_state", "steady_states", "creepage_phasors",
+           "creepage_components", "ellipse_max",
            "input_phasor", "wheelset_positions"]

@@ -80,7 +80,7 @@ class Irregularity:
 from .harmonic import HarmonicIrregularity  # noqa: E402
 from .isolated import IsolatedIrregularity  # noqa: E402
 from .measured import MeasuredIrregularity  # noqa: E402
-from .random import QUALITY_SPECTRUM_LEVEL, RandomIrregularity, alignment_limit_mm  # noqa: E402
+from .random import RandomIrregularity, from_spec  # noqa: E402
 
 
 def _finite_positive(name: str, value: float) -> float:
@@ -126,13 +126,8 @@ def build_irregularity(spec: scenario.Track, speed_ms: float, duration_s: float)
     if isinstance(spec, scenario.IsolatedTrack):
         return IsolatedIrregularity(spec.amplitude_mm * 1e-3, spec.length_m, spec.start_m)
     if isinstance(spec, scenario.RandomTrack):
-        if spec.amplitude_limit_mm is not None:
-            zeta_adm_mm = spec.amplitude_limit_mm
-        else:
-            zeta_adm_mm = alignment_limit_mm(spec.quality, speed_ms * 3.6)
         length_m = spec.length_m if spec.length_m is not None else speed_ms * duration_s
-        return RandomIrregularity(zeta_adm_mm * 1e-3, length_m, seed=spec.seed, fade_in_m=spec.fade_in_m,
-                                  level=QUALITY_SPECTRUM_LEVEL[spec.quality])
+        return from_spec(spec, speed_ms, length_m)  # scaling, band and amplitude table applied there
     if isinstance(spec, scenario.MeasuredTrack):
         x = np.asarray(spec.x_m, dtype=float)
         z = np.asarray(spec.zeta_mm, dtype=float)

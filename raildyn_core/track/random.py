@@ -9,6 +9,24 @@ with the quintic fade-in f of eq. (62) over L_0, phases phi_k uniform on [0, 2 p
 ``numpy.random.default_rng(seed)``, amplitudes U_k = sqrt(2 S(Omega_k) dOmega) from the one-sided ORE B176
 alignment PSD S (m^2/(rad/m)), and K = zeta_adm / max |f sum| over the generated track, eq. (61).
 
+Options (``RandomTrack`` fields)
+--------------------------------
+``scaling``
+    ``"paper"`` (default): K of eq. (61), so max |zeta| over the track is zeta_adm whatever the seed,
+    band or length. ``"spectrum"``: K = 1, the ORE B176 level of the quality unscaled (a stationary
+    Gaussian process whose PSD is S over the band; max |zeta| then varies with the seed and grows with
+    the length, about sqrt(2 ln N) standard deviations). Only ``"spectrum"`` makes a realisation a
+    sample of the PSD, and so what the spectral method of ``analysis.stochastic`` predicts exactly.
+``wavelength_band_m``
+    [shortest, longest] wavelength of the components, default 3-150 m (see
+    :data:`DEFAULT_WAVELENGTH_BAND_M`). With ``"spectrum"`` a wider band adds variance (mostly at the
+    long end, S ~ Omega^-2 there); with ``"paper"`` it also lowers K, since the long waves take over
+    max |zeta|: the same zeta_adm then leaves less amplitude in the band the vehicle responds to.
+``amplitude_table``
+    ``"paper"`` (default): zeta_adm = 4 / 6 mm for QN1 / QN2 at every speed up to 300 km/h (the paper's
+    reading); ``"uic518"``: the leaflet's speed bands (:data:`UIC518_ALIGNMENT_LIMITS_MM`, e.g. 8 mm
+    for QN1 at 100 km/h, twice the paper's). Only used with ``"paper"`` scaling.
+
 Components and evaluation
 -------------------------
 The wavenumbers are consecutive multiples of dOmega, Omega_k = m_k dOmega, so the sum is periodic with
@@ -74,6 +92,11 @@ PAPER_ALIGNMENT_LIMITS_MM = {
 #: paper's Tables 5-6 are this project's reference; rebind to UIC518_ALIGNMENT_LIMITS_MM to follow
 #: the leaflet's speed bands instead (this doubles zeta_adm at 100 km/h).
 ALIGNMENT_LIMITS_MM = PAPER_ALIGNMENT_LIMITS_MM
+
+#: ``RandomTrack.amplitude_table`` name -> table
+AMPLITUDE_TABLES = {"paper": PAPER_ALIGNMENT_LIMITS_MM, "uic518": UIC518_ALIGNMENT_LIMITS_MM}
+#: ``RandomTrack.scaling`` values
+SCALINGS = ("paper", "spectrum")
 
 # ------------------------------------------------------------------ numerical choices
 
@@ -217,7 +240,10 @@ class RandomIrregularity(Irregularity):
     fade_in_m : float
         L_0 of eq. (62), m.
     level : {"low", "high"}
-        ORE B176 level (see :data:`QUALITY_SPECTRUM_LEVEL`); only changes the reported ``K``.
+        ORE B176 level (see :data:`QUALITY_SPECTRUM_LEVEL`); with ``"paper"`` scaling it only changes the
+        reported ``K``.
+    scaling : {"paper", "spectrum"}
+        ``"paper"``: K of eq. (61); ``"spectrum"``: K = 1 (``zeta_adm_m`` unused).
     wavelength_band_m : (float, float)
         Shortest and longest wavelength of the components, m (see :data:`DEFAULT_WAVELENGTH_BAND_M`).
     n_components : int, optional
@@ -243,7 +269,7 @@ class RandomIrregularity(Irregularity):
 
     def __init__(self, zeta_adm_m: float, length_m: float, *, seed: int = 0, fade_in_m: float = 50.0,
                  level: str = "low", wavelength_band_m: tuple[float, float] = DEFAULT_WAVELENGTH_BAND_M,
-                 n_components: int | None = None,
+                 n_components: int | None = None, scaling: str = "paper",
                  points_per_wavelength: int = DEFAULT_POINTS_PER_WAVELENGTH):
         lam_min, lam_max = (float(v) for v in wavelength_band_m)
         if not (0.0 < lam_min < lam_max < math.inf):
@@ -255,6 +281,8 @@ class RandomIrregularity(Irregularity):
             raise ValueError(f"zeta_adm_m must be a finite number >= 0, got {zeta_adm_m!r}")
         if not (math.isfinite(fade_in_m) and fade_in_m >= 0.0):
             raise ValueError(f"fade_in_m must be a finite number >= 0, got {fade_in_m!r}")
+        if scaling not in SCALINGS:
+            raise ValueError(f"scaling must be one of {SCALINGS}, got {scaling!r}")
         if points_per_wavelength < 4:
             raise ValueError(f"points_per_wavelength must be >= 4, got {points_per_wavelength}")
         omega_lo, omega_hi = 2.0 * math.pi / lam_max, 2.0 * math.pi / lam_min
@@ -268,6 +296,8 @@ class RandomIrregularity(Irregularity):
         self.zeta_adm_m = float(zeta_adm_m)
         self.seed = seed
         self.level = level
+        self.scaling = scaling
+        self.wavelength_band_m = (lam_min, lam_max)
         d_omega = (omega_hi - omega_lo) / n_components
         # integer multiples of d_omega, centred on the band
         m = int(math.floor(omega_lo / d_omega + 0.5)) + np.arange(n_components)
@@ -294,8 +324,11 @@ class RandomIrregularity(Irregularity):
         self._nodes = nodes
         self.grid_step_m = h
 
-        peak = self._peak_unscaled()
-        self.K = self.zeta_adm_m / peak if peak > 0.0 else 0.0
+        if scaling == "spectrum":
+            self.K = 1.0
+        else:
+            peak = self._peak_unscaled()
+            self.K = self.zeta_adm_m / peak if peak > 0.0 else 0.0
 
     @property
     def nbytes(self) -> int:
@@ -367,3 +400,18 @@ class RandomIrregularity(Irregularity):
             r[2, start:start + block] = -(cos @ u2)
         g, dg, d2g = self._faded(s, r[0], r[1], r[2])
         return self.K * g, self.K * dg, self.K * d2g
+
+
+def zeta_adm_mm(spec, speed_kmh: float) -> float:
+    """zeta_adm, mm, of a ``scenario.RandomTrack`` at a speed: its ``amplitude_limit_mm`` if given, else
+    its ``amplitude_table`` preset for its quality."""
+    if spec.amplitude_limit_mm is not None:
+        return float(spec.amplitude_limit_mm)
+    return alignment_limit_mm(spec.quality, speed_kmh, AMPLITUDE_TABLES[spec.amplitude_table])
+
+
+def from_spec(spec, speed_ms: float, length_m: float) -> RandomIrregularity:
+    """The irregularity of a ``scenario.RandomTrack`` (every option of the spec applied)."""
+    return RandomIrregularity(zeta_adm_mm(spec, speed_ms * 3.6) * 1e-3, length_m, seed=spec.seed,
+                              fade_in_m=spec.fade_in_m, level=QUALITY_SPECTRUM_LEVEL[spec.quality],
+                              wavelength_band_m=tuple(spec.wavelength_band_m), scaling=spec.scaling)

@@ -1,0 +1,287 @@
+"""Exact stationary response of the linear model to a random alignment (ORE B176 PSD), in the frequency domain.
+
+What it computes
+----------------
+The random track of a scenario (``RandomTrack``) is, with ``"scaling": "spectrum"``, a sample of a
+stationary Gaussian process zeta(s) whose one-sided PSD is the ORE B176 alignment spectrum S(Omega)
+(m^2/(rad/m)) over the wavelength band [lambda_min, lambda_max] and zero outside it. At speed V the
+wheelset j (x_j ahead of the vehicle centre) sees zeta(V t + x_j): the four inputs are one signal with
+delays, so their cross-spectra are S e^{i omega (x_j - x_k) / V}. The linear model maps the harmonic
+zeta = Re(e^{i omega t}) at the centre to a phasor G_r(omega) of every output r, delays included
+(``frequency_response.steady_states``, the exact steady state (i omega I - A)^-1 B u). Hence, with
+omega = V Omega:
+
+- variance: sigma_r^2 = K^2 int S(Omega) |G_r(V Omega)|^2 dOmega over the band;
+- one-sided PSD in time: S_r(f) = K^2 S(2 pi f / V) |G_r(2 pi f)|^2 2 pi / V, per Hz;
+- spectral moment m2 (for Rice): int omega^2 S |G_r|^2 dOmega, the variance of dr/dt.
+
+The integral is a trapezoidal sum on a log-spaced grid of Omega refined around every lightly damped
+eigenvalue of A inside the band (``grid``), so a resonance as narrow as its half-power width is resolved.
+
+Outputs (the reference points and contacts are the time domain's)
+- ``acceleration_rms``: carbody lateral acceleration at centre / front / rear, m/s^2.
+- ``creepage_rms``: per contact, sqrt(E[nu_x^2] + E[nu_y^2]), the RMS of the creepage magnitude
+  sqrt(nu_x^2 + nu_y^2) (eq. 55, no spin), which is exactly what a time-domain run's RMS of its
+  creepage series estimates; ``creepage_components_rms`` gives nu_x and nu_y apart.
+- ``displacement_rms_mm``: RMS of y_w - zeta per wheelset (for a zero-mean process the RMS of
+  |y_w - zeta| is the same number).
+- ``comfort``: the EN 12299 Wd-weighted RMS, sqrt(int |Wd(f)|^2 S_a(f) df) with the analog Wd of
+  ``comfort.wd_gain`` (the expected value of every 5 s continuous-comfort value C_Cy of a stationary run;
+  the 95th percentile over 5 s windows needs their spread and is not given), and Sperling's Wz by the
+  ``"energy"`` rule of ``comfort.sperling_wz``, (2 x 10^4 int_{0.5-30 Hz} B(f)^2 S_a df)^0.15.
+- ``psd``: acceleration PSD at the three points on a log frequency grid, with the modes in the band.
+
+Scaling
+-------
+``"spectrum"``: K = 1. ``"paper"``: each time-domain realisation is scaled by K = zeta_adm / max|zeta|
+(eq. 61), which depends on the seed. The spectral method then uses K = zeta_adm sqrt(E[1/peak^2]),
+the root-mean-square of eq. (61)'s factor, because the ensemble mean of a squared RMS is linear in K^2.
+E[1/peak^2] is a Monte Carlo mean over ``K_SEEDS`` seeds of the very generator of ``track.random`` at
+unit level for the band, length and fade-in (cached per those; the level only scales it). The Gaussian
+extreme-value estimate E[max|zeta|] ~ sigma (sqrt(2 ln N) + 0.5772 / sqrt(2 ln N)), N = 2 L nu_0 the
+expected zero crossings, is reported beside it.
+
+Validity (Rice)
+---------------
+For each contact the creepage magnitude is treated as a scalar Gaussian process of the same mean square
+m0 = E[nu_x^2] + E[nu_y^2] and derivative mean square m2 = E[nu_x'^2] + E[nu_y'^2]. Rice's formula gives
+the expected number of crossings of the level a (up through +a and down through -a) over the run time
+T = L / V: N_c = (T / pi) sqrt(m2 / m0) exp(-a^2 / (2 m0)). The crossings are taken as Poisson and the
+contacts as independent: P(any contact exceeds a) = 1 - exp(-sum_c N_c). The magnitude's tail is at most
+that of a Gaussian of variance m0 (the larger principal variance is <= m0), and treating correlated
+contacts as independent adds probability, so the estimate errs on the side of "not valid". The same
+estimate is given for |y_w - zeta| reaching half the flange clearance sigma / 2.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from ..errors import SimulationError
+from ..models.linear import acceleration_rows
+from ..models.params import SIGMA, SPEED
+from ..scenario import RandomTrack, Scenario
+from ..timeseries import CONTACT_LABELS, POINTS
+from ..track import random as rt
+from .frequency_response import creepage_components, steady_states
+from .modes import linear_system, vehicle_modes
+
+#: log-spaced base grid points over the band (the band spans a factor 50 by default: 0.2 % spacing)
+N_BASE = 2000
+#: points added around each lightly damped mode, spread over +-MODE_SPAN half-power widths
+N_MODE = 241
+MODE_SPAN = 12.0
+#: modes with damping ratio above this are smooth enough for the base grid
+MODE_REFINE_DAMPING = 0.3
+#: points of the reported PSD
+N_PSD = 400
+#: seeds of the Monte Carlo mean of eq. (61)'s factor K for "paper" scaling
+K_SEEDS = 32
+EULER_GAMMA = 0.5772156649015329  # Euler-Mascheroni constant (Gumbel mean)
+
+
+def _spectral_grid(omega_lo: float, omega_hi: float, V: float, eig: np.ndarray, extra: list[float]) -> np.ndarray:
+    """Omega grid (rad/m): log-spaced base, refined around each lightly damped eigenvalue in the band."""
+    parts = [np.geomspace(omega_lo, omega_hi, N_BASE), np.array(extra)]
+    for lam in eig:
+        w = abs(lam.imag)
+        if w == 0.0 or -lam.real / abs(lam) > MODE_REFINE_DAMPING:
+            continue
+        half = max(-lam.real, 1e-6 * w) / V  # half-power half width in Omega
+        centre = w / V
+        pts = centre + half * np.linspace(-MODE_SPAN, MODE_SPAN, N_MODE)
+        parts.append(pts)
+    g = np.unique(np.concatenate(parts))
+    return g[(g >= omega_lo) & (g <= omega_hi)]
+
+
+def _integral(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.trapezoid(y, x, axis=-1)
+
+
+@lru_cache(maxsize=64)
+def unit_k_statistics(band: tuple[float, float], length_m: float, fade_in_m: float, level: str,
+                      n_seeds: int = K_SEEDS) -> dict[str, float]:
+    """Monte Carlo of eq. (61) at zeta_adm = 1 m over seeds 0..n_seeds-1 of the track generator."""
+    k = np.array([rt.RandomIrregularity(1.0, length_m, seed=s, fade_in_m=fade_in_m, level=level,
+                                        wavelength_band_m=band).K for s in range(n_seeds)])
+    k2 = k * k
+    return {"k_rms": float(math.sqrt(k2.mean())), "k_mean": float(k.mean()), "k_sd": float(k.std(ddof=1)),
+            "k_rms_rel_se": float(0.5 * k2.std(ddof=1) / math.sqrt(n_seeds) / k2.mean()), "n_seeds": n_seeds}
+
+
+def _rice(m0: np.ndarray, m2: np.ndarray, level: float, duration_s: float) -> np.ndarray:
+    """Expected crossings of |X| = level over duration_s for zero-mean Gaussian X of moments m0, m2."""
+    m0 = np.asarray(m0, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        n = duration_s / math.pi * np.sqrt(m2 / m0) * np.exp(-level * level / (2.0 * m0))
+    return np.where(m0 > 0, n, 0.0)
+
+
+def _spec(scenario: Scenario | dict) -> Scenario:
+    sc = scenario if isinstance(scenario, Scenario) else Scenario.model_validate(scenario)
+    if not isinstance(sc.track, RandomTrack):
+        raise ValueError(f"track.type: the spectral response needs a random track, got {sc.track.type!r}")
+    return sc
+
+
+def stochastic(scenario: Scenario | dict) -> dict[str, Any]:
+    """Exact stationary response of the linear model to a scenario's random track (see the module doc).
+
+    Parameters
+    ----------
+    scenario : Scenario or dict
+        A scenario with a ``random`` track; uses its speed, vehicle, creepage limit, track quality,
+        scaling, wavelength band, amplitude table and length (default: speed x duration). ``models``,
+        ``seed`` and the sample rate do not enter.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``{"acceleration_rms": {point}, "creepage_rms": [8], "creepage_components_rms":
+        {"nu_x": [8], "nu_y": [8]}, "displacement_rms_mm": [4], "comfort": {point: {...}}, "psd": {...},
+        "validity": {...}, "flange": {...}, "track": {...}, "modes": [...], "wall_time_s", "note"}``.
+
+    Raises
+    ------
+    ValueError
+        Not a random track. SimulationError: the linear model is unstable at this speed.
+    """
+    t0 = time.perf_counter()
+    sc = _spec(scenario)
+    tr = sc.track
+    P, A, B = linear_system(sc.speed_kmh, sc.vehicle or None)
+    V = P[SPEED]
+    ms = vehicle_modes(P, A)
+    eig = np.array([m["eigenvalue"] for m in ms])
+    worst = eig[np.argmax(eig.real)]
+    if worst.real > 0:
+        raise SimulationError(f"the linear model is unstable at this speed (above the critical speed): eigenvalue "
+                              f"{worst.real:.3g} {worst.imag:+.3g}j 1/s has no stationary response")
+
+    level = rt.QUALITY_SPECTRUM_LEVEL[tr.quality]
+    lam_min, lam_max = (float(v) for v in tr.wavelength_band_m)
+    omega_lo, omega_hi = 2 * math.pi / lam_max, 2 * math.pi / lam_min
+    length_m = float(tr.length_m) if tr.length_m is not None else V * sc.resolved_duration_s()
+    duration_s = length_m / V
+
+    s_zeta = rt.ore_b176_alignment_psd  # m^2/(rad/m)
+    sigma_unit = math.sqrt(_integral(s_zeta(np.geomspace(omega_lo, omega_hi, 4001), level),
+                                     np.geomspace(omega_lo, omega_hi, 4001)))
+    track_info: dict[str, Any] = {"quality": tr.quality, "spectrum_level": level, "scaling": tr.scaling,
+                                  "wavelength_band_m": [lam_min, lam_max], "length_m": length_m,
+                                  "frequency_band_hz": [float(V / lam_max), float(V / lam_min)]}
+    if tr.scaling == "spectrum":
+        K = 1.0
+        track_info["K_method"] = "1 (ORE B176 level unscaled)"
+    else:
+        zadm = rt.zeta_adm_mm(tr, sc.speed_kmh) * 1e-3
+        ks = unit_k_statistics((lam_min, lam_max), length_m, float(tr.fade_in_m), level)
+        K = zadm * ks["k_rms"]
+        om = np.geomspace(omega_lo, omega_hi, 4001)
+        sig2 = s_zeta(om, level)
+        nu0 = math.sqrt(_integral(om * om * sig2, om) / _integral(sig2, om)) / math.pi  # zero crossings per m
+        n_ext = max(length_m * nu0, 2.0)
+        r = math.sqrt(2.0 * math.log(n_ext))
+        track_info.update({
+            "zeta_adm_mm": zadm * 1e3, "amplitude_table": tr.amplitude_table,
+            "K_method": f"zeta_adm sqrt(E[1/max|zeta|^2]), Monte Carlo over seeds 0-{ks['n_seeds'] - 1} of the "
+                        f"track generator (relative standard error {ks['k_rms_rel_se']:.1%})",
+            "K_seed_mean": zadm * ks["k_mean"], "K_seed_sd": zadm * ks["k_sd"],
+            "K_gaussian_extreme": zadm / (sigma_unit * (r + EULER_GAMMA / r)),
+        })
+    track_info["K"] = K
+    track_info["zeta_rms_mm"] = K * sigma_unit * 1e3
+
+    lo_s, hi_s = SPERLING_BAND_HZ
+    edges = [2 * math.pi * f / V for f in (lo_s, hi_s)]
+    om = _spectral_grid(omega_lo, omega_hi, V, eig, edges)
+    w = V * om  # rad/s
+    f = w / (2 * math.pi)
+    x, u = steady_states(P, A, B, w)
+    Ca, Da = acceleration_rows(P, A, B)
+    acc = Ca @ x + Da @ u
+    nx, ny = creepage_components(P, x, u)
+    disp = x[9:17:2] - u[:4]
+    weight = K * K * s_zeta(om, level)  # m^2/(rad/m), times |G|^2 below
+
+    def var(G: np.ndarray, extra: np.ndarray | float = 1.0) -> np.ndarray:
+        return _integral(weight * extra * np.abs(G) ** 2, om)
+
+    acc_var, nx_var, ny_var = var(acc), var(nx), var(ny)
+    nx_d, ny_d = var(nx, w * w), var(ny, w * w)
+    disp_var, disp_d = var(disp), var(disp, w * w)
+    if not (np.all(np.isfinite(acc_var)) and np.all(np.isfinite(nx_var))):
+        raise SimulationError("the spectral integral is not finite (a mode on the imaginary axis?)")
+
+    wd2 = wd_gain(f) ** 2
+    in_sp = (f >= lo_s) & (f <= hi_s)
+    sp_b2 = np.where(in_sp, sperling_weighting_lateral(f) ** 2, 0.0)
+    comfort = {}
+    for i, p in enumerate(POINTS):
+        wd_rms = math.sqrt(float(var(acc[i], wd2)))
+        wz_arg = 2.0 * 1e4 * float(var(acc[i], sp_b2))  # (cm/s^2)^2, peak amplitude squared = 2 x mean square
+        comfort[p] = {"en12299_weighted_rms_ms2": wd_rms, "en12299_cc_y_expected_ms2": wd_rms,
+                      "sperling_wz": wz_arg ** 0.15 if wz_arg > 0 else 0.0}
+
+    limit = float(sc.creepage_limit)
+    creep_m0 = nx_var + ny_var
+    n_cross = _rice(creep_m0, nx_d + ny_d, limit, duration_s)
+    clearance = 0.5 * P[SIGMA]
+    n_flange = _rice(disp_var, disp_d, clearance, duration_s)
+    p_exceed = 1.0 - math.exp(-float(n_cross.sum()))
+
+    # reported PSD: log grid plus the in-band mode frequencies, so every peak is drawn at its top
+    band_modes = [m for m in ms if m["frequency_hz"] > 0 and V / lam_max <= m["frequency_hz"] <= V / lam_min]
+    f_out = np.unique(np.concatenate([np.geomspace(V / lam_max, V / lam_min, N_PSD),
+                                      [m["frequency_hz"] for m in band_modes]]))
+    xo, uo = steady_states(P, A, B, 2 * math.pi * f_out)
+    acc_o = Ca @ xo + Da @ uo
+    s_f = K * K * s_zeta(2 * math.pi * f_out / V, level) * 2 * math.pi / V
+    psd = {"frequency_hz": [float(f"{v:.6g}") for v in f_out],
+           "psd": {p: [float(f"{v:.6g}") for v in s_f * np.abs(acc_o[i]) ** 2] for i, p in enumerate(POINTS)},
+           "unit": "(m/s^2)^2/Hz, one-sided"}
+    carbody = [m for m in band_modes if m["label"].startswith("carbody")]
+
+    return {
+        "speed_kmh": float(sc.speed_kmh),
+        "acceleration_rms": {p: float(math.sqrt(acc_var[i])) for i, p in enumerate(POINTS)},
+        "creepage_rms": [float(v) for v in np.sqrt(creep_m0)],
+        "creepage_components_rms": {"nu_x": [float(v) for v in np.sqrt(nx_var)],
+                                    "nu_y": [float(v) for v in np.sqrt(ny_var)]},
+        "displacement_rms_mm": [float(v) * 1e3 for v in np.sqrt(disp_var)],
+        "comfort": comfort,
+        "psd": psd,
+        "validity": {
+            "creepage_limit": limit,
+            "duration_s": duration_s,
+            "expected_exceedances": float(n_cross.sum()),
+            "per_contact_expected_exceedances": [float(v) for v in n_cross],
+            "exceedance_probability": p_exceed,
+            "linear_model_valid_probability": 1.0 - p_exceed,
+            "linear_model_valid": bool(p_exceed < 0.5),
+            "method": "Rice: expected crossings of +-limit by a Gaussian of the creepage's mean square per "
+                      "contact, N = T/pi sqrt(m2/m0) exp(-a^2/(2 m0)); Poisson over all 8 contacts, "
+                      "P = 1 - exp(-sum N)",
+        },
+        "flange": {"clearance_mm": clearance * 1e3,
+                   "per_wheelset_expected_contacts": [float(v) for v in n_flange],
+                   "contact_probability": 1.0 - math.exp(-float(n_flange.sum()))},
+        "track": track_info,
+        "modes": [{"frequency_hz": float(m["frequency_hz"]), "damping_ratio": float(m["damping_ratio"]),
+                   "label": m["label"]} for m in (carbody or band_modes)],
+        "contact_labels": list(CONTACT_LABELS),
+        "grid_points": int(om.size),
+        "wall_time_s": time.perf_counter() - t0,
+        "note": "linear model, exact stationary response to the ORE B176 alignment PSD over the band "
+                "(all four wheelset delays); RMS values are ensemble expectations, not one seed's",
+    }
+
+
+__all__ = ["stochastic", "unit_k_statistics"]
