@@ -47,7 +47,8 @@ table.results { border-collapse: collapse; font-size: 0.78rem; }
 table.results th, table.results td { border: 1px solid #bbb; padding: 0.15rem 0.3rem; text-align: right;
   white-space: nowrap; }
 table.results td.text { text-align: left; }
-table.results td.label { white-space: normal; min-width: 6rem; max-width: 10rem; }
+table.results td.label { white-space: normal; min-width: 6rem; max-width: 10rem; overflow-wrap: anywhere;
+  word-break: break-all; }
 table.results td.verdict { white-space: normal; min-width: 9rem; max-width: 14rem; text-align: left; }
 table.results th { background: #eef1f5; text-align: center; white-space: normal; }
 div.scroll { overflow-x: auto; }
@@ -185,7 +186,14 @@ def _pct(v: Any) -> str:
 
 
 def _creep(v: Any) -> str:
-    return "" if v is None else f"{float(v):.5f}"
+    """Creepage to 3 significant digits; below 1e-4 in powers of ten (2e-6 is 2.00e-6, not 0.00000)."""
+    if v is None or not math.isfinite(float(v)):
+        return ""
+    v = float(v)
+    if v == 0 or abs(v) >= 1e-4:
+        return f"{v:.3g}" if abs(v) < 1 else f"{v:.3f}"
+    mantissa, exponent = f"{v:.2e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
 
 
 def _esc(v: Any) -> str:

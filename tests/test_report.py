@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import browser, needs_browser
 from synthetic import synthetic_series
 
 from raildyn_core import figures
@@ -200,3 +201,43 @@ def test_report_loads_in_headless_chromium_without_console_errors(tmp_path):
     assert not _console_problems(proc.stderr)
     assert proc.stdout.count('src="data:image/') == 3
     shutil.copy(single, ARTIFACTS / "report.html")
+
+
+def _batch_rows(n: int = 3) -> list[dict]:
+    """Rows as GET /batches/{id}/report builds them: 32-character scenario ids as labels."""
+    rows = []
+    for i in range(n):
+        sc = {"speed_kmh": 100.0 + 50 * i, "track": {"type": "harmonic", "amplitude_mm": 0.5, "frequency_hz": 0.78}}
+        rows.append({"scenario_id": f"{i:x}" * 32, "status": "finished", "scenario": sc,
+                     "result": _result(SERIES), "error": None})
+    return rows
+
+
+def test_small_creepage_keeps_its_digits():
+    rows = _batch_rows(1)
+    rows[0]["result"]["validity"]["max_creepage"] = 2e-6
+    rows[0]["result"]["models"]["linear"]["creepage"]["max"] = 2.5e-6
+    text = " ".join(_parse(batch_report_html(rows, "t")).text)
+    assert "2.00e-6" in text and "2.50e-6" in text
+    assert "0.00000" not in text
+
+
+@needs_browser
+@pytest.mark.parametrize("width", [1280, 1920])
+def test_long_scenario_id_stays_inside_its_cell(width):
+    page_html = batch_report_html(_batch_rows(), "layout")
+    with browser() as b:
+        page = b.new_page(viewport={"width": width, "height": 900})
+        page.set_content(page_html)
+        cells = page.evaluate("""() => [...document.querySelectorAll('#results tbody tr:first-child')].map(tr => {
+            const label = tr.querySelector('td.label'), speed = label.nextElementSibling;
+            const l = label.getBoundingClientRect(), s = speed.getBoundingClientRect();
+            return {text: label.textContent, scroll: label.scrollWidth, client: label.clientWidth,
+                    labelRight: l.right, speedLeft: s.left, speedText: speed.textContent};
+        })""")
+    assert len(cells) == 3
+    for c in cells:
+        assert len(c["text"]) == 32
+        assert c["scroll"] <= c["client"], c  # the id wraps inside its cell
+        assert c["labelRight"] <= c["speedLeft"] + 0.5, c  # and does not reach into the speed column
+        assert c["speedText"] in ("100.0", "150.0", "200.0")

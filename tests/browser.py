@@ -1,0 +1,31 @@
+"""Headless Chromium for the browser tests: Debian's /usr/bin/chromium driven by Playwright (which cannot
+download a browser of its own here). Tests that need it skip, saying why, when either is missing."""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+
+_missing = ("/usr/bin/chromium absent (Debian package 'chromium' not installed)" if not CHROMIUM.exists() else
+            "python package playwright not installed (pip install -e '.[dev]')"
+            if importlib.util.find_spec("playwright") is None else None)
+needs_browser = pytest.mark.skipif(_missing is not None, reason=_missing or "")
+
+
+@contextmanager
+def browser() -> Iterator[object]:
+    """A Playwright Browser on the system Chromium, closed on exit."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox", "--disable-gpu"])
+        try:
+            yield b
+        finally:
+            b.close()
