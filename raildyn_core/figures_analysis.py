@@ -1,0 +1,174 @@
+"""Figures of two analyses, as PNG or SVG bytes (the conventions of :mod:`raildyn_core.figures`).
+
+``render_domain_map``
+    The applicability domain of the linear model, speed by amplitude: the largest valid amplitude of each
+    harmonic frequency or wavelength (or of the isolated defect) against speed, the valid region below
+    it shaded; random-track rows as markers at their amplitude, valid or not; the UIC 518 QN1 and QN2
+    alignment limits per speed band drawn as steps (what a real track of that quality may hold).
+``render_tornado``
+    Ranked elasticities of the linear critical speed and of the ride comfort to the vehicle parameters
+    (``analysis.sensitivity``), one horizontal bar chart each.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .figures import DPI, _check_fmt, _to_bytes
+from .track.random import UIC518_ALIGNMENT_LIMITS_MM
+
+#: figure sizes, inches (PNG size = size x figures.DPI)
+DOMAIN_MAP_SIZE_IN = (8.0, 5.5)
+TORNADO_SIZE_IN = (11.0, 6.0)
+#: bars shown per panel of the tornado figure
+TORNADO_TOP = 15
+
+
+def _figure(size: tuple[float, float]) -> Figure:
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _uic518_steps(v_max: float, quality: str) -> tuple[list[float], list[float]]:
+    """Step line of the UIC 518 limit from 0 to v_max km/h (the last band continues beyond 300 km/h)."""
+    xs, ys, lo = [], [], 0.0
+    for upper in sorted(UIC518_ALIGNMENT_LIMITS_MM):
+        if lo >= v_max:
+            break
+        hi = min(upper, v_max)
+        val = UIC518_ALIGNMENT_LIMITS_MM[upper][quality]
+        xs += [lo, hi]
+        ys += [val, val]
+        lo = upper
+    if lo < v_max:
+        val = UIC518_ALIGNMENT_LIMITS_MM[max(UIC518_ALIGNMENT_LIMITS_MM)][quality]
+        xs += [lo, v_max]
+        ys += [val, val]
+    return xs, ys
+
+
+def render_domain_map(result: dict, fmt: str = "png", *, title: str = "applicability domain") -> bytes:
+    """Speed by amplitude map of a finished domain analysis (``analysis.domain`` output).
+
+    Parameters
+    ----------
+    result : dict
+        ``{"rows": [...], "request": {...}}`` as ``analysis.domain`` returns it.
+    fmt : {"png", "svg"}
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    bytes
+        The encoded image.
+    """
+    _check_fmt(fmt)
+    rows = result.get("rows") or []
+    if not rows:
+        raise ValueError("no rows to plot")
+    fig = _figure(DOMAIN_MAP_SIZE_IN)
+    ax = fig.subplots()
+    speeds = [float(r["speed_kmh"]) for r in rows]
+    v_max = max(speeds) * 1.05 + 5.0
+    curves: dict[str, list[tuple[float, float, str]]] = {}
+    for r in rows:
+        if r.get("max_valid_amplitude_mm") is None:
+            continue
+        if r.get("length_m") is not None:
+            label = f"isolated defect, L = {r['length_m']:g} m"
+        elif result.get("request", {}).get("track", {}).get("wavelengths_m"):
+            label = f"harmonic, Lambda = {r['wavelength_m']:.3g} m"
+        else:
+            label = f"harmonic, f = {r['frequency_hz']:.3g} Hz"
+        curves.setdefault(label, []).append((float(r["speed_kmh"]), float(r["max_valid_amplitude_mm"]),
+                                             str(r.get("limited_by"))))
+    top = 1.0
+    for k, (label, pts) in enumerate(curves.items()):
+        pts.sort()
+        x = np.array([p[0] for p in pts])
+        y = np.array([p[1] for p in pts])
+        top = max(top, float(y.max()))
+        color = f"C{k % 10}"
+        ax.plot(x, y, marker="o", ms=4, lw=1.4, color=color, label=f"largest valid amplitude: {label}")
+        ax.fill_between(x, 0, y, color=color, alpha=0.12)
+        for xi, yi, why in pts:
+            if why == "flange":  # creepage-bounded points stay plain: flange-bounded ones are marked
+                ax.plot(xi, yi, marker="s", ms=7, mfc="none", color=color)
+    rnd = [r for r in rows if r.get("quality") is not None and r.get("amplitude_limit_mm") is not None]
+    for ok, marker, color, text in ((True, "o", "tab:green", "random track: linear model valid"),
+                                    (False, "x", "tab:red", "random track: not valid")):
+        pts = [(float(r["speed_kmh"]), float(r["amplitude_limit_mm"])) for r in rnd
+               if bool(r.get("linear_model_valid")) is ok]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), ls="none", marker=marker, ms=8, color=color, label=text)
+            top = max(top, max(p[1] for p in pts))
+    for q, ls in (("QN1", "--"), ("QN2", ":")):
+        xs, ys = _uic518_steps(v_max, q)
+        ax.plot(xs, ys, color="black", ls=ls, lw=1.3, label=f"UIC 518 alignment limit {q}")
+        top = max(top, max(ys))
+    if any(p[2] == "flange" for pts in curves.values() for p in pts):
+        ax.plot([], [], marker="s", ms=7, mfc="none", ls="none", color="gray", label="bounded by the flange")
+    ax.set_xlim(0, v_max)
+    ax.set_ylim(0, top * 1.15)
+    ax.set_xlabel("speed (km/h)")
+    ax.set_ylabel("irregularity amplitude (mm)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small", loc="upper right")
+    ax.set_title(f"Linear model valid below the curves: {title}")
+    return _to_bytes(fig, fmt)
+
+
+def _tornado_panel(ax, rows: list[dict], key: str, xlabel: str, top: int) -> None:
+    sel = [r for r in rows if r.get(key) is not None]
+    sel.sort(key=lambda r: -abs(r[key]))
+    sel = sel[:top][::-1]  # largest at the top
+    vals = np.array([r[key] for r in sel], dtype=float)
+    ypos = np.arange(len(sel))
+    ax.barh(ypos, vals, color=["tab:blue" if v >= 0 else "tab:orange" for v in vals])
+    ax.set_yticks(ypos, [r["parameter"] for r in sel])
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_xlabel(xlabel)
+    ax.grid(True, axis="x", alpha=0.3)
+
+
+def render_tornado(sens: dict, fmt: str = "png", *, title: str = "paper vehicle", top: int = TORNADO_TOP) -> bytes:
+    """Tornado chart of ``analysis.sensitivity`` output: the ``top`` largest elasticities of each quantity.
+
+    Parameters
+    ----------
+    sens : dict
+        ``{"critical_speed_kmh", "speed_kmh", "comfort", "rows": [...]}``.
+    fmt : {"png", "svg"}
+    title : str
+        Figure title (name the vehicle).
+    top : int
+        Bars per panel.
+
+    Returns
+    -------
+    bytes
+        The encoded image.
+    """
+    _check_fmt(fmt)
+    rows = sens.get("rows") or []
+    if not rows:
+        raise ValueError("no sensitivity rows to plot")
+    fig = _figure(TORNADO_SIZE_IN)
+    ax_v, ax_c = fig.subplots(1, 2)
+    v_cr = sens.get("critical_speed_kmh")
+    _tornado_panel(ax_v, rows, "critical_speed_elasticity", "elasticity d ln V_cr / d ln p (-)", top)
+    ax_v.set_title(f"linear critical speed {v_cr:.1f} km/h" if v_cr is not None else "no critical speed")
+    comfort = sens.get("comfort")
+    _tornado_panel(ax_c, rows, "comfort_elasticity", "elasticity d ln a_Wd / d ln p (-)", top)
+    ax_c.set_title(f"ride comfort on QN1 at {sens['speed_kmh']:g} km/h\n"
+                   f"a_Wd r.m.s. {comfort['a_wd_rms_ms2']:.3g} m/s$^2$ ({comfort['point']})"
+                   if comfort else "ride comfort: not available (speed at or above V_cr)")
+    fig.suptitle(f"Sensitivities: {title}")
+    return _to_bytes(fig, fmt)
+
+
+__all__ = ["render_domain_map", "render_tornado", "DOMAIN_MAP_SIZE_IN", "TORNADO_SIZE_IN"]
