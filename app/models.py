@@ -21,6 +21,8 @@ from pydantic import (
     model_validator,
 )
 
+from raildyn_core.analysis import DomainRequest
+from raildyn_core.ensemble import EnsembleSpec
 from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Result, Scenario
 
 from .storage import Record, Status
@@ -160,8 +162,8 @@ class BatchCreate(_Request):
 
     @model_validator(mode="after")
     def _one_source(self) -> BatchCreate:
-        if (self.scenarios is None) == (self.sweep is None):
-            raise ValueError("give exactly one of scenarios or sweep")
+        if sum(x is not None for x in (self.scenarios, self.sweep, self.ensemble)) != 1:
+            raise ValueError("give exactly one of scenarios, sweep or ensemble")
         return self
 
     def expanded(self) -> list[Scenario]:
@@ -170,6 +172,8 @@ class BatchCreate(_Request):
 
 class BatchAccepted(BaseModel):
     id: str
+    ensemble: EnsembleSpec = Field(default=None, description="N seeds of one random-track scenario; "
+                                   "statistics at GET /batches/{id}/ensemble")
     status: Status
     total: int = Field(description="scenarios in the batch")
     new: int = Field(description="scenarios not stored before (the others reuse stored results)")
@@ -178,6 +182,8 @@ class BatchAccepted(BaseModel):
 
 def _column_type(t: type) -> Any:
     return t | None
+        if self.ensemble is not None:
+            return self.ensemble.scenarios()
 
 
 ResultRow = create_model(

@@ -114,6 +114,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("modes", help="eigenvalues and labelled modes of the linear model at a speed")
     s.add_argument("--speed-kmh", type=float, required=True)
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
+def cmd_stochastic(args) -> int:
+    from .analysis.stochastic import stochastic
+    from .scenario import Scenario
+
+    _print(stochastic(Scenario.model_validate(_read_json(args.file))))
+    return 0
+
+
     s.set_defaults(func=cmd_modes)
     s = sub.add_parser("critical-speed", help="linear critical speed (least damping crosses zero)")
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
@@ -147,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"invalid JSON: {e}", file=sys.stderr)
         return 2
     except FileNotFoundError as e:
+    s = sub.add_parser("stochastic", help="linear model's exact stationary response to a random-track scenario "
+                       "(JSON file or -): expected RMS, PSDs, comfort, Rice exceedance probability")
+    s.add_argument("file")
+    s.set_defaults(func=cmd_stochastic)
         print(f"no such file: {e.filename}", file=sys.stderr)
         return 2
     except SimulationError as e:

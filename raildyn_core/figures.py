@@ -41,6 +41,7 @@ SIZE_IN = {
     "psd": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 4.5),
     "domain_sweep": lambda n_models: (8.0, 5.0),
     "root_locus": lambda n_models: (11.0, 4.5),
+    "spectral_psd": lambda n_models: (8.0, 4.5),
 }
 #: Default validity limit of creepage for the linear model (the paper's 0.0015; scenario.creepage_limit).
 DEFAULT_CREEPAGE_LIMIT = 0.0015
@@ -303,4 +304,48 @@ def render_root_locus(locus: dict, fmt: str = "png", *, title: str = "modal anal
     ax_f.legend(fontsize="small")
     ax_d.legend(fontsize="small")
     fig.suptitle(f"Root locus: {title}")
+    return _to_bytes(fig, fmt)
+
+
+def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spectral response",
+                        welch: dict | None = None) -> bytes:
+    """Exact stationary acceleration PSD of the linear model (``analysis.stochastic``), modes marked.
+
+    Parameters
+    ----------
+    spectral : dict
+        Output of :func:`raildyn_core.analysis.stochastic.stochastic` (its ``psd`` and ``modes``).
+    fmt : {"png", "svg"}
+    title : str
+    welch : dict, optional
+        A run's Welch PSD (``ModelResult.psd``) to draw beside it, dashed, for the front point.
+
+    Returns
+    -------
+    bytes
+    """
+    _check_fmt(fmt)
+    psd = spectral["psd"]
+    f = np.asarray(psd["frequency_hz"], dtype=float)
+    fig = _new_figure("spectral_psd")
+    ax = fig.subplots()
+    for point in POINTS:
+        ax.loglog(f, psd["psd"][point], lw=1.2, label=f"{POINT_LABELS[point]} (exact)")
+    if welch:
+        fw, pw = np.asarray(welch["frequency_hz"]), np.asarray(welch["psd"]["front"])
+        keep = (fw >= f[0]) & (fw <= f[-1]) & (pw > 0)
+        ax.loglog(fw[keep], pw[keep], "k--", lw=0.8, label="above front bogie (one run, Welch)")
+    for k, m in enumerate(spectral.get("modes", [])):
+        ax.axvline(m["frequency_hz"], color="grey", ls=":", lw=1.0)
+        ax.annotate(f"{m['label']}\n{m['frequency_hz']:.2f} Hz", (m["frequency_hz"], 1.0),
+                    xycoords=("data", "axes fraction"), xytext=(2, -4 - 22 * k), textcoords="offset points",
+                    fontsize="x-small", va="top", color="dimgrey")
+    p_max = max(max(psd["psd"][p]) for p in POINTS)
+    if p_max > 0:
+        ax.set_ylim(p_max * 1e-6, p_max * 3.0)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("PSD of lateral acc. ((m/s$^2$)$^2$/Hz)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="lower left", fontsize="small")
+    ax.set_title(f"Stationary response, linear model: {title}")
     return _to_bytes(fig, fmt)

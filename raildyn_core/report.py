@@ -358,6 +358,90 @@ def _comfort_table(rows: list[_Row]) -> str:
     return "\n".join(out)
 
 
+#: statistics of an ensemble shown in the report, with their labels (keys of ``ensemble.STATISTICS``)
+_ENSEMBLE_ROWS = (*((f"acceleration_rms.{p}", f"RMS acc. {POINT_HEADERS[p]}, m/s<sup>2</sup>") for p in POINTS),
+                  *((f"acceleration_max.{p}", f"max acc. {POINT_HEADERS[p]}, m/s<sup>2</sup>") for p in POINTS),
+                  ("creepage_max", "max creepage"),
+                  *((f"sperling_wz.{p}", f"Sperling W<sub>z</sub> {POINT_HEADERS[p]}") for p in POINTS))
+
+
+def _stat_cells(st: dict | None, fmt: Any) -> list[str]:
+    if not st or st.get("mean") is None:
+        return ["<td></td>"] * 3
+    ci, pr = st.get("ci95_mean"), st.get("p2_5_p97_5")
+    return [f"<td>{fmt(st['mean'])} &plusmn; {fmt(st['sd']) if st.get('sd') is not None else ''}</td>",
+            f"<td>{fmt(ci[0])} &ndash; {fmt(ci[1])}</td>" if ci else "<td></td>",
+            f"<td>{fmt(pr[0])} &ndash; {fmt(pr[1])}</td>" if pr else "<td></td>"]
+
+
+def _ensemble_section(rows: list[dict]) -> str:
+    """Statistics of the ensembles (scenarios differing only in the random-track seed) among nested rows,
+    with the linear model's exact spectral expectation and its acceleration PSD, modes marked."""
+    from .ensemble import ensembles
+    from .figures import render_spectral_psd
+
+    pairs = [(_as_dict(r).get("scenario"), _as_dict(r).get("result")) for r in rows]
+    if not any(isinstance(s, dict) for s, _ in pairs):
+        return ""
+    groups = ensembles([(s if isinstance(s, dict) else None, res if isinstance(res, dict) else None)
+                        for s, res in pairs])
+    out = []
+    for k, g in enumerate(groups):
+        sc, spec = g["scenario"], g.get("spectral")
+        tr = sc.get("track", {})
+        band = tr.get("wavelength_band_m")
+        out.append(f"<h3>Ensemble {k + 1}: {_num(sc.get('speed_kmh'), 0)} km/h, random {_esc(tr.get('quality'))}, "
+                   f"scaling {_esc(tr.get('scaling', 'paper'))}, band {_esc(band)} m, {g['n']} seeds"
+                   + (f" ({g['n_missing']} not finished)" if g["n_missing"] else "") + "</h3>")
+        models = [m for m in MODELS if m in g["models"]]
+        head = ["<th rowspan=2>statistic</th>", "<th rowspan=2>spectral (linear, exact)</th>"]
+        head += [f"<th colspan=3>{MODEL_LABELS[m]}</th>" for m in models]
+        if g["difference_pct"]:
+            head.append("<th colspan=3>&Delta; % per seed</th>")
+        sub = "<th>mean &plusmn; sd</th><th>95 % CI of mean</th><th>2.5&ndash;97.5 % of runs</th>"
+        ncols = len(models) + (1 if g["difference_pct"] else 0)
+        lines = ['<div class="scroll"><table class="results">', "<thead><tr>" + "".join(head) + "</tr>",
+                 "<tr>" + sub * ncols + "</tr></thead><tbody>"]
+        for key, label in _ENSEMBLE_ROWS:
+            fmt = _creep if key.startswith("creepage") else (lambda v: _num(v, 3)) if "sperling" in key else _num
+            exact = ""
+            if spec is not None:
+                name, _, point = key.partition(".")
+                if name == "acceleration_rms":
+                    exact = _num(spec["acceleration_rms"][point])
+                elif name == "sperling_wz":
+                    exact = _num(spec["sperling_wz"][point], 3)
+            cells = [f'<td class="text">{label}</td>', f"<td>{exact}</td>"]
+            for m in models:
+                cells += _stat_cells(g["models"][m].get(key), fmt)
+            if g["difference_pct"]:
+                cells += _stat_cells(g["difference_pct"].get(key), lambda v: f"{float(v):+.1f}")
+            lines.append("<tr>" + "".join(cells) + "</tr>")
+        lines += ["</tbody></table></div>"]
+        out += lines
+        if spec is not None:
+            out.append(f'<p class="note">Spectral: the linear model\'s exact stationary response to the ORE B176 '
+                       f"PSD over the band, K = {spec['K']:.4g} ({_esc(spec['K_method'])}); probability that the "
+                       f"creepage exceeds the limit over the run (Rice): {spec['exceedance_probability']:.3g}. "
+                       f"Spectral call: {spec['wall_time_s'] * 1e3:.0f} ms.</p>")
+            try:
+                from .analysis.stochastic import stochastic
+
+                png = render_spectral_psd(stochastic({**sc, "track": {**tr, "seed": 0}}), "png",
+                                          title=f"{_num(sc.get('speed_kmh'), 0)} km/h, {tr.get('quality')}")
+                out.append(f'<figure><img src="{_figure_src_embedded(png)}" alt="spectral acceleration PSD">'
+                           "<figcaption>exact acceleration PSD, carbody modes marked</figcaption></figure>")
+            except (ValueError, KeyError):
+                pass
+    if not out:
+        return ""
+    return "\n".join(["<h2>Ensembles (random-track seeds)</h2>", *out,
+                       '<p class="note">mean &plusmn; sample standard deviation over the seeds; 95 % CI of mean: '
+                       "Student's t interval (how well the runs fix the expected value); 2.5&ndash;97.5 %: "
+                       "percentiles of the single runs (where one more run would fall). &Delta; %: "
+                       "(linear &minus; non-linear) / non-linear &times; 100 per seed, then its statistics.</p>"])
+
+
 def _figures_html(title: str, figures: dict[str, bytes], src: dict[str, str]) -> str:
     items = []
     for name in figures:
@@ -392,6 +476,9 @@ def _page(rows: list[dict], title: str, figures: dict[str, bytes] | None,
     comfort_table = _comfort_table(norm)
     if comfort_table:
         parts += ["<h2>Ride comfort</h2>", comfort_table]
+    ensemble_html = _ensemble_section(rows)
+    if ensemble_html:
+        parts.append(ensemble_html)
     if figures:
         parts += ["<h2>Figures</h2>", _figures_html(title, figures, {k: src_of[(-1, k)] for k in figures})]
     for i, r in enumerate(norm):
