@@ -90,15 +90,16 @@ class MeasuredTrack(_Request):
     scaling: Literal["paper", "spectrum"] = Field(
         default="paper", description="'paper': eq. (61), max |zeta| = zeta_adm; 'spectrum': the ORE B176 "
         "level of the quality, unscaled (a sample of the PSD)")
-    wavelength_band_m: tuple[float, float] = Field(
-        default=(3.0, 150.0), description="[shortest, longest] wavelength of the components, m (1-1000 m)")
+    wavelength_band_m: list[float] = Field(
+        default_factory=lambda: [3.0, 150.0], min_length=2, max_length=2,
+        description="[shortest, longest] wavelength of the components, m (1-1000 m)")
     amplitude_table: Literal["paper", "uic518"] = Field(
         default="paper", description="zeta_adm preset with 'paper' scaling: 'paper' 4 / 6 mm (QN1 / QN2), "
         "'uic518' the UIC 518 speed bands")
 
     @field_validator("wavelength_band_m")
     @classmethod
-    def _band(cls, v: tuple[float, float]) -> tuple[float, float]:
+    def _band(cls, v: list[float]) -> list[float]:
         lo, hi = v
         if not (1.0 <= lo < hi <= 1000.0):
             raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
