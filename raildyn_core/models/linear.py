@@ -5,7 +5,8 @@ part is the same code as the non-linear model's; the contact part is Kalker's li
 static load, linearised as the paper does (see ``wheelset_linear_forces``). A and B are read off that
 linear function column by column (it is exactly linear, so this is exact to rounding).
 
-Derived lateral force of a wheelset (sum of (50) over both wheels; physics-notes.md on (52)):
+Derived lateral force of a wheelset (sum of (50) over both wheels; on (52):
+docs/readings.md#equation-52-wheelset-lateral-stiffness):
 
 .. math::
     Y_1 + Y_2 = -2 Q_w \\left[\\chi_y \\nu_y + \\chi_s \\frac{r_w \\dot\\alpha_w}{V}
@@ -129,3 +130,34 @@ def acceleration_rows(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> tuple[np.n
     sel = np.zeros((3, N_STATE))
     sel[:, N_Q:N_Q + 3] = reference_points(P)
     return sel @ A, sel @ B
+
+
+def _rows_of(f, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """(C, D) of a function f(x, u) that is exactly linear: read off column by column."""
+    x0, u0 = np.zeros(N_STATE), np.zeros(N_INPUT)
+    C = np.column_stack([f(col, u0) for col in np.eye(N_STATE)]).reshape(n_rows, N_STATE)
+    D = np.column_stack([f(x0, col) for col in np.eye(N_INPUT)]).reshape(n_rows, N_INPUT)
+    return C, D
+
+
+def creepage_rows(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Output matrices (12 x 38, 12 x 8) of (nu_x1, nu_x2, nu_y) of wheelsets 1..4, in that order: the
+    creepages (19)-(20) of the linear run, the same function as ``linear_creepages``."""
+    def f(x, u):
+        out = []
+        for j in range(4):
+            w = 9 + 2 * j
+            out.extend(linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1], x[2 * N_Q + j],
+                                        u[4 + j], P))
+        return np.array(out, dtype=float)
+    return _rows_of(f, 12)
+
+
+def relative_displacement_rows() -> tuple[np.ndarray, np.ndarray]:
+    """Output matrices (4 x 38, 4 x 8) of y_w - zeta of wheelsets 1..4, m."""
+    C = np.zeros((4, N_STATE))
+    D = np.zeros((4, N_INPUT))
+    for j in range(4):
+        C[j, 9 + 2 * j] = 1.0
+        D[j, j] = -1.0
+    return C, D

@@ -1,0 +1,308 @@
+"""The linear model's response computed exactly and at once: y = C x + D u for a stack of output rows.
+
+Two routes, chosen per track:
+
+- Harmonic track: the response from the steady state (``simulate.initial_state``) is the steady state
+  itself, x(t) = Re(x_hat e^(i omega t)) with (i omega I - A) x_hat = B u_hat: evaluated in closed form
+  at every sample, with no time stepping (and no first-order hold of the input: exact in continuous
+  time).
+- Any other track: the exact discretisation of the reference path (matrix exponential, first-order hold
+  of the input over each step h, ``integrate.foh_discretisation``), marched in the real modal
+  coordinates of A, where the step matrix is block diagonal (1 x 1 blocks for real eigenvalues, 2 x 2
+  for complex pairs): two multiplications per state and step instead of a 38 x 38 product. The input
+  part of every step and the outputs are matrix products over whole chunks. Same discretisation, same
+  numbers to rounding (tests/test_fast_paths.py); if A is not safely diagonalisable (a defective or
+  badly conditioned eigenbasis) the march runs in the original coordinates instead.
+
+Outputs are rows of one linear map of state and input (``output_blocks``): each block is a name and its
+(C, D) pair, so a new output of the linear model is one more block.
+
+Everything that depends only on the vehicle parameters, the speed and the step (state space, eigenbasis,
+discretisation, output matrices) is cached (``linear_system``): a sweep that repeats a vehicle and a speed
+builds it once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from .errors import SimulationError
+from .integrate import DIVERGED, OK, foh_discretisation, linear_run
+from .models import linear
+from .models.params import N_STATE
+
+#: Largest step of the exact discretisation: it only limits the first-order hold of the track input;
+#: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms.
+LINEAR_MAX_STEP_S = 5.0e-3
+#: Output samples per chunk (bounds the memory of the step inputs to about 10 MB).
+CHUNK_SAMPLES = 8192
+CHUNK_STEPS = 32768
+#: The modal march is used when the eigenbasis's condition number is below this (rounding of the march
+#: grows with it: 1e8 still leaves 1e-8 relative) and the step matrix is block diagonal in it to this
+#: relative accuracy.
+MAX_CONDITION = 1e8
+BLOCK_TOLERANCE = 1e-9
+
+#: The products here are small (tens of rows): BLAS threads only contend with each other and with the
+#: other runs of a worker host, which made them 20x slower on a loaded two-core machine.
+BLAS_THREADS = 1
+
+Excitation = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+Progress = Callable[[float], None]
+
+
+def output_blocks(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """(name, C, D, y0) of every output y = C x + D u + y0 of a linear run: reference-point accelerations
+    (3), creepages nu_x1, nu_x2, nu_y per wheelset (12), wheelset displacement relative to the track
+    y_w - zeta (4), wheel forces Y (8) then Q (8) per contact (``safety.linear_force_rows``)."""
+    from . import safety
+
+    def linear_block(name, C, D):
+        return name, C, D, np.zeros(C.shape[0])
+
+    return [linear_block("acc", *linear.acceleration_rows(P, A, B)),
+            linear_block("creepage", *linear.creepage_rows(P)),
+            linear_block("y_rel", *linear.relative_displacement_rows()),
+            ("wheel_force", *safety.linear_force_rows(P))]
+
+
+@lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def few_blas_threads():
+    """Context in which BLAS runs on ``BLAS_THREADS`` threads."""
+    return _blas_controller().limit(limits=BLAS_THREADS, user_api="blas")
+
+
+def linear_step(dt_out: float) -> tuple[float, int]:
+    """(h, substeps per output sample) of the exact discretisation."""
+    n_sub = max(1, math.ceil(dt_out / LINEAR_MAX_STEP_S - 1e-9))
+    return dt_out / n_sub, n_sub
+
+
+@dataclass(frozen=True)
+class LinearSystem:
+    """The linear model at one speed and output step, ready to run (read-only arrays, cached)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    eigenvalues: np.ndarray
+    h: float
+    n_sub: int
+    names: tuple[str, ...]  # output blocks, in row order
+    slices: dict  # name -> row slice of C and D
+    C: np.ndarray  # outputs from the state
+    D: np.ndarray  # outputs from the input
+    y0: np.ndarray  # constant part of the outputs (static wheel loads)
+    modal: bool  # False: the march runs in the original coordinates
+    T: np.ndarray  # x = T xm
+    T_inv: np.ndarray
+    Phi: np.ndarray  # step matrix in the march coordinates (block diagonal if modal)
+    diag: np.ndarray  # modal: Phi[r, r]
+    off: np.ndarray  # modal: Phi[r, partner[r]] (0 for a real eigenvalue)
+    partner: np.ndarray  # modal: the other row of r's 2 x 2 block, or r itself
+    G0: np.ndarray  # input part of a step in the march coordinates: G0 u_k + G1 u_k+1
+    G1: np.ndarray
+    Cm: np.ndarray  # C T: outputs from the march coordinates
+
+
+def _real_modal_basis(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(eigenvalues, T, T^-1, partner) with T^-1 A T real block diagonal, or None if ill-conditioned."""
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > MAX_CONDITION:
+        return None
+    # conjugate pairs next to each other, positive imaginary part first, as cdf2rdf expects
+    order, used = [], np.zeros(lam.size, bool)
+    for k in np.argsort(-lam.imag, kind="stable"):
+        if used[k] or lam[k].imag < 0:
+            continue
+        used[k] = True
+        order.append(k)
+        if lam[k].imag > 0:
+            rest = np.flatnonzero(~used)
+            c = rest[np.argmin(np.abs(lam[rest] - lam[k].conj()))]
+            used[c] = True
+            order.append(c)
+    if len(order) != lam.size:
+        return None
+    lam, V = lam[order], V[:, order]
+    _, T = scipy.linalg.cdf2rdf(lam, V)
+    partner = np.arange(lam.size)
+    for k in range(lam.size - 1):
+        if lam[k].imag > 0:
+            partner[k], partner[k + 1] = k + 1, k
+    T_inv = np.linalg.inv(T)
+    return lam, T, T_inv, partner
+
+
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.setflags(write=False)
+
+
+@lru_cache(maxsize=256)
+def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
+    P = np.frombuffer(P_bytes, dtype=np.float64).copy()
+    A, B = linear.state_space(P)
+    h, n_sub = linear_step(dt_out)
+    Phi, G0, G1 = foh_discretisation(A, B, h)
+    blocks = output_blocks(P, A, B)
+    names = tuple(b[0] for b in blocks)
+    slices, r0 = {}, 0
+    for name, Cb, _, _ in blocks:
+        slices[name] = slice(r0, r0 + Cb.shape[0])
+        r0 += Cb.shape[0]
+    C = np.vstack([b[1] for b in blocks])
+    D = np.vstack([b[2] for b in blocks])
+    y0 = np.concatenate([b[3] for b in blocks])
+    basis = _real_modal_basis(A)
+    modal = basis is not None
+    if modal:
+        lam, T, T_inv, partner = basis
+        Phi_m = T_inv @ Phi @ T
+        idx = np.arange(N_STATE)
+        diag = Phi_m[idx, idx].copy()
+        off = np.where(partner != idx, Phi_m[idx, partner], 0.0)
+        rest = Phi_m.copy()
+        rest[idx, idx] = 0.0
+        rest[idx, partner] = 0.0
+        modal = bool(np.abs(rest).max() <= BLOCK_TOLERANCE * np.abs(Phi_m).max())
+    if not modal:
+        lam = np.linalg.eigvals(A)
+        T = T_inv = np.eye(N_STATE)
+        Phi_m, partner = Phi, np.arange(N_STATE)
+        diag, off = np.diag(Phi).copy(), np.zeros(N_STATE)
+    sys_ = LinearSystem(A=A, B=B, eigenvalues=lam, h=h, n_sub=n_sub, names=names, slices=slices, C=C, D=D, y0=y0,
+                        modal=modal, T=T, T_inv=T_inv, Phi=np.ascontiguousarray(Phi_m), diag=diag, off=off,
+                        partner=partner.astype(np.int64), G0=T_inv @ G0, G1=T_inv @ G1, Cm=C @ T)
+    _readonly(sys_.A, sys_.B, sys_.eigenvalues, sys_.C, sys_.D, sys_.y0, sys_.T, sys_.T_inv, sys_.Phi, sys_.diag,
+              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm)
+    return sys_
+
+
+def linear_system(P: np.ndarray, dt_out: float) -> LinearSystem:
+    """The (cached) linear model for parameters P (speed included) and output step dt_out."""
+    return _system(np.ascontiguousarray(P, dtype=np.float64).tobytes(), float(dt_out))
+
+
+@njit(cache=True, nogil=True)
+def modal_run(x, diag, off, partner, W, n_sub, n_out, X):
+    """March x+ = Phi x + W[i] with Phi block diagonal: Phi[r, r] = diag[r], Phi[r, partner[r]] = off[r].
+    Time-major arrays: W (n_sub n_out, n) the input part of each step, X (n_out, n) the state at each
+    sample start. Returns (status, failing sample)."""
+    n = x.shape[0]
+    xn = np.empty(n)
+    for s in range(n_out):
+        for r in range(n):
+            X[s, r] = x[r]
+        for m in range(n_sub):
+            i = s * n_sub + m
+            for r in range(n):
+                xn[r] = diag[r] * x[r] + off[r] * x[partner[r]] + W[i, r]
+            for r in range(n):
+                x[r] = xn[r]
+        for r in range(n):
+            if not math.isfinite(x[r]):
+                return DIVERGED, s
+    return OK, n_out
+
+
+def _chunk(n_sub: int) -> int:
+    return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
+
+
+def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt: float,
+          progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, U): every output row and the input u = [zeta, zeta'] at the n samples, from state x0 at t = 0,
+    by the exact discretisation (modal march, or the original coordinates if not ``sys_.modal``)."""
+    Y = np.empty((sys_.C.shape[0], n))
+    U_out = np.empty((8, n))
+    xm = np.ascontiguousarray(sys_.T_inv @ x0)
+    chunk = _chunk(sys_.n_sub)
+    with few_blas_threads():
+        for s0 in range(0, n, chunk):
+            _march_chunk(sys_, excitation, xm, s0, min(chunk, n - s0), dt, Y, U_out)
+            if progress:
+                progress(min(s0 + chunk, n) / n)
+    return Y, U_out
+
+
+def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0: int, m: int, dt: float,
+                 Y: np.ndarray, U_out: np.ndarray) -> None:
+    """Samples s0 .. s0 + m - 1 into Y and U_out; advances the march state xm in place."""
+    n_sub = sys_.n_sub
+    t = (s0 + np.arange(m * n_sub + 1) / n_sub) * dt
+    z, zd, _ = excitation(t)
+    Ut = np.empty((m * n_sub + 1, 8))  # time-major: contiguous per step for the compiled loop
+    Ut[:, :4] = z.T
+    Ut[:, 4:] = zd.T
+    W = Ut[:-1] @ sys_.G0.T  # input part of every step: two products for the whole chunk
+    W += Ut[1:] @ sys_.G1.T
+    if sys_.modal:
+        Xm = np.empty((m, N_STATE))
+        st, _ = modal_run(xm, sys_.diag, sys_.off, sys_.partner, W, n_sub, m, Xm)
+        Xm = Xm.T
+    else:
+        Xm = np.empty((N_STATE, m))
+        st, _ = linear_run(xm, sys_.Phi, np.ascontiguousarray(W.T), n_sub, m, Xm)
+    if st != OK:
+        raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + m) * dt:.3f} s")
+    Us = Ut[0:m * n_sub:n_sub].T
+    sl = slice(s0, s0 + m)
+    Y[:, sl] = sys_.Cm @ Xm
+    Y[:, sl] += sys_.D @ Us
+    Y[:, sl] += sys_.y0[:, None]
+    U_out[:, sl] = Us
+
+
+def harmonic(sys_: LinearSystem, excitation: Excitation, omega: float, x_hat: np.ndarray, n: int, dt: float,
+             progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, U) of the steady state x(t) = Re(x_hat e^(i omega t)) at the n samples, in closed form; the
+    input is the track's own (``excitation``), the state part the phasor C x_hat."""
+    t = np.arange(n) * dt
+    z, zd, _ = excitation(t)
+    U = np.vstack([z, zd])
+    cx = sys_.C @ x_hat
+    phase = omega * t
+    with few_blas_threads():
+        Y = np.column_stack([cx.real, -cx.imag]) @ np.vstack([np.cos(phase), np.sin(phase)])
+        Y += sys_.D @ U
+    Y += sys_.y0[:, None]
+    if progress:
+        progress(1.0)
+    return Y, U
+
+
+def split(sys_: LinearSystem, Y: np.ndarray) -> dict[str, np.ndarray]:
+    """Output name -> its rows of Y."""
+    return {name: Y[sys_.slices[name]] for name in sys_.names}
+
+
+def reference_march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt: float,
+                    h_max: float = LINEAR_MAX_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, U) by the original path: the exact step in the original coordinates, one 38 x 38 product per
+    step, at steps of at most h_max. The fast paths are tested against it."""
+    n_sub = max(1, math.ceil(dt / h_max - 1e-9))
+    Phi, G0, G1 = foh_discretisation(sys_.A, sys_.B, dt / n_sub)
+    t = np.arange((n - 1) * n_sub + 1) / n_sub * dt
+    z, zd, _ = excitation(t)
+    U = np.vstack([z, zd])
+    W = np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:])
+    W = np.hstack([W, np.zeros((N_STATE, n_sub))])
+    X = np.empty((N_STATE, n))
+    st, _ = linear_run(np.array(x0, dtype=float), Phi, W, n_sub, n, X)
+    if st != OK:
+        raise SimulationError("reference march produced a non-finite state")
+    Us = U[:, ::n_sub]
+    return sys_.C @ X + sys_.D @ Us + sys_.y0[:, None], Us
