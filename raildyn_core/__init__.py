@@ -1,7 +1,7 @@
 """raildyn_core: lateral dynamics of a 21-DOF passenger railway vehicle on straight track.
 
 Linear model (Kalker's linear creep theory) versus non-linear model (Polach's creep forces with load
-transfer and flange contact), after the paper in ../shared/paper/.
+transfer and flange contact), after the paper cited in docs/physics.md#source.
 """
 
 __version__ = "0.1.0"

@@ -332,7 +332,7 @@ def comfort(ts: TimeSeries, start_s: float | None = None, sperling_method: str =
 
 
 def _pct(lin: float | None, non: float | None) -> float | None:
-    # the project's convention (physics notes): (linear - nonlinear) / nonlinear x 100
+    # the project's convention, (linear - nonlinear) / nonlinear x 100 (docs/physics.md#outputs-and-verdict)
     if lin is None or non is None or non == 0:
         return None
     return (lin - non) / non * 100.0

@@ -1,8 +1,8 @@
 """The paper's Tables 3 and 4 (maximum carbody lateral accelerations, m/s^2), as printed.
 
 Rows: (speed km/h, excitation frequency Hz, printed wavelength m, amplitude mm,
-linear (centre, front, rear), non-linear (centre, front, rear)). Misprints (physics-notes.md) are
-marked in MISPRINTS and not used as acceptance values.
+linear (centre, front, rear), non-linear (centre, front, rear)). Misprints
+(docs/readings.md#tables-3-and-4-misprints) are marked in MISPRINTS and not used as acceptance values.
 """
 
 TABLE_ROWS = (

@@ -1,10 +1,11 @@
 """Reproduce the paper's Tables 3 and 4: our maxima beside the printed ones.
 
-Rows run at the printed wavelength (physics-notes.md). Where the printed wavelength and V / f differ
-by more than ``WAVELENGTH_MISMATCH`` (only 100 km/h, 0.46 Hz: 60.98 m printed, 60.39 m from V / f),
-the row is also run at V / f and reported beside it, because near the 0.458 Hz mode (5 % damping) a
-1 % shift of the excitation frequency turns the carbody yaw phase by about 10 degrees, which moves
-the acceleration above the front bogie (the difference of sway and yaw) by about 20 %.
+Rows run at the printed wavelength (docs/readings.md#tables-3-and-4-wavelengths). Where the printed
+wavelength and V / f differ by more than ``WAVELENGTH_MISMATCH`` (only 100 km/h, 0.46 Hz: 60.98 m
+printed, 60.39 m from V / f), the row is also run at V / f and reported beside it, because near the
+0.458 Hz mode (5 % damping) a 1 % shift of the excitation frequency turns the carbody yaw phase by
+about 10 degrees, which moves the acceleration above the front bogie (the difference of sway and
+yaw) by about 20 %.
 """
 
 from __future__ import annotations

@@ -122,7 +122,7 @@ Track = Annotated[HarmonicTrack | IsolatedTrack | RandomTrack | MeasuredTrack, F
 
 
 class Scenario(_Request):
-    """One simulation request (see ../shared/contract.md)."""
+    """One simulation request (docs/service.md#use-it; the physics: docs/physics.md)."""
 
     speed_kmh: float = Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="vehicle speed V, km/h")
     track: Track

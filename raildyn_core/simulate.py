@@ -82,9 +82,10 @@ def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
 def initial_state(setup: Setup) -> np.ndarray:
     """At rest, except for harmonic tracks: the linear model's steady state at t = 0.
 
-    Starting at rest on an already displaced harmonic track is an artefact (physics-notes.md); the
-    exact periodic solution of the linear model removes the start-up transient of the linear run
-    entirely and leaves the non-linear run a small one, decayed before the evaluation window.
+    Starting at rest on an already displaced harmonic track is an artefact
+    (docs/readings.md#simulation-choices); the exact periodic solution of the linear model removes
+    the start-up transient of the linear run entirely and leaves the non-linear run a small one,
+    decayed before the evaluation window.
     """
     x0 = np.zeros(N_STATE)
     tr = setup.scenario.track

@@ -1,8 +1,8 @@
 """Vehicle parameters (paper Tables 1 and 2), validation and derived contact quantities.
 
 Table 1 prints totals for the starred quantities; the symbols here are the ones the equations use
-(physics-notes.md): ``2k_yc = 340 kN/m`` gives ``k_yc = 170 kN/m``, ``4k_yb = 10 MN/m`` gives
-``k_yb = 2.5 MN/m`` and so on. ``c_yc = 15.205 kNs/m`` is printed without a factor.
+(docs/readings.md#table-1-starred-quantities): ``2k_yc = 340 kN/m`` gives ``k_yc = 170 kN/m``,
+``4k_yb = 10 MN/m`` gives ``k_yb = 2.5 MN/m`` and so on. ``c_yc = 15.205 kNs/m`` is printed without a factor.
 """
 
 from __future__ import annotations
@@ -70,10 +70,11 @@ class Vehicle:
     E: float = 210.0e9
     nu: float = 0.3
     g: float = G_ACC
-    # static wheel load Q_w; 0 means (m_c + 2 m_b + 4 m_w) g / 8 (physics-notes.md)
+    # static wheel load Q_w; 0 means (m_c + 2 m_b + 4 m_w) g / 8
+    # (docs/readings.md#constants-and-their-sources)
     Q_w: float = 0.0
-    # height of the carbody reference points below its centre of gravity (physics-notes.md:
-    # the tables fit points near the floor, about 1.2 m below the centre of gravity)
+    # height of the carbody reference points below its centre of gravity (the tables fit points near
+    # the floor, about 1.2 m below the centre of gravity: docs/readings.md#simulation-choices)
     h_ref: float = 1.2
 
     @property

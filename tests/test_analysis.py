@@ -57,7 +57,7 @@ def test_free_wheelset_tends_to_the_kinematic_frequency_with_stiff_creep(speed_k
             assert abs(hunt["damping_ratio"]) < 1e-4  # the kinematic oscillation is undamped
     assert errors[-1] < 1e-4
     assert errors[0] > errors[1] > errors[2]  # converges as the creep stiffens
-    # the sanity figure of physics-notes.md: kinematic wavelength 10.5 m
+    # the sanity figure of docs/physics.md#derived-contact-quantities: kinematic wavelength 10.5 m
     assert 2 * np.pi * np.sqrt(v.r_w * v.e_w / v.gamma_e) == pytest.approx(10.5, abs=0.05)
 
 

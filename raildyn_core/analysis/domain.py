@@ -108,7 +108,7 @@ DomainTrack = Annotated[HarmonicDomainTrack | IsolatedDomainTrack | RandomDomain
 
 
 class DomainRequest(_Request):
-    """An applicability-domain request (contract.md, "Linear-model analysis")."""
+    """An applicability-domain request (docs/physics.md#linear-model-analysis)."""
 
     speeds_kmh: list[Annotated[float, Field(gt=0, le=MAX_SPEED_KMH)]] = Field(min_length=1, max_length=50)
     track: DomainTrack

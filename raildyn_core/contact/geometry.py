@@ -1,9 +1,9 @@
 """Contact geometry and creepages of one wheelset, eqs. (16), (19)-(20), (25)-(26), (45).
 
 All functions take d = y_w - zeta, the wheelset displacement relative to the track (the printed
-``gamma_wj - zeta_j`` of (16) and (26) is this displacement, physics-notes.md). Wheel 1 is on the
-+y side (upper signs). The profile geometry is the paper's linear one: contact angles vary linearly
-with d through eps_r (track frame) and eps_w (wheelset frame).
+``gamma_wj - zeta_j`` of (16) and (26) is this displacement, docs/readings.md#equations-14-16-and-26).
+Wheel 1 is on the +y side (upper signs). The profile geometry is the paper's linear one: contact
+angles vary linearly with d through eps_r (track frame) and eps_w (wheelset frame).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Polach's creep forces with spin, eqs. (17)-(31).
 
 O. Polach, "A fast wheel-rail forces calculation computer code", Vehicle System Dynamics 33
-(suppl.), 1999, 728-739. Readings of the printed equations (physics-notes.md), each checked by the
-small-creepage limit in tests/test_contact.py:
+(suppl.), 1999, 728-739. Readings of the printed equations (docs/readings.md#polach-spin-term), each
+checked by the small-creepage limit in tests/test_contact.py:
 
 - (18) the bracket's first term uses arctan, as (17) and (36); its spin term multiplies nu_s / nu_c;
   6,3 is 6.3.

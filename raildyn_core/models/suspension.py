@@ -1,9 +1,10 @@
 """Suspension and gravity forces of eqs. (1)-(8): linear in the coordinates, shared by both models.
 
-Readings of the printed text (physics-notes.md): in (7) ``h_bi phi_bi`` is h_b1 phi_bi and its damping
-bracket takes rates; in (4) ``y_wi`` is y_wj. Sign convention: a point a height h below a body's centre
-of gravity moves laterally by y + h phi, one above it by y - h phi; the front bogie (i = 1) and the
-front wheelset of a bogie sit at +a_c, +a_b (upper signs of the printed equations).
+Readings of the printed text (docs/readings.md#equations-4-and-7): in (7) ``h_bi phi_bi`` is h_b1 phi_bi
+and its damping bracket takes rates; in (4) ``y_wi`` is y_wj. Sign convention: a point a height h
+below a body's centre of gravity moves laterally by y + h phi, one above it by y - h phi; the front
+bogie (i = 1) and the front wheelset of a bogie sit at +a_c, +a_b (upper signs of the printed
+equations).
 """
 
 from __future__ import annotations
