@@ -60,7 +60,10 @@ def choose_step(A: np.ndarray, P: np.ndarray, dt_out: float, step_s: float | Non
 
 
 @njit(cache=True)
-def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k):
+def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads):
+    # state and loads (N_1, N_2 per wheelset) let safety.py rebuild each wheel's Y and Q after the run
+    for r in range(x.shape[0]):
+        state[r, k] = x[r]
     for i in range(3):  # carbody y_c'', phi_c'', alpha_c'' (models.linear.reference_points maps them)
         acc[i, k] = xdot[N_Q + i]
     for j in range(4):
@@ -68,13 +71,16 @@ def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k):
         creep[2 * j + 1, k] = aux[j, 4]
         yrel[j, k] = x[9 + 2 * j] - z[j]
         yflange[j, k] = aux[j, 7]
+        loads[2 * j, k] = aux[j, 5]
+        loads[2 * j + 1, k] = aux[j, 6]
 
 
 @njit(cache=True)
-def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange):
+def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, state, loads):
     """Integrate n_out samples of n_sub RK4 steps; inputs Z* have shape (4, 2 n_sub n_out + 1) at
     half steps. Fills the output arrays at each sample start (acc: the carbody accelerations
-    y_c'', phi_c'', alpha_c''). Returns (status, failing sample)."""
+    y_c'', phi_c'', alpha_c''; state (38, n_out): x; loads (8, n_out): N_1, N_2 of each wheelset).
+    Returns (status, failing sample)."""
     n = x.shape[0]
     k1 = np.empty(n)
     k2 = np.empty(n)
@@ -87,7 +93,7 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange):
             i = 2 * (s * n_sub + m)
             st = rhs(x, Z[:, i], Zd[:, i], Zdd[:, i], P, minv, k1, aux)
             if m == 0:
-                _outputs(k1, aux, acc, creep, yrel, yflange, x, Z[:, i], s)
+                _outputs(k1, aux, acc, creep, yrel, yflange, x, Z[:, i], s, state, loads)
             if st != OK:
                 return st, s
             for r in range(n):

@@ -203,6 +203,54 @@ class CreepageSummary(BaseModel):
     per_contact_max: list[float] = Field(description="wheel 1 and 2 of wheelsets 1..4 (8 values)")
 
 
+class YQSummary(BaseModel):
+    max: float = Field(description="largest |Y| / Q of any wheel, raw samples, -")
+    limit: float = Field(description="EN 14363 derailment quotient limit, -")
+    wheel: str = Field(description="wheel of the raw maximum, e.g. 'wheelset 1 right'")
+    max_sliding_mean: float = Field(description="largest |2 m sliding mean of Y / Q| (EN 14363), -")
+    wheel_sliding_mean: str = Field(description="wheel of the sliding-mean maximum")
+    per_wheel_max: list[float] = Field(description="raw maximum per wheel (8, wheel 1 right then left)")
+
+
+class SumYSummary(BaseModel):
+    max: float = Field(description="largest |Y_right + Y_left| of any wheelset, raw samples, kN")
+    limit: float = Field(description="EN 14363 track shift force limit 10 + 2 Q0 / 3, kN")
+    wheelset: int = Field(description="wheelset (1-4 from the front) of the raw maximum")
+    max_sliding_mean: float = Field(description="largest |2 m sliding mean of sum Y| (EN 14363), kN")
+    wheelset_sliding_mean: int = Field(description="wheelset of the sliding-mean maximum")
+    per_wheelset_max: list[float] = Field(description="raw maximum per wheelset, kN")
+
+
+class QSummary(BaseModel):
+    min: float = Field(description="smallest wheel load Q, raw samples, kN")
+    max: float = Field(description="largest wheel load Q, raw samples, kN")
+    min_sliding_mean: float = Field(description="smallest 2 m sliding mean of Q, kN")
+    max_sliding_mean: float = Field(description="largest 2 m sliding mean of Q, kN")
+    static: float = Field(description="static wheel load Q0, kN")
+
+
+class Safety(BaseModel):
+    """Wheel-rail forces of one run against the EN 14363 limits, raw and as the 2 m sliding mean."""
+
+    y_q: YQSummary
+    sum_y_kn: SumYSummary
+    q_kn: QSummary
+    window_m: float = Field(description="sliding-mean length, m")
+    window_samples: int = Field(description="sliding-mean length, samples: window_m / V x sample rate")
+    within_limits: bool = Field(description="the 2 m sliding means within both limits (EN 14363's verdict)")
+    within_limits_raw: bool = Field(description="the raw samples within both limits (stricter)")
+
+
+class Fidelity(BaseModel):
+    """What ``"models": ["auto"]`` ran and why (raildyn_core.fidelity)."""
+
+    requested: Literal["auto"] = "auto"
+    used: ModelName = Field(description="the model whose result to use")
+    reason: str
+    predicted: dict[str, float] = Field(
+        default_factory=dict, description="the linear run's indicators against the calibrated thresholds")
+
+
 class ModelResult(BaseModel):
     acceleration: dict[str, PointStats] = Field(description="centre, front, rear")
     critical_point: str = Field(description="reference point with the highest max acceleration")
@@ -214,6 +262,7 @@ class ModelResult(BaseModel):
     wall_time_s: float = 0.0
     comfort: dict | None = Field(default=None, description="EN 12299 lateral comfort and Sperling Wz per point")
     psd: dict | None = Field(default=None, description="Welch PSD of the accelerations, (m/s^2)^2/Hz")
+    safety: Safety | None = Field(default=None, description="wheel-rail forces against EN 14363 (safety.py)")
 
 
 class Validity(BaseModel):
@@ -236,3 +285,4 @@ class Result(BaseModel):
     evaluation_window_s: list[float] = Field(description="[start, end] of maxima and RMS, s")
     duration_s: float
     derived: dict[str, float] = Field(default_factory=dict, description="vehicle derived quantities")
+    fidelity: Fidelity | None = Field(default=None, description='present when the scenario asked for ["auto"]')

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import safety
 from . import track as trackmod
 from .comfort import comfort, comfort_compare
 from .errors import SimulationError
@@ -150,8 +151,10 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
     Ca, Da = linear.acceleration_rows(setup.P, setup.A, setup.B)
     acc = Ca @ X + Da @ U_out
     yrel = (X[9:17:2] - z) * 1e3
+    Cf, Df, f0 = safety.linear_force_rows(setup.P)  # wheel forces Y, Q as output rows, like acc
+    forces = Cf @ X + Df @ U_out + f0[:, None]
     ts = TimeSeries(t_s=t, acc=acc, creepage=_linear_creepage(setup.P, X, z, zd), zeta_mm=z * 1e3,
-                    y_rel_mm=yrel, flange_force_n=np.zeros((4, n)))
+                    y_rel_mm=yrel, flange_force_n=np.zeros((4, n)), wheel_y_n=forces[:8], wheel_q_n=forces[8:])
     return ts, h
 
 
@@ -164,21 +167,25 @@ def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeS
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
+    wy, wq = np.empty((8, n)), np.empty((8, n))
     for s0 in range(0, n, CHUNK_SAMPLES):
         m = min(CHUNK_SAMPLES, n - s0)
         t = (s0 + np.arange(2 * m * n_sub + 1) / (2 * n_sub)) * dt
         Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(setup, t))
         sl = slice(s0, s0 + m)
         a_, c_, y_, f_ = np.empty((3, m)), np.empty((8, m)), np.empty((4, m)), np.empty((4, m))
-        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, setup.P, minv, a_, c_, y_, f_)
+        x_, n_ = np.empty((N_STATE, m)), np.empty((8, m))
+        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, setup.P, minv, a_, c_, y_, f_, x_, n_)
         if st != 0:
             raise SimulationError(failure_message(st, (s0 + k) * dt))
         acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = a_, c_, y_, f_
         zeta[:, sl] = Z[:, 0:2 * m * n_sub:2 * n_sub]
+        wy[:, sl], wq[:, sl] = safety.nonlinear_wheel_forces(x_, zeta[:, sl], Zd[:, 0:2 * m * n_sub:2 * n_sub],
+                                                             n_, setup.P)
         if progress:
             progress((s0 + m) / n)
     ts = TimeSeries(t_s=np.arange(n) * dt, acc=linear.reference_points(setup.P) @ acc, creepage=creep,
-                    zeta_mm=zeta * 1e3, y_rel_mm=yrel * 1e3, flange_force_n=yfl)
+                    zeta_mm=zeta * 1e3, y_rel_mm=yrel * 1e3, flange_force_n=yfl, wheel_y_n=wy, wheel_q_n=wq)
     return ts, h
 
 
@@ -210,6 +217,7 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
         summary = model_summary(ts, start, setup.P[SIGMA], h, wall)
         summary.comfort = comfort(ts, start_s=start)
         summary.psd = psd(ts, start_s=start)
+        summary.safety = safety.safety_of(ts, start, setup.P)
         summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:

@@ -10,6 +10,8 @@ import numpy as np
 #: Contact order used in every per-contact array: wheel 1 and 2 of wheelset 1, then wheelset 2, ...
 CONTACT_LABELS = tuple(f"w{j}_{k}" for j in range(1, 5) for k in (1, 2))
 POINTS = ("centre", "front", "rear")
+#: wheel 1 of each wheelset is on the +y side, the right one looking in the running direction
+WHEEL_SIDES = ("right", "left")
 
 
 @dataclass
@@ -30,6 +32,10 @@ class TimeSeries:
         Wheelset lateral displacement relative to the track, y_w - zeta, mm.
     flange_force_n : ndarray, shape (4, n)
         Flange reaction Y_sigma per wheelset, eq. (10), N.
+    wheel_y_n, wheel_q_n : ndarray, shape (8, n), or None
+        Lateral force Y and vertical force Q of the rail on each wheel, N, per contact in
+        ``CONTACT_LABELS`` order (wheel 1 right, wheel 2 left; Y > 0 toward the right rail; see
+        ``safety``). None for series stored before they were recorded.
     """
 
     t_s: np.ndarray
@@ -38,6 +44,8 @@ class TimeSeries:
     zeta_mm: np.ndarray
     y_rel_mm: np.ndarray
     flange_force_n: np.ndarray
+    wheel_y_n: np.ndarray | None = None
+    wheel_q_n: np.ndarray | None = None
 
     @property
     def creepage_per_wheelset(self) -> np.ndarray:
@@ -46,16 +54,18 @@ class TimeSeries:
 
     def to_npz_bytes(self) -> bytes:
         buf = io.BytesIO()
-        np.savez_compressed(buf, **{k: getattr(self, k) for k in self.__dataclass_fields__})
+        np.savez_compressed(buf, **{k: getattr(self, k) for k in self.__dataclass_fields__
+                                    if getattr(self, k) is not None})
         return buf.getvalue()
 
     @classmethod
     def from_npz_bytes(cls, data: bytes) -> TimeSeries:
         with np.load(io.BytesIO(data)) as z:
-            return cls(**{k: z[k] for k in cls.__dataclass_fields__})
+            return cls(**{k: z[k] for k in cls.__dataclass_fields__ if k in z.files})
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Flat named columns (for CSV and JSON): time, three accelerations, creepage per wheelset."""
+        """Flat named columns (for CSV and JSON): time, three accelerations, creepage per wheelset,
+        track alignment per wheelset, and Y, Q per wheel in kN (``y_w1_right_kn``, ...)."""
         cols = {"t_s": self.t_s}
         for i, p in enumerate(POINTS):
             cols[f"acc_{p}_ms2"] = self.acc[i]
@@ -64,4 +74,9 @@ class TimeSeries:
             cols[f"creepage_w{j + 1}"] = cpw[j]
         for j in range(4):
             cols[f"zeta_w{j + 1}_mm"] = self.zeta_mm[j]
+        if self.wheel_y_n is not None and self.wheel_q_n is not None:
+            for i in range(8):
+                side = f"w{i // 2 + 1}_{WHEEL_SIDES[i % 2]}"
+                cols[f"y_{side}_kn"] = self.wheel_y_n[i] / 1e3
+                cols[f"q_{side}_kn"] = self.wheel_q_n[i] / 1e3
         return cols

@@ -263,7 +263,8 @@ def _hunting_run(P: np.ndarray, x: np.ndarray, duration_s: float, dt_out: float)
         m = min(chunk, n - s0)
         Z = np.zeros((4, 2 * m * n_sub + 1))
         a_, c_, y_, f_ = np.empty((3, m)), np.empty((8, m)), np.empty((4, m)), np.empty((4, m))
-        st, _ = rk4_run(x, h, n_sub, m, Z, Z, Z, P, minv, a_, c_, y_, f_)
+        st, _ = rk4_run(x, h, n_sub, m, Z, Z, Z, P, minv, a_, c_, y_, f_, np.empty((x.shape[0], m)),
+                        np.empty((8, m)))
         if st != 0:
             return yrel[:, :s0], int(st)
         yrel[:, s0:s0 + m] = y_

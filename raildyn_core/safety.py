@@ -1,0 +1,234 @@
+"""Wheel-rail forces Y and Q of every wheel, and their running-safety summary against EN 14363.
+
+Conventions (both models)
+-------------------------
+- Axes are the track's: y lateral, positive toward the **right rail** looking in the running
+  direction; z vertical. Wheel 1 of each wheelset (the paper's upper signs, the +y side) is the
+  **right** wheel, wheel 2 the left one; wheelsets are numbered 1-4 from the front.
+- Y and Q are the forces of the rail on the wheel in track axes: Y the lateral component of the creep
+  force plus that of the normal force plus, on the wheel whose flange is in contact, the flange
+  reaction Y_sigma of (10); Q the vertical component. Y > 0 pushes the wheel toward the right rail.
+  At rest on an ideal track the normal force of a conical tread pushes each wheel toward the track
+  centre (Y_right < 0 < Y_left), less the static spin creep force, and the two cancel: sum Y = 0.
+
+Non-linear model: (14)-(15) with the normal loads N_1, N_2 that the load-transfer iteration (37)
+converged to, recorded by the RK4 loop at each output sample, and the creep forces of Polach's law
+re-evaluated at the recorded state (the same functions the kernel calls).
+
+Linear model: its own linear equations. N_1,2 = Q_w +- c_j / (2 (e_w - r_w gamma_w)) (47) with c_j of
+(48), T_y,1,2 = -Q_w (chi_y nu_y + chi_s nu_s,1,2) (39)-(41), small angles. The lateral force splits as
+
+    Y_1,2 = L -+ N_1,2 gamma_w (1 - chi_s),
+    L = -Q_w [chi_y nu_y + chi_s (r_w alpha_w' / V - eps_w d / e_w) + eps_r d / e_w],
+
+whose sum is exactly the lateral force of ``models.linear.wheelset_linear_forces``, and Q from the
+vertical balance (11) and the roll balance (12) (the linear model's c_j, no roll inertia):
+Q_1,2 = Q_w +- (c_j - r_w (Y_1 + Y_2)) / (2 e_w). (47) is this balance with the lateral force reduced
+to its load-transfer part; the full balance is what the non-linear loads satisfy, and at small
+amplitude the r_w sum Y term is as large as c_j. Both are affine in the state and the input: ``linear_force_rows`` gives
+them as output rows Y = C x + D u + y0, like the accelerations. The linear model has no flange force.
+
+Summary (EN 14363:2016, Railway applications - Testing and simulation for the acceptance of running
+characteristics of railway vehicles): the derailment quotient Y/Q of every wheel, limit 0.8; the
+track shift force sum Y = Y_1 + Y_2 of every wheelset (Prud'homme), limit 10 + 2 Q_0 / 3 kN with
+2 Q_0 the static axle load in kN; both evaluated by the standard on the 2 m sliding mean of the
+signal. Each value is given raw (largest sample) and as the 2 m sliding mean (``*_sliding_mean``);
+``within_limits`` applies the limits to the sliding means, as the standard does, and
+``within_limits_raw`` to the raw samples. Y/Q is taken as |Y| / Q (both directions of Y), which is
+conservative: the standard's quotient is that of the flanging wheel, pushed toward the track centre.
+The standard's low-pass filtering of measured forces is not applied: simulated forces carry no
+measurement noise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contact.flange import flange_force
+from .contact.geometry import contact_angles, creepages
+from .contact.polach import creep_forces
+from .models.linear import N_INPUT, kalker_constants
+from .models.params import (
+    A0,
+    B0,
+    B_B,
+    C11,
+    C22,
+    C23,
+    C_ZB,
+    E_W,
+    EPS_R,
+    EPS_W,
+    G_MOD,
+    GAMMA_E,
+    GAMMA_W,
+    J_YW,
+    K_YR,
+    K_ZB,
+    LAM,
+    MU,
+    N_Q,
+    N_STATE,
+    Q_W,
+    R_W,
+    SIGMA,
+    SPEED,
+)
+from .scenario import Safety
+from .timeseries import WHEEL_SIDES, TimeSeries
+
+#: EN 14363:2016, derailment quotient limit (Y/Q)_lim.
+Y_Q_LIMIT = 0.8
+#: EN 14363:2016, length of the sliding mean applied to Y/Q and to sum Y, m.
+WINDOW_M = 2.0
+SIDES = WHEEL_SIDES  # wheel 1, wheel 2 of each wheelset
+
+
+def sum_y_limit_kn(q0_n: float) -> float:
+    """EN 14363:2016 track shift force limit (sum Y)_lim = 10 + 2 Q_0 / 3 kN, 2 Q_0 the static axle load in kN."""
+    return 10.0 + 2.0 * q0_n / 1e3 / 3.0
+
+
+def wheel_label(contact: int) -> str:
+    """'wheelset 1 right' for contact 0 (the CONTACT_LABELS order)."""
+    return f"wheelset {contact // 2 + 1} {SIDES[contact % 2]}"
+
+
+def window_samples(speed_ms: float, sample_rate_hz: float) -> int:
+    """Samples in the EN 14363 2 m sliding-mean window: 2 m / V * f_s, at least one."""
+    return max(1, int(round(WINDOW_M / speed_ms * sample_rate_hz)))
+
+
+def sliding_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Mean over every run of n consecutive samples along the last axis (full windows only, so the
+    result has n - 1 fewer samples); a record shorter than n gives its overall mean."""
+    x = np.asarray(x, dtype=float)
+    n = min(n, x.shape[-1])
+    c = np.cumsum(np.concatenate([np.zeros(x.shape[:-1] + (1,)), x], axis=-1), axis=-1)
+    return (c[..., n:] - c[..., :-n]) / n
+
+
+# ---------------------------------------------------------------- non-linear model
+
+
+@njit(cache=True)
+def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
+    V, r, e, Qw = P[SPEED], P[R_W], P[E_W], P[Q_W]
+    for k in range(X.shape[1]):
+        for j in range(4):
+            w = 9 + 2 * j
+            d = X[w, k] - z[j, k]
+            gr1, gr2, gw1, gw2 = contact_angles(d, P[GAMMA_W], P[EPS_R], P[EPS_W], e)
+            nx1, nx2, ny, ns1, ns2 = creepages(d, X[N_Q + w, k], X[w + 1, k], X[N_Q + w + 1, k],
+                                               X[2 * N_Q + j, k], zd[j, k], gw1, gw2, V, r, e, P[GAMMA_E], P[LAM])
+            N1, N2 = loads[2 * j, k], loads[2 * j + 1, k]
+            f1 = (N1 / Qw) ** (1.0 / 3.0)  # ellipse semi-axes grow as N^(1/3) (Hertz), as in normal_load
+            f2 = (N2 / Qw) ** (1.0 / 3.0)
+            _, ty1 = creep_forces(N1, P[A0] * f1, P[B0] * f1, nx1, ny, ns1, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
+            _, ty2 = creep_forces(N2, P[A0] * f2, P[B0] * f2, nx2, ny, ns2, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
+            c1, s1, c2, s2 = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
+            y1 = ty1 * c1 - N1 * s1  # (14), upper sign
+            y2 = ty2 * c2 + N2 * s2
+            ysig = flange_force(d, P[SIGMA], P[K_YR])
+            if ysig > 0.0:  # the flange of the wheel on the side the wheelset moved to takes it
+                y1 -= ysig
+            elif ysig < 0.0:
+                y2 -= ysig
+            Y[2 * j, k] = y1
+            Y[2 * j + 1, k] = y2
+            Q[2 * j, k] = ty1 * s1 + N1 * c1  # (15)
+            Q[2 * j + 1, k] = -ty2 * s2 + N2 * c2
+
+
+def nonlinear_wheel_forces(X: np.ndarray, z: np.ndarray, zd: np.ndarray, loads: np.ndarray,
+                           P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, Q), each shape (8, n), N, from the non-linear run's recorded states X (38, n), track
+    zeta and zeta' (4, n) and normal loads (8, n) of the load-transfer iteration."""
+    n = X.shape[1]
+    Y, Q = np.empty((8, n)), np.empty((8, n))
+    _nonlinear_forces(np.ascontiguousarray(X), np.ascontiguousarray(z), np.ascontiguousarray(zd),
+                      np.ascontiguousarray(loads), P, Y, Q)
+    return Y, Q
+
+
+# ---------------------------------------------------------------- linear model
+
+
+def _linear_forces(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """[Y (8), Q (8)] of the linear model at state x, input u = [zeta (4), zeta' (4)]: affine."""
+    V, r, e, Qw, gw = P[SPEED], P[R_W], P[E_W], P[Q_W], P[GAMMA_W]
+    _, chi_y, chi_s = kalker_constants(P)
+    out = np.empty(16)
+    for j in range(4):
+        w, k = 9 + 2 * j, 3 + 3 * (j // 2)
+        d, dy, al, dal = x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1]
+        nu_y = ((1.0 + P[LAM]) * dy - P[LAM] * u[4 + j]) / V - al  # (20), as linear_creepages
+        c_j = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * x[N_Q + k + 1] + P[K_ZB] * x[k + 1])  # (48)
+        dN = c_j / (2.0 * (e - r * gw))  # (47)
+        creep = chi_y * nu_y + chi_s * (r * dal / V - P[EPS_W] * d / e)
+        lat = -Qw * (creep + P[EPS_R] * d / e)
+        out[2 * j] = lat - (Qw + dN) * gw * (1.0 - chi_s)
+        out[2 * j + 1] = lat + (Qw - dN) * gw * (1.0 - chi_s)
+        # (11) and the roll balance (12) without the roll inertia: Q_1 - Q_2 = (c_j - r_w sum Y) / e_w
+        dQ = 0.5 * (c_j - r * (out[2 * j] + out[2 * j + 1])) / e
+        out[8 + 2 * j] = Qw + dQ
+        out[8 + 2 * j + 1] = Qw - dQ
+    return out
+
+
+def linear_force_rows(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C (16, 38), D (16, 8), y0 (16,)) with [Y; Q] = C x + D u + y0 for the linear model: rows 0-7
+    Y, rows 8-15 Q, per contact in CONTACT_LABELS order. Read off the affine function column by column."""
+    x0, u0 = np.zeros(N_STATE), np.zeros(N_INPUT)
+    y0 = _linear_forces(x0, u0, P)
+    C = np.column_stack([_linear_forces(col, u0, P) - y0 for col in np.eye(N_STATE)])
+    D = np.column_stack([_linear_forces(x0, col, P) - y0 for col in np.eye(N_INPUT)])
+    return C, D, y0
+
+
+# ---------------------------------------------------------------- summary
+
+
+def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz: float, q0_n: float) -> dict:
+    """The ``safety`` block from Y, Q (8, n) in N over the evaluation window (see the module doc)."""
+    n_win = window_samples(speed_ms, sample_rate_hz)
+    # a wheel the linear model unloads (Q <= 0) gets Q = 1 N: a huge quotient, beyond any limit
+    quotient = Y / np.maximum(Q, 1.0)
+    yq = np.abs(quotient)
+    sum_y_signed = (Y[0::2] + Y[1::2]) / 1e3
+    sum_y = np.abs(sum_y_signed)
+    yq_m = np.abs(sliding_mean(quotient, n_win))  # EN 14363: the mean of the quotient over 2 m
+    sum_y_m = np.abs(sliding_mean(sum_y_signed, n_win))
+    q_kn, q_m = Q / 1e3, sliding_mean(Q / 1e3, n_win)
+    yq_lim, sy_lim = Y_Q_LIMIT, sum_y_limit_kn(q0_n)
+    i_raw, i_m = np.unravel_index(np.argmax(yq), yq.shape)[0], np.unravel_index(np.argmax(yq_m), yq_m.shape)[0]
+    w_raw, w_m = np.unravel_index(np.argmax(sum_y), sum_y.shape)[0], np.unravel_index(np.argmax(sum_y_m),
+                                                                                       sum_y_m.shape)[0]
+    out = {
+        "y_q": {"max": float(yq.max()), "limit": yq_lim, "wheel": wheel_label(int(i_raw)),
+                "max_sliding_mean": float(yq_m.max()), "wheel_sliding_mean": wheel_label(int(i_m)),
+                "per_wheel_max": [float(v) for v in yq.max(axis=1)]},
+        "sum_y_kn": {"max": float(sum_y.max()), "limit": sy_lim, "wheelset": int(w_raw) + 1,
+                     "max_sliding_mean": float(sum_y_m.max()), "wheelset_sliding_mean": int(w_m) + 1,
+                     "per_wheelset_max": [float(v) for v in sum_y.max(axis=1)]},
+        "q_kn": {"min": float(q_kn.min()), "max": float(q_kn.max()),
+                 "min_sliding_mean": float(q_m.min()), "max_sliding_mean": float(q_m.max()),
+                 "static": q0_n / 1e3},
+        "window_m": WINDOW_M,
+        "window_samples": n_win,
+        "within_limits": bool(yq_m.max() <= yq_lim and sum_y_m.max() <= sy_lim),
+        "within_limits_raw": bool(yq.max() <= yq_lim and sum_y.max() <= sy_lim),
+    }
+    return out
+
+
+def safety_of(ts: TimeSeries, start_s: float, P: np.ndarray) -> Safety | None:
+    """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
+    if ts.wheel_y_n is None or ts.wheel_q_n is None:
+        return None
+    w = ts.t_s >= start_s - 1e-9
+    fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
+    return Safety.model_validate(safety_summary(ts.wheel_y_n[:, w], ts.wheel_q_n[:, w], P[SPEED], fs, P[Q_W]))
