@@ -275,6 +275,53 @@ def test_random_track_long_run_is_fast_and_small():
     assert np.abs(z).max() <= irr.zeta_adm_m * (1 + 1e-9)
 
 
+def test_spectrum_scaling_is_unscaled_and_has_the_band_variance():
+    """"spectrum": K = 1, and over one period the track's mean square is exactly sum U_k^2 / 2, the
+    integral of the ORE B176 PSD over the band to the resolution dOmega."""
+    band = (3.0, 150.0)
+    irr = RandomIrregularity(4e-3, 2000.0, seed=4, fade_in_m=0.0, wavelength_band_m=band, scaling="spectrum")
+    assert irr.K == 1.0
+    s = np.arange(0.0, irr.period_m, irr.grid_step_m) + 1e-9
+    z = irr.evaluate(s)[0]
+    om = np.geomspace(2 * math.pi / band[1], 2 * math.pi / band[0], 20001)
+    exact = np.trapezoid(random_track.ore_b176_alignment_psd(om, "low"), om)
+    assert np.mean(z * z) == pytest.approx(0.5 * np.sum(irr.amplitude ** 2), rel=1e-9)
+    assert np.mean(z * z) == pytest.approx(exact, rel=0.02)
+    # the same seed with "paper" scaling is the same shape times K
+    paper = RandomIrregularity(4e-3, 2000.0, seed=4, fade_in_m=0.0, wavelength_band_m=band)
+    np.testing.assert_allclose(paper.evaluate(s[:1000])[0], paper.K * z[:1000], rtol=1e-12)
+
+
+@pytest.mark.parametrize("band", [(3.0, 150.0), (1.0, 25.0), (10.0, 1000.0)])
+def test_components_lie_in_the_wavelength_band(band):
+    spec = scenario.RandomTrack(type="random", wavelength_band_m=list(band), length_m=3000.0)
+    irr = build_irregularity(spec, V100, 10.0)
+    lam = 2 * math.pi / irr.omega
+    d_lam = 2 * math.pi * irr.d_omega / irr.omega ** 2  # half a component spacing, in wavelength
+    assert lam.min() >= band[0] - d_lam.max() and lam.max() <= band[1] + d_lam.max()
+    assert np.abs(irr.evaluate(np.linspace(0, 3000, 30001))[0]).max() == pytest.approx(4e-3, rel=1e-4)
+
+
+def test_amplitude_table_and_scaling_options_of_the_spec():
+    spec = scenario.RandomTrack(type="random", quality="QN1", length_m=2000.0, amplitude_table="uic518")
+    irr = build_irregularity(spec, V100, 10.0)
+    assert irr.zeta_adm_m == pytest.approx(8e-3)  # UIC 518, 80-120 km/h, QN1
+    assert np.abs(irr.evaluate(np.linspace(0, 2000, 40001))[0]).max() == pytest.approx(8e-3, rel=1e-4)
+    assert build_irregularity(spec.model_copy(update={"amplitude_table": "paper"}), V100, 10.0).zeta_adm_m == 4e-3
+    unscaled = build_irregularity(spec.model_copy(update={"scaling": "spectrum"}), V100, 10.0)
+    assert unscaled.K == 1.0
+    # QN2 is the ORE high level: unscaled, its components are sqrt(A_high / A_low) times QN1's
+    qn2 = build_irregularity(spec.model_copy(update={"scaling": "spectrum", "quality": "QN2"}), V100, 10.0)
+    ratio = math.sqrt(random_track.ORE_B176_ALIGNMENT["A_high"] / random_track.ORE_B176_ALIGNMENT["A_low"])
+    np.testing.assert_allclose(qn2.amplitude / unscaled.amplitude, ratio, rtol=1e-12)
+
+
+@pytest.mark.parametrize("band", [[150.0, 3.0], [0.5, 150.0], [3.0, 5000.0], [3.0]])
+def test_bad_wavelength_band_is_refused_naming_the_field(band):
+    with pytest.raises(ValueError, match="wavelength_band_m"):
+        scenario.RandomTrack.model_validate({"type": "random", "wavelength_band_m": band})
+
+
 # ---------------------------------------------------------------- measured
 
 
@@ -311,6 +358,7 @@ def test_measured_rejects_non_finite_values_naming_the_field(field, index, bad):
     x = [0.0, 1.0, 2.0, 3.0, 4.0]
     z = [0.0, 1.0, 0.5, -0.5, 0.2]
     (x if field == "x_m" else z)[index] = bad
-    spec = scenario.MeasuredTrack(type="measured", x_m=x, zeta_mm=z)
+    # unvalidated: the request model may refuse NaN itself; build_irregularity must still guard its own input
+    spec = scenario.MeasuredTrack.model_construct(type="measured", x_m=x, zeta_mm=z)
     with pytest.raises(ValueError, match=rf"track\.{field}\[{index}\]"):
         build_irregularity(spec, V100, 10.0)

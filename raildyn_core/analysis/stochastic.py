@@ -172,8 +172,7 @@ def stochastic(scenario: Scenario | dict) -> dict[str, Any]:
     duration_s = length_m / V
 
     s_zeta = rt.ore_b176_alignment_psd  # m^2/(rad/m)
-    sigma_unit = math.sqrt(_integral(s_zeta(np.geomspace(omega_lo, omega_hi, 4001), level),
-                                     np.geomspace(omega_lo, omega_hi, 4001)))
+    sigma_unit = math.sqrt(float(rt.ore_b176_alignment_integral(omega_lo, omega_hi, level)))  # m, K = 1
     track_info: dict[str, Any] = {"quality": tr.quality, "spectrum_level": level, "scaling": tr.scaling,
                                   "wavelength_band_m": [lam_min, lam_max], "length_m": length_m,
                                   "frequency_band_hz": [float(V / lam_max), float(V / lam_min)]}

@@ -8,6 +8,10 @@
 with the quintic fade-in f of eq. (62) over L_0, phases phi_k uniform on [0, 2 pi) from
 ``numpy.random.default_rng(seed)``, amplitudes U_k = sqrt(2 S(Omega_k) dOmega) from the one-sided ORE B176
 alignment PSD S (m^2/(rad/m)), and K = zeta_adm / max |f sum| over the generated track, eq. (61).
+S(Omega_k) dOmega is taken as the exact integral of S over the component's cell [Omega_k -+ dOmega / 2],
+the cells clipped to the band and the outer two stretched to its ends: then sum U_k^2 / 2, the track's
+mean square over a period, is exactly the integral of S over the band (with the point value S(Omega_k)
+dOmega it exceeds it by about 3 % on a 4.5 km track, S falling steeply at the long-wave end).
 
 Options (``RandomTrack`` fields)
 --------------------------------
@@ -135,6 +139,29 @@ def ore_b176_alignment_psd(omega: np.ndarray, level: str = "low") -> np.ndarray:
     a, wc, wr = c[f"A_{level}"], c["omega_c"], c["omega_r"]
     w2 = np.square(np.asarray(omega, dtype=float))
     return a * wc * wc / ((w2 + wr * wr) * (w2 + wc * wc))
+
+
+def ore_b176_alignment_integral(omega_a: np.ndarray, omega_b: np.ndarray, level: str = "low") -> np.ndarray:
+    """Integral of :func:`ore_b176_alignment_psd` from omega_a to omega_b (rad/m), m^2, in closed form.
+
+    By partial fractions, S = A Omega_c^2 / (Omega_c^2 - Omega_r^2) [1 / (Omega^2 + Omega_r^2) -
+    1 / (Omega^2 + Omega_c^2)], whose primitive is that factor times atan(Omega / Omega_r) / Omega_r -
+    atan(Omega / Omega_c) / Omega_c. Differences of arctangents are taken as one arctangent,
+    atan(b / r) - atan(a / r) = atan(r (b - a) / (r^2 + a b)) for a, b >= 0, so a narrow cell keeps its
+    digits.
+    """
+    if level not in ("low", "high"):
+        raise ValueError(f"level must be 'low' or 'high', got {level!r}")
+    c = ORE_B176_ALIGNMENT
+    amp, wc, wr = c[f"A_{level}"], c["omega_c"], c["omega_r"]
+    lo, hi = np.asarray(omega_a, dtype=float), np.asarray(omega_b, dtype=float)
+    if np.any(lo < 0) or np.any(hi < 0):
+        raise ValueError("omega_a and omega_b must be >= 0")
+
+    def d_atan(r):
+        return np.arctan(r * (hi - lo) / (r * r + lo * hi)) / r
+
+    return amp * wc * wc / (wc * wc - wr * wr) * (d_atan(wr) - d_atan(wc))
 
 
 def alignment_limit_mm(quality: str, speed_kmh: float, table: dict | None = None) -> float:
@@ -305,7 +332,10 @@ class RandomIrregularity(Irregularity):
         self.omega = m * d_omega
         self.d_omega = d_omega
         self.period_m = 2.0 * math.pi / d_omega
-        self.amplitude = np.sqrt(2.0 * ore_b176_alignment_psd(self.omega, level) * d_omega)
+        edges = (m[:, np.newaxis] + np.array([-0.5, 0.5])) * d_omega
+        edges = np.clip(edges, omega_lo, omega_hi)
+        edges[0, 0], edges[-1, 1] = omega_lo, omega_hi
+        self.amplitude = np.sqrt(2.0 * np.maximum(ore_b176_alignment_integral(edges[:, 0], edges[:, 1], level), 0.0))
         self.phase = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, n_components)
 
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2

@@ -1,0 +1,179 @@
+"""Exact stationary response to the random track (analysis.stochastic) and ensemble statistics.
+
+The reference is the time domain: realisations of the same track generator with ``"scaling":
+"spectrum"`` are samples of the PSD the spectral method integrates, so the mean of their RMS values must
+approach the spectral RMS (the issue's check: five linear runs at 160 km/h on QN1 over 4500 m within 10 %).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from raildyn_core import ensemble
+from raildyn_core.analysis.frequency_response import steady_state, steady_states
+from raildyn_core.analysis.modes import linear_system
+from raildyn_core.analysis.stochastic import stochastic
+from raildyn_core.errors import SimulationError
+from raildyn_core.scenario import Scenario
+from raildyn_core.simulate import simulate
+from raildyn_core.track import random as rt
+
+POINTS = ("centre", "front", "rear")
+BASE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length_m": 4500, "scaling": "spectrum"},
+        "models": ["linear"], "sample_rate_hz": 200}
+
+
+def _with(base: dict, **track) -> dict:
+    return {**base, "track": {**base["track"], **track}}
+
+
+@pytest.fixture(scope="module")
+def five_runs():
+    """Five linear runs, seeds 0-4, of the issue's case; what each reports and its time series."""
+    out = []
+    for seed in range(5):
+        sim = simulate(Scenario.model_validate(_with(BASE, seed=seed)))
+        out.append((sim.result.models["linear"], sim.timeseries["linear"]))
+    return out
+
+
+def test_spectral_rms_matches_the_mean_of_five_time_domain_runs(five_runs):
+    sp = stochastic(BASE)
+    for p in POINTS:
+        mean = np.mean([m.acceleration[p].rms for m, _ in five_runs])
+        assert abs(sp["acceleration_rms"][p] / mean - 1) < 0.10, (p, sp["acceleration_rms"][p], mean)
+    # creepage magnitude RMS per contact: sqrt(E[nu_x^2] + E[nu_y^2]) against the series' RMS
+    creep = np.mean([np.sqrt(np.mean(ts.creepage ** 2, axis=1)) for _, ts in five_runs], axis=0)
+    np.testing.assert_allclose(sp["creepage_rms"], creep, rtol=0.10)
+    disp = np.mean([np.sqrt(np.mean(ts.y_rel_mm ** 2, axis=1)) for _, ts in five_runs], axis=0)
+    np.testing.assert_allclose(sp["displacement_rms_mm"], disp, rtol=0.10)
+    # Sperling's "energy" rule is a mean square, so its expectation is the spectral one
+    for p in POINTS:
+        wz = np.mean([m.comfort[p]["sperling_wz"] if isinstance(m.comfort[p], dict) else m.comfort[p].sperling_wz
+                      for m, _ in five_runs])
+        assert abs(sp["comfort"][p]["sperling_wz"] / wz - 1) < 0.05
+
+
+def test_rice_estimate_is_conservative_against_counted_crossings(five_runs):
+    # a level the runs cross often enough to count: about 2.5 creepage RMS of the outer contacts
+    level = 7e-4
+    sp = stochastic({**BASE, "creepage_limit": level})
+    predicted = np.array(sp["validity"]["per_contact_expected_exceedances"])
+    counted = np.mean([np.sum((ts.creepage[:, 1:] > level) & (ts.creepage[:, :-1] <= level), axis=1)
+                       for _, ts in five_runs], axis=0)
+    assert np.all(counted > 0)
+    # a Gaussian of the magnitude's whole mean square over-predicts the magnitude's crossings, within x3
+    assert np.all(predicted >= counted) and np.all(predicted <= 3 * counted)
+    p = sp["validity"]["exceedance_probability"]
+    assert math.isclose(p, 1 - math.exp(-predicted.sum()), rel_tol=1e-12)
+    # the probability falls with the limit and vanishes far out in the tail
+    probs = [stochastic({**BASE, "creepage_limit": a})["validity"]["exceedance_probability"]
+             for a in (5e-4, 1e-3, 2e-3)]
+    assert probs[0] >= probs[1] >= probs[2] and probs[2] < 1e-6
+
+
+def test_psd_integrates_to_the_variance_and_marks_the_carbody_modes():
+    sp = stochastic(BASE)
+    f = np.array(sp["psd"]["frequency_hz"])
+    for p in POINTS:
+        var = np.trapezoid(sp["psd"]["psd"][p], f)
+        assert abs(math.sqrt(var) / sp["acceleration_rms"][p] - 1) < 0.01
+    freqs = [m["frequency_hz"] for m in sp["modes"]]
+    # the paper's carbody modes at 0.46, 0.78 and 1.21 Hz lie in the 3-150 m band at 160 km/h
+    for published in (0.46, 0.78, 1.21):
+        assert min(abs(x - published) for x in freqs) < 0.03
+
+
+def test_response_scales_with_the_spectrum_level_and_the_paper_factor():
+    low, high = stochastic(BASE), stochastic(_with(BASE, quality="QN2"))
+    ratio = math.sqrt(rt.ORE_B176_ALIGNMENT["A_high"] / rt.ORE_B176_ALIGNMENT["A_low"])
+    for p in POINTS:
+        assert math.isclose(high["acceleration_rms"][p] / low["acceleration_rms"][p], ratio, rel_tol=1e-9)
+    paper = stochastic(_with(BASE, scaling="paper"))
+    k = paper["track"]["K"]
+    assert math.isclose(paper["acceleration_rms"]["front"], k * low["acceleration_rms"]["front"], rel_tol=1e-9)
+    # Monte Carlo of eq. (61) and the Gaussian extreme-value estimate agree
+    assert abs(paper["track"]["K_gaussian_extreme"] / k - 1) < 0.05
+    # the uic518 table doubles zeta_adm at 160 km/h (6 mm against 4), and so K
+    uic = stochastic(_with(BASE, scaling="paper", amplitude_table="uic518"))
+    assert math.isclose(uic["track"]["K"] / k, 1.5, rel_tol=1e-9)
+
+
+def test_paper_scaling_k_against_the_mean_square_of_seeded_runs(five_runs):
+    # with "paper" scaling each run is rescaled by its own K; the spectral value uses sqrt(E[K^2])
+    sp = stochastic(_with(BASE, scaling="paper"))
+    ks = [rt.from_spec(Scenario.model_validate(_with(BASE, scaling="paper", seed=s)).track, 160 / 3.6, 4500).K
+          for s in range(5)]
+    assert abs(math.sqrt(np.mean(np.square(ks))) / sp["track"]["K"] - 1) < 0.10
+
+
+def test_wider_band_adds_variance():
+    narrow = stochastic(BASE)
+    wide = stochastic(_with(BASE, wavelength_band_m=[2, 300]))
+    assert wide["track"]["zeta_rms_mm"] > narrow["track"]["zeta_rms_mm"]
+    for p in POINTS:
+        assert wide["acceleration_rms"][p] > narrow["acceleration_rms"][p]
+
+
+def test_vectorised_steady_states_equal_the_one_frequency_solve():
+    P, A, B = linear_system(160.0)
+    w = 2 * np.pi * np.array([0.3, 0.46, 1.0, 5.0, 14.0])
+    x, u = steady_states(P, A, B, w, amplitude_m=1e-3)
+    for k, wk in enumerate(w):
+        x1, u1 = steady_state(P, A, B, wk)
+        np.testing.assert_allclose(x[:, k], x1, rtol=1e-9, atol=1e-12 * np.abs(x1).max())
+        np.testing.assert_allclose(u[:, k], u1, rtol=1e-12)
+
+
+def test_refusals_name_the_reason():
+    with pytest.raises(ValueError, match="random track"):
+        stochastic({"speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 1, "wavelength_m": 30}})
+    with pytest.raises(SimulationError, match="unstable"):
+        stochastic({**BASE, "speed_kmh": 300})
+
+
+def test_summary_intervals():
+    v = [1.0, 2.0, 3.0, 4.0, 5.0]
+    s = ensemble.summary(v)
+    assert s["n"] == 5 and s["mean"] == 3.0 and math.isclose(s["sd"], math.sqrt(2.5))
+    half = 2.7764451051977987 * math.sqrt(2.5) / math.sqrt(5)  # t_{0.975, 4}
+    np.testing.assert_allclose(s["ci95_mean"], [3 - half, 3 + half], rtol=1e-12)
+    np.testing.assert_allclose(s["p2_5_p97_5"], [1.1, 4.9], rtol=1e-12)
+    assert ensemble.summary([]) == {"n": 0, "mean": None, "sd": None, "ci95_mean": None, "p2_5_p97_5": None}
+    # the t-interval covers the mean about 95 % of the time (normal samples of 20)
+    rng = np.random.default_rng(1)
+    hits = 0
+    for _ in range(400):
+        lo, hi = ensemble.summary(rng.normal(1.0, 0.3, 20))["ci95_mean"]
+        hits += lo <= 1.0 <= hi
+    assert abs(hits / 400 - 0.95) < 3 * math.sqrt(0.95 * 0.05 / 400)
+    assert sps.t.ppf(0.975, 4) == pytest.approx(2.7764451051977987)
+
+
+def test_ensemble_groups_only_seeds_of_one_scenario():
+    a = {"speed_kmh": 100, "track": {"type": "random", "quality": "QN1", "seed": 1}}
+    b = {"speed_kmh": 100, "track": {"type": "random", "quality": "QN1", "seed": 2}}
+    c = {"speed_kmh": 120, "track": {"type": "random", "quality": "QN1", "seed": 1}}
+    res = {"models": {"linear": {"acceleration": {"front": {"rms": 1.0}}}}}
+    res2 = {"models": {"linear": {"acceleration": {"front": {"rms": 3.0}}}}}
+    groups = ensemble.ensembles([(a, res), (c, res), (b, res2), (None, None)], spectral=False)
+    assert len(groups) == 1 and groups[0]["seeds"] == [1, 2]
+    assert groups[0]["models"]["linear"]["acceleration_rms.front"]["mean"] == 2.0
+
+
+def test_ensemble_spec_expands_seeds_and_refuses_bad_requests():
+    spec = ensemble.EnsembleSpec.model_validate({"scenario": {**BASE}, "n_seeds": 3, "first_seed": 7})
+    assert [s.track.seed for s in spec.scenarios()] == [7, 8, 9]
+    spec = ensemble.EnsembleSpec.model_validate({"scenario": {**BASE}, "seeds": [4, 2]})
+    assert [s.track.seed for s in spec.scenarios()] == [4, 2]
+    for bad, msg in (({"n_seeds": 3, "seeds": [1, 2]}, "exactly one"), ({"seeds": [1, 1]}, "once"),
+                     ({"n_seeds": 1}, "greater than or equal")):
+        with pytest.raises(ValueError, match=msg):
+            ensemble.EnsembleSpec.model_validate({"scenario": {**BASE}, **bad})
+    with pytest.raises(ValueError, match="random track"):
+        ensemble.EnsembleSpec.model_validate({"scenario": {"speed_kmh": 100, "track": {
+            "type": "isolated", "amplitude_mm": 1}}, "n_seeds": 3})
