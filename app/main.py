@@ -14,7 +14,9 @@ from starlette.concurrency import run_in_threadpool
 import raildyn_core
 from app import openapi, problems
 from app.api.main import api_router
+from app.api.routes.health import health_client
 from app.core.config import Settings, get_settings
+from app.limits import BodyLimit
 from app.storage import Storage
 from app.tasks import TaskQueue
 
@@ -59,16 +61,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             sweeper.cancel()
             app.state.redis.close()
+            app.state.health_redis.close()
 
     app = FastAPI(title="raildyn", version=raildyn_core.__version__, description=DESCRIPTION,
                   openapi_tags=TAGS, lifespan=lifespan)
     # the client connects lazily: the app starts (and answers 503) while Redis is down
-    redis = Redis.from_url(settings.redis_url, socket_connect_timeout=2, socket_timeout=30,
-                           health_check_interval=30)
+    # socket timeout: a hung Redis costs a request redis_timeout_s (then 503), not 30 s
+    redis = Redis.from_url(settings.redis_url, socket_connect_timeout=min(2.0, settings.redis_timeout_s),
+                           socket_timeout=settings.redis_timeout_s, health_check_interval=30)
     app.state.settings = settings
     app.state.redis = redis
+    app.state.health_redis = health_client(settings)
     app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix), settings)
     problems.install(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     openapi.install(app)
     app.include_router(api_router)
     return app

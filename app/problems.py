@@ -18,7 +18,6 @@ from pydantic import BaseModel, Field
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.routing import Match
 
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.scenario import LIMIT_EXCEEDED
@@ -51,9 +50,15 @@ class Problem(BaseModel):
 class ProblemError(Exception):
     """Raise from a route to answer a problem: ``raise ProblemError(409, "not finished yet")``."""
 
-    def __init__(self, status: int, detail: str, errors: list[FieldError] | None = None) -> None:
+    def __init__(self, status: int, detail: str, errors: list[FieldError] | None = None,
+                 headers: dict[str, str] | None = None) -> None:
         super().__init__(detail)
-        self.status, self.detail, self.errors = status, detail, errors
+        self.status, self.detail, self.errors, self.headers = status, detail, errors, headers
+
+
+def unprocessable(field: str, message: str, type_: str = "value_error") -> ProblemError:
+    """A 422 naming one field: ``raise unprocessable("step_s", "below ...")``."""
+    return ProblemError(422, f"{field}: {message}", [FieldError(field=field, message=message, type=type_)])
 
 
 def problem_response(request: Request, status: int, detail: str, errors: list[FieldError] | None = None,
@@ -102,6 +107,9 @@ def field_errors(errors: list[dict[str, Any]]) -> list[FieldError]:
         loc = [x for i, x in enumerate(loc) if not (i and loc[i - 1] == "track" and x in _TRACK_TAGS)]
         msg = str(e.get("msg", "invalid"))
         msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        inner = (e.get("ctx") or {}).get("field")  # a validator naming a field below its own location
+        if inner:
+            loc = [x for x in loc if x != "body"] + str(inner).split(".")
         out.append(FieldError(field=".".join(loc) or "body", message=msg, type=str(e.get("type", ""))))
     return out
 
@@ -111,11 +119,38 @@ def _summary(errors: list[FieldError]) -> str:
     return head + (f"; and {len(errors) - 5} more" if len(errors) > 5 else "")
 
 
+def _json_position(error: dict[str, Any], doc: Any) -> str:
+    """'malformed JSON at line L, column C (character N): reason' from FastAPI's json_invalid error."""
+    loc = error.get("loc", ())
+    pos = loc[-1] if loc and isinstance(loc[-1], int) else None
+    reason = (error.get("ctx") or {}).get("error", "invalid JSON")
+    if pos is None:
+        return f"malformed JSON: {reason}"
+    where = f"character {pos}"
+    if isinstance(doc, str | bytes):
+        text = doc if isinstance(doc, str) else doc.decode("utf-8", "replace")
+        line = text.count("\n", 0, pos) + 1
+        col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+        where = f"line {line}, column {col} ({where})"
+    return f"malformed JSON at {where}: {reason}"
+
+
+def _leaf_routes(routes: list[Any]) -> list[Any]:
+    """The endpoint routes under ``routes``: FastAPI keeps included routers as nodes of their own."""
+    out = []
+    for r in routes:
+        inner = getattr(r, "original_router", None)
+        out += _leaf_routes(inner.routes) if inner is not None else [r]
+    return out
+
+
 def _allowed_methods(request: Request) -> set[str]:
+    """Every method some route answers at this path (the routers are included without extra prefixes)."""
+    path = request.scope.get("path", "")
     methods: set[str] = set()
-    for route in request.app.router.routes:
-        match, _ = route.matches(request.scope)
-        if match != Match.NONE:
+    for route in _leaf_routes(request.app.router.routes):
+        regex = getattr(route, "path_regex", None)
+        if regex is not None and regex.match(path):
             methods |= set(getattr(route, "methods", None) or ())
     return methods
 
@@ -125,13 +160,16 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = field_errors(list(exc.errors()))
+        raw = list(exc.errors())
+        if raw and raw[0].get("type") == "json_invalid":  # not JSON at all: a 400 with where it broke
+            return problem_response(request, 400, _json_position(raw[0], exc.body))
+        errors = field_errors(raw)
         too_large = bool(errors) and all(e.type == LIMIT_EXCEEDED for e in errors)
         return problem_response(request, 413 if too_large else 422, _summary(errors), errors)
 
     @app.exception_handler(ProblemError)
     async def _problem(request: Request, exc: ProblemError) -> JSONResponse:
-        return problem_response(request, exc.status, exc.detail, exc.errors)
+        return problem_response(request, exc.status, exc.detail, exc.errors, exc.headers)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:

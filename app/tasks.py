@@ -5,9 +5,10 @@ them, and ``TaskQueue.reconcile`` repairs each so an accepted task always ends f
 
 - the RQ job is gone (Redis lost it, or the API stopped between storing and enqueueing): a new job is
   enqueued;
-- the job is ``started`` but neither it nor RQ has shown a sign of life for ``lost_after_s`` (worker and
-  work horse killed together, machine lost): a new job is enqueued; the old one, should it ever run
-  again, finds itself superseded and does nothing;
+- the job is ``started`` but RQ's job heartbeat (``last_heartbeat``, written by the worker process every
+  monitoring interval while its work horse runs) has been silent for ``lost_after_s`` (worker and work
+  horse killed together, machine lost, worker cut off from Redis): a new job is enqueued; the old one,
+  should it ever run again, finds itself superseded and does nothing;
 - the job failed in RQ (its work horse died more often than ``job_retries``; RQ retries those itself):
   the record is failed with RQ's reason.
 
@@ -31,6 +32,7 @@ from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
 from .core.config import Settings
+from .quota import Quota, current_owner
 from .storage import NewTask, Record, Storage, job_id_for
 
 if TYPE_CHECKING:
@@ -60,7 +62,11 @@ def domain_timeout_s(request, settings: Settings) -> int:
 
 
 def scenario_task(scenario: Scenario, queue: str, settings: Settings) -> NewTask:
-    """The task of one validated scenario; its id is the scenario's fingerprint."""
+    """The task of one validated scenario; its id is the scenario's fingerprint. Refuses (422) what cannot
+    run within the service's limits (``app.admission``)."""
+    from .admission import check_scenario
+
+    check_scenario(scenario, settings)
     return NewTask(kind="scenario", id=scenario.fingerprint(), request=scenario.canonical_json(), queue=queue,
                    timeout_s=scenario_timeout_s(scenario, settings))
 
@@ -72,6 +78,8 @@ class TaskQueue:
         self.store = store
         self.settings = settings
         self.redis = store.redis
+        self.quota = Quota(self.redis, settings.key_prefix, settings.max_queued_per_key,
+                           settings.queue_full_retry_after_s)
 
     def submit(self, tasks: list[NewTask]) -> list[bool]:
         """Store each task (if new) and enqueue its first job; True where the task is new.
@@ -79,7 +87,13 @@ class TaskQueue:
         The record is written first, so a crash in between leaves a record without a job, which
         ``reconcile`` re-enqueues; never a job without a record.
         """
+        owner = current_owner.get()  # the API key of the request (app.quota); None: no cap
+        members = [f"{t.kind}:{t.id}" for t in tasks]
+        if owner is not None:
+            self.quota.check(owner, members)
         created = self.store.create(tasks)
+        if owner is not None:
+            self.quota.record(owner, members)
         self._enqueue([(t.kind, t.id, job_id_for(t.kind, t.id, 1), t.queue, t.timeout_s)
                        for t, new in zip(tasks, created, strict=True) if new])
         return created
@@ -113,11 +127,11 @@ class TaskQueue:
             return records
         pipe = self.redis.pipeline(transaction=False)
         for r in live:
-            pipe.hmget(Job.key_for(r.job_id), "status", "started_at")
+            pipe.hmget(Job.key_for(r.job_id), "status", "started_at", "last_heartbeat")
         now = time.time()
         changed = set()
-        for rec, (job_status, job_started) in zip(live, pipe.execute(), strict=True):
-            if self._recover(rec, job_status, job_started, now):
+        for rec, (job_status, job_started, job_beat) in zip(live, pipe.execute(), strict=True):
+            if self._recover(rec, job_status, job_beat or job_started, now):
                 changed.add(rec.member)
         if not changed:
             return records
@@ -141,7 +155,7 @@ class TaskQueue:
             log.warning("sweep repaired %d lost task(s)", repaired)
         return repaired
 
-    def _recover(self, rec: Record, job_status: bytes | None, job_started: bytes | None, now: float) -> bool:
+    def _recover(self, rec: Record, job_status: bytes | None, job_beat: bytes | None, now: float) -> bool:
         """Act on one unfinished record given its job's RQ status; True if the record changed."""
         if now - rec.enqueued_at < self.settings.enqueue_grace_s:
             return False
@@ -154,8 +168,9 @@ class TaskQueue:
         elif status == JobStatus.FINISHED:
             lost = "its job ended without storing a result"
         elif status == JobStatus.STARTED:
-            started = utcparse(job_started.decode()).timestamp() if job_started else 0.0
-            silent_s = now - max(rec.heartbeat_at or 0.0, started, rec.enqueued_at)
+            # RQ's own job heartbeat (written by the worker process while the work horse runs)
+            beat = utcparse(job_beat.decode()).timestamp() if job_beat else 0.0
+            silent_s = now - max(rec.heartbeat_at or 0.0, beat, rec.enqueued_at)
             if silent_s <= self.settings.lost_after_s:
                 return False
             lost = f"its worker gave no sign of life for {silent_s:.0f} s"

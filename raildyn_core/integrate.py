@@ -19,6 +19,9 @@ from .errors import SimulationError
 from .models.nonlinear import N_AUX, rhs
 from .models.params import K_YR, M_W, N_Q, N_STATE, SIGMA
 
+#: A user step below this fraction of the automatic one is refused: it buys no accuracy the RK4 error
+#: (h^4) would show, and at 1e-6 s it turned a 60 s run into minutes and gigabytes.
+MIN_STEP_FRACTION = 0.01
 SAFETY = 0.6  # fraction of the RK4 stability limit: margin for creep slopes raised by load transfer
 RUNAWAY_M = 0.05  # |y_w - zeta| beyond 50 mm (four times the half clearance): the run has diverged
 DIVERGED = 10
@@ -52,6 +55,10 @@ def choose_step(A: np.ndarray, P: np.ndarray, dt_out: float, step_s: float | Non
         if step_s > h_max:
             raise SimulationError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "
                                   f"{h_max:.3g} s at this speed; use a smaller step or omit step_s")
+        if step_s < MIN_STEP_FRACTION * SAFETY * h_max:
+            raise SimulationError(f"step_s = {step_s:.3g} s is below {MIN_STEP_FRACTION:g} x the automatic step "
+                                  f"{SAFETY * h_max:.3g} s at this speed ({MIN_STEP_FRACTION * SAFETY * h_max:.3g} s): "
+                                  "a smaller step adds no accuracy; use a larger step or omit step_s")
         h_target = step_s
     else:
         h_target = SAFETY * h_max
@@ -75,7 +82,7 @@ def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads):
         loads[2 * j + 1, k] = aux[j, 6]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # nogil: a worker's heartbeat and monitor threads run during a chunk
 def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, state, loads):
     """Integrate n_out samples of n_sub RK4 steps; inputs Z* have shape (4, 2 n_sub n_out + 1) at
     half steps. Fills the output arrays at each sample start (acc: the carbody accelerations
@@ -142,7 +149,7 @@ def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarr
     return Phi, Gam1 - Gam2, Gam2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def linear_run(x, Phi, W, n_sub, n_out, X):
     """March x+ = Phi x + W[:, i]; W (n, n_sub n_out) holds the input part of each step, formed by
     one matrix product outside the loop. X[:, s] = state at sample s."""

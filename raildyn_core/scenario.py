@@ -10,7 +10,7 @@ import hashlib
 import json
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 #: Speeds above this are refused: the explicit step needed by the stiff creep modes and the
@@ -19,6 +19,14 @@ MAX_SPEED_KMH = 400.0
 #: Speeds below this are refused: creepages divide by V and the creep damping, which grows as 1/V,
 #: would force an explicit step far below a microsecond near standstill.
 MIN_SPEED_KMH = 5.0
+#: Sample rates at or below this are refused: the EN 12299 weighting filters (Wd, Wb) reach 8 Hz, and the
+#: Nyquist frequency of the output must lie above their band for comfort values to mean anything.
+MIN_SAMPLE_RATE_HZ = 8.0
+#: Largest harmonic excitation frequency V / Lambda, Hz (as frequency_hz): beyond it the track input
+#: is finer than any wheel-rail contact patch resolves and the time step would have to follow it.
+MAX_HARMONIC_FREQUENCY_HZ = 100.0
+#: Longest harmonic wavelength, m (as wavelength_m).
+MAX_WAVELENGTH_M = 10_000.0
 #: Largest number of stored samples of one time series (duration x sample rate), per model.
 MAX_SAMPLES = 2_000_000
 #: Largest measured-track sample count accepted.
@@ -35,8 +43,9 @@ def limit_error(message: str) -> PydanticCustomError:
 
 
 class _Request(BaseModel):
-    # strict: a JSON true is not 1.0 and "100" is not a speed; integers still count as floats
-    model_config = ConfigDict(extra="forbid", strict=True)
+    # strict: a JSON true is not 1.0 and "100" is not a speed; integers still count as floats.
+    # allow_inf_nan=False: NaN and infinities are refused at the field instead of failing a run later
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class HarmonicTrack(_Request):
@@ -85,7 +94,8 @@ class MeasuredTrack(_Request):
 
     type: Literal["measured"]
     x_m: list[float] = Field(min_length=4, description="abscissae along the track, m, strictly increasing")
-    zeta_mm: list[float] = Field(min_length=4, description="lateral alignment at x_m, mm")
+    zeta_mm: list[Annotated[float, Field(ge=-100, le=100)]] = Field(
+        min_length=4, description="lateral alignment at x_m, mm (|zeta| <= 100 mm, as amplitude_mm)")
 
     scaling: Literal["paper", "spectrum"] = Field(
         default="paper", description="'paper': eq. (61), max |zeta| = zeta_adm; 'spectrum': the ORE B176 "
@@ -131,7 +141,8 @@ class Scenario(_Request):
                                       description="parameter overrides by symbol, SI units")
     duration_s: float | None = Field(default=None, gt=0, le=3600,
                                      description="simulated time, s (default from the track)")
-    sample_rate_hz: float = Field(default=200.0, gt=0, le=5000, description="output sample rate, Hz")
+    sample_rate_hz: float = Field(default=200.0, gt=MIN_SAMPLE_RATE_HZ, le=5000,
+                                  description="output sample rate, Hz (above 8 Hz: the comfort filters)")
     creepage_limit: float = Field(default=0.0015, gt=0, le=1, description="validity limit of creepage")
     step_s: float | None = Field(default=None, gt=0, le=0.01, description="integration step override, s")
     evaluation_start_s: float | None = Field(
@@ -152,6 +163,26 @@ class Scenario(_Request):
 
         validate_overrides(v)
         return v
+
+    @field_validator("track")
+    @classmethod
+    def _harmonic_at_speed(cls, t: Track, info: ValidationInfo) -> Track:
+        # each bound holds on its own field; here the one derived from it at this speed. ctx "field" names
+        # the offending field inside the track (the API reports track.wavelength_m)
+        v_kmh = info.data.get("speed_kmh")
+        if not isinstance(t, HarmonicTrack) or v_kmh is None:
+            return t
+        v = v_kmh / 3.6
+        if t.wavelength_m is not None and v / t.wavelength_m > MAX_HARMONIC_FREQUENCY_HZ:
+            raise PydanticCustomError(
+                "harmonic_range", f"wavelength_m = {t.wavelength_m:g} m gives V / Lambda = {v / t.wavelength_m:.3g} "
+                f"Hz at {v_kmh:g} km/h, above {MAX_HARMONIC_FREQUENCY_HZ:g} Hz", {"field": "wavelength_m"})
+        if t.frequency_hz is not None and v / t.frequency_hz > MAX_WAVELENGTH_M:
+            raise PydanticCustomError(
+                "harmonic_range", f"frequency_hz = {t.frequency_hz:g} Hz gives Lambda = V / f = "
+                f"{v / t.frequency_hz:.3g} m at {v_kmh:g} km/h, above {MAX_WAVELENGTH_M:g} m",
+                {"field": "frequency_hz"})
+        return t
 
     @model_validator(mode="after")
     def _sample_budget(self) -> Scenario:

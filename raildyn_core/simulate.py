@@ -9,6 +9,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -36,6 +37,14 @@ from .vehicle import DEFAULT_VEHICLE, contact_constants, derived_dict
 LINEAR_MAX_STEP_S = 5.0e-3  # exact discretisation; the step only limits the first-order hold of the
 # track input: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms
 CHUNK_SAMPLES = 2000  # output samples integrated per call of the compiled loop (bounds memory)
+#: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
+#: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
+CHUNK_STEPS = 50_000
+#: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's
+#: rates, measured about 100k (RK4) and 650k (exact step) per s on one core of the development machine.
+RK4_STEPS_PER_S = 40_000.0
+LINEAR_STEPS_PER_S = 200_000.0
+POST_S_PER_SAMPLE = 2.0e-5  # summaries, comfort filters and PSD per output sample and model, s
 
 Progress = Callable[[float], None]
 
@@ -158,6 +167,11 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
     return ts, h
 
 
+def chunk_samples(n_sub: int) -> int:
+    """Output samples per call of a compiled loop: CHUNK_SAMPLES, fewer when each takes many steps."""
+    return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
+
+
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s)
     minv = 1.0 / mass_diagonal(setup.P)
@@ -168,8 +182,9 @@ def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeS
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
-    for s0 in range(0, n, CHUNK_SAMPLES):
-        m = min(CHUNK_SAMPLES, n - s0)
+    chunk = chunk_samples(n_sub)
+    for s0 in range(0, n, chunk):
+        m = min(chunk, n - s0)
         t = (s0 + np.arange(2 * m * n_sub + 1) / (2 * n_sub)) * dt
         Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(setup, t))
         sl = slice(s0, s0 + m)
@@ -228,8 +243,67 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
     return Simulation(result=result, timeseries=series)
 
 
+def linear_step(dt_out: float) -> tuple[float, int]:
+    """(h, substeps per output sample) of the linear model's exact discretisation."""
+    n_sub = max(1, math.ceil(dt_out / LINEAR_MAX_STEP_S - 1e-9))
+    return dt_out / n_sub, n_sub
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """What a scenario costs before it runs: output samples and integration steps per model."""
+
+    samples: int
+    steps: dict[str, int]
+
+    @property
+    def total_steps(self) -> int:
+        return sum(self.steps.values())
+
+    def wall_time_s(self) -> float:
+        """A generous wall-time estimate on one loaded core, s (job time-outs)."""
+        rate = {"linear": LINEAR_STEPS_PER_S, "nonlinear": RK4_STEPS_PER_S}
+        return 5.0 + sum(n / rate[m] + POST_S_PER_SAMPLE * self.samples for m, n in self.steps.items())
+
+
+def estimate_work(scenario: Scenario) -> WorkEstimate:
+    """Samples and integration steps of each model of ``scenario``, from the steps ``simulate`` will choose.
+
+    Raises SimulationError for a ``step_s`` the non-linear run would refuse. Costs one eigenvalue problem
+    of the linear model (milliseconds); builds no track.
+    """
+    dt_out = 1.0 / scenario.sample_rate_hz
+    n_out = int(math.floor(scenario.resolved_duration_s() / dt_out + 1e-9)) + 1
+    steps = {}
+    for name in ("linear", "nonlinear") if scenario.models == ["auto"] else scenario.models:  # auto: at most both
+        if name == "nonlinear":
+            A, P = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())))
+            n_sub = choose_step(A, P, dt_out, scenario.step_s)[1]
+        else:
+            n_sub = linear_step(dt_out)[1]
+        steps[name] = n_out * n_sub
+    return WorkEstimate(samples=n_out, steps=steps)
+
+
+@lru_cache(maxsize=1024)
+def _linear_system(speed_kmh: float, vehicle: tuple[tuple[str, float], ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(A, P) of the linear model at a speed (cached: a batch sweep repeats a few speeds many times)."""
+    v = DEFAULT_VEHICLE.with_overrides(dict(vehicle))
+    P = pack(v, speed_kmh / 3.6, contact_constants(v))
+    A = linear.state_space(P)[0]
+    A.setflags(write=False)
+    return A, P
+
+
+def linear_unstable(scenario: Scenario) -> bool:
+    """True when the linear model grows without bound at the scenario's speed (above the critical speed)."""
+    A, _ = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())))
+    return bool(np.linalg.eigvals(A).real.max() > 0)
+
+
 def estimate_wall_time_s(scenario: Scenario) -> float:
-    """A generous estimate of a run's wall time (for job timeouts), s."""
-    d = scenario.resolved_duration_s()
-    per_model = {"linear": d / 500.0, "nonlinear": d / 50.0 * max(1.0, 100.0 / scenario.speed_kmh)}
-    return 5.0 + sum(per_model[m] for m in scenario.models)
+    """A generous estimate of a run's wall time (for job timeouts), s, from its integration steps."""
+    try:
+        return estimate_work(scenario).wall_time_s()
+    except SimulationError:  # refused by the run itself within milliseconds
+        return 5.0

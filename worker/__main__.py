@@ -1,17 +1,34 @@
-"""``python -m worker [--burst]``: one RQ worker on the service's queues, core warmed up before forking."""
+"""``python -m worker [--burst]``: one RQ worker on the service's queues, core warmed up before forking.
+
+The worker outlives Redis: started before Redis, it waits for it; when Redis goes away or hangs under it
+(RQ's work loop then quits), it reconnects with exponential back-off and serves again as a new RQ worker.
+A job cut short by the outage is retried by RQ or, once silent for ``lost_after_s``, re-enqueued by the
+API's sweep.
+
+Liveness is RQ's own: the worker process beats every ``job_monitoring_interval`` while its work horse
+runs (the job's ``last_heartbeat``) and every ``worker_ttl - 15`` s while idle.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import random
+import signal
 import sys
 import time
 
 from redis import Redis
+from redis.backoff import ExponentialBackoff
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import RedisError
+from redis.exceptions import TimeoutError as RedisTimeoutError
+from redis.retry import Retry
 from rq import Worker
 from rq.serializers import JSONSerializer
 
-from app.core.config import get_settings
+from app.core.config import Settings, get_settings
 from app.tasks import make_queue
 
 log = logging.getLogger("worker")
@@ -31,9 +48,42 @@ def warm_up() -> None:
     log.info("core warmed up in %.1f s", time.perf_counter() - t0)
 
 
+def connect(url: str, settings: Settings) -> Redis:
+    """A connection that fails fast (RQ raises its socket timeout above its blocking dequeue)."""
+    # one quick retry only: redis-py's default (3, up to 10 s apart) would keep a worker on a hung Redis
+    # for minutes before RQ's loop sees the error and this module reconnects
+    return Redis.from_url(url, socket_connect_timeout=5, socket_keepalive=True, health_check_interval=10,
+                          retry=Retry(ExponentialBackoff(cap=2.0, base=0.2), 1))
+
+
+def monitoring_interval_s(settings: Settings) -> int:
+    """RQ's job monitoring interval: whole seconds (RQ arms it with signal.alarm), at least 1."""
+    return max(1, math.ceil(settings.heartbeat_interval_s))
+
+
+class Backoff:
+    """Exponential back-off with jitter, 0.5 s doubling up to ``cap_s``; ``reset`` after a success."""
+
+    def __init__(self, cap_s: float) -> None:
+        self.cap_s, self.delay = cap_s, 0.5
+
+    def wait(self) -> float:
+        d = min(self.cap_s, self.delay) * random.uniform(0.8, 1.2)
+        time.sleep(d)
+        self.delay = min(self.cap_s, self.delay * 2)
+        return d
+
+    def reset(self) -> None:
+        self.delay = 0.5
+
+
+class _Stop(Exception):
+    pass
+
+
 def main(argv: list[str] | None = None) -> int:
     settings = get_settings()
-    p = argparse.ArgumentParser(prog="python -m worker", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m worker", description=__doc__.split("\n\n")[0])
     p.add_argument("--burst", action="store_true", help="exit when the queues are empty")
     p.add_argument("--url", default=settings.redis_url, help="Redis URL (default: RAILDYN_REDIS_URL)")
     p.add_argument("--queues", nargs="+", default=[settings.queue, settings.batch_queue],
@@ -46,11 +96,53 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if not args.no_warmup:
         warm_up()
-    conn = Redis.from_url(args.url)
-    worker = Worker([make_queue(conn, q) for q in args.queues], connection=conn, name=args.name,
-                    serializer=JSONSerializer)
-    worker.work(burst=args.burst, logging_level=args.log_level)
-    return 0
+
+    # SIGTERM/SIGINT while waiting for Redis end the process; inside work() RQ installs its own handlers
+    def _stop(signum, frame):
+        raise _Stop()
+
+    backoff = Backoff(settings.worker_reconnect_max_s)
+    try:
+        while True:
+            signal.signal(signal.SIGTERM, _stop)
+            signal.signal(signal.SIGINT, _stop)
+            conn = connect(args.url, settings)
+            try:
+                conn.ping()
+            except RedisError as e:
+                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", args.url, e, backoff.wait())
+                conn.close()
+                continue
+            backoff.reset()
+            worker = Worker([make_queue(conn, q) for q in args.queues], connection=conn,
+                            name=args.name, serializer=JSONSerializer, worker_ttl=settings.worker_ttl_s,
+                            job_monitoring_interval=monitoring_interval_s(settings))
+            try:
+                worker.work(burst=args.burst, logging_level=args.log_level)
+            except (RedisConnectionError, RedisTimeoutError) as e:  # at registration or teardown
+                log.warning("worker %s lost Redis: %s", worker.name, e)
+            except ValueError as e:  # RQ: "There exists an active worker named ..." (a fixed --name)
+                log.warning("worker %s cannot register yet: %s", worker.name, e)
+            finally:
+                conn.close()
+            if worker._stop_requested:  # SIGTERM/SIGINT: RQ finished (or abandoned) the job and quit
+                return 0
+            if args.burst and _reachable(args.url, settings):
+                return 0  # the queues are empty
+            # RQ's loop quit on an error (Redis gone or hung): start over as a new worker
+            log.warning("worker %s stopped serving; reconnecting in %.1f s", worker.name, backoff.wait())
+    except (_Stop, KeyboardInterrupt):
+        return 0
+
+
+def _reachable(url: str, settings: Settings) -> bool:
+    conn = connect(url, settings)
+    try:
+        return bool(conn.ping())
+    except RedisError:
+        return False
+    finally:
+        conn.close()
 
 
 if __name__ == "__main__":

@@ -5,13 +5,16 @@ short JSON-serialisable summary for RQ.
 A simulation that fails (``SimulationError``, a time-out, any exception) is stored as ``failed`` with a
 readable reason and the job itself ends normally: retrying a deterministic failure cannot help. RQ's
 retries are thus left to jobs whose work horse died or lost Redis.
+
+Liveness is not this module's business: the worker process (RQ) writes the job's ``last_heartbeat``
+every monitoring interval while the work horse runs, whatever the horse does (the compiled loops also
+release the GIL and return every ``CHUNK_STEPS`` steps, so RQ's time-out signal is acted on).
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import threading
 import time
 from types import TracebackType
 
@@ -27,7 +30,7 @@ log = logging.getLogger(__name__)
 
 
 class TaskRun:
-    """Context of one job run: claims the record, beats while running, records progress and outcome.
+    """Context of one job run: claims the record, records progress and outcome.
 
     Use as ``with TaskRun(kind, task_id) as run:``; ``run.request`` is the request JSON, or None when
     there is nothing to do (``run.outcome`` says why). Exceptions raised in the block fail the task
@@ -44,22 +47,10 @@ class TaskRun:
         self.request: str | None = None
         self.outcome = "started"
         self._last_progress = 0.0
-        self._stop = threading.Event()
-        self._beater = threading.Thread(target=self._beat_loop, name="heartbeat", daemon=True)
 
     def __enter__(self) -> TaskRun:
         self.outcome, self.request = self.store.claim(self.kind, self.task_id, self.job.id)
-        if self.request is not None:
-            self._beater.start()
         return self
-
-    def _beat_loop(self) -> None:
-        while not self._stop.wait(self.settings.heartbeat_interval_s):
-            try:
-                if not self.store.beat(self.kind, self.task_id, self.job.id):
-                    return  # deleted or superseded; the result will be refused
-            except Exception:  # a passing Redis fault must not end the run
-                log.warning("heartbeat of %s %s failed", self.kind, self.task_id, exc_info=True)
 
     def progress(self, fraction: float) -> None:
         """Progress callback for the core, throttled to one write per ``progress_interval_s``."""
@@ -77,7 +68,6 @@ class TaskRun:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> bool:
-        self._stop.set()
         if exc is None or not isinstance(exc, Exception):
             return False
         if isinstance(exc, RedisConnectionError | RedisTimeoutError):
@@ -106,8 +96,12 @@ def failure_reason(exc: BaseException, timeout_s: int | None) -> str:
     if isinstance(exc, SimulationError):
         return str(exc)
     if isinstance(exc, JobTimeoutException):
-        return f"exceeded the job timeout of {timeout_s} s"
+        return timeout_reason(timeout_s)
     return f"{type(exc).__name__}: {exc}"
+
+
+def timeout_reason(timeout_s: int | None) -> str:
+    return f"exceeded the job time-out of {timeout_s} s"
 
 
 def run_scenario(scenario_id: str) -> dict:

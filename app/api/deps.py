@@ -1,13 +1,21 @@
-"""Dependencies shared by the routes, as ``Annotated`` aliases."""
+"""Dependencies shared by the routes, as ``Annotated`` aliases, and the checks every protected route runs
+(``PROTECTED``: the API key, then the ids in the path)."""
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import re
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Request, Security
+from fastapi.params import Depends as DependsParam
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from redis import Redis
 
 from app.core.config import Settings
+from app.problems import ProblemError
+from app.quota import current_owner
 from app.storage import Storage
 from app.tasks import TaskQueue
 
@@ -34,3 +42,65 @@ def get_store(tasks: TasksDep) -> Storage:
 
 
 StoreDep = Annotated[Storage, Depends(get_store)]
+
+# ---------------------------------------------------------------- API keys
+
+#: Declared in the OpenAPI document as the bearer scheme "ApiKey": Swagger UI's Authorize button sends it.
+bearer = HTTPBearer(auto_error=False, scheme_name="ApiKey",
+                    description="One of the keys in RAILDYN_API_KEYS, sent as `Authorization: Bearer <key>`. "
+                                "Not needed when the server has no keys set (development).")
+
+#: Owner of the work submitted without authentication (no keys configured).
+ANONYMOUS = "anonymous"
+
+
+def owner_of(key: str) -> str:
+    """The name work is counted under for a key: a digest, so Redis never holds the key itself."""
+    return "key-" + hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+async def require_key(request: Request,
+                      credentials: Annotated[HTTPAuthorizationCredentials | None, Security(bearer)]) -> str:
+    """The caller's owner name; 401 (``WWW-Authenticate: Bearer``) without a valid key when keys are set.
+
+    Async on purpose: it sets ``app.quota.current_owner`` in the request's own context, which the route
+    and ``TaskQueue.submit`` (run in a worker thread with a copy of that context) then see.
+    """
+    keys = request.app.state.settings.api_key_list
+    if not keys:
+        current_owner.set(ANONYMOUS)
+        return ANONYMOUS
+    given = credentials.credentials if credentials is not None else ""
+    # compare with every key, in constant time each: neither timing nor order tells which matched
+    ok = False
+    for k in keys:
+        ok |= hmac.compare_digest(given.encode(), k.encode())
+    if not ok:
+        detail = ("an API key is required: send 'Authorization: Bearer <key>'" if credentials is None
+                  else "the API key is not valid")
+        raise ProblemError(401, detail, headers={"WWW-Authenticate": 'Bearer realm="raildyn"'})
+    owner = owner_of(given)
+    current_owner.set(owner)
+    return owner
+
+
+OwnerDep = Annotated[str, Depends(require_key)]
+
+# ---------------------------------------------------------------- ids in paths
+
+#: What the service issues as ids (the first 32 hex digits of a SHA-256).
+ID_PATTERN = re.compile(r"[0-9a-f]{32}")
+_KINDS = {"scenario_id": "scenario", "batch_id": "batch", "analysis_id": "analysis"}
+
+
+def check_path_ids(request: Request) -> None:
+    """Every ``*_id`` path parameter must look like an issued id, else 404: such ids never reach a
+    Redis key (``abc:result`` would name another key) and cannot exist."""
+    for name, value in request.path_params.items():
+        if name.endswith("_id") and not ID_PATTERN.fullmatch(str(value)):
+            raise ProblemError(404, f"no {_KINDS.get(name, name.removesuffix('_id'))} with id {value!r}: "
+                                    "ids are 32 lower-case hexadecimal characters")
+
+
+#: Router dependencies of every endpoint but /health (``include_router(..., dependencies=PROTECTED)``).
+PROTECTED: list[DependsParam] = [Depends(require_key), Depends(check_path_ids)]

@@ -1,11 +1,12 @@
 from fastapi import APIRouter
 
+from app.api.deps import PROTECTED  # API key, then ids in the path: every router but health
 from app.api.routes import analysis, batches, health, scenarios, stochastic, vehicle
 
 api_router = APIRouter()
-api_router.include_router(health.router)
-api_router.include_router(scenarios.router)
-api_router.include_router(batches.router)
-api_router.include_router(vehicle.router)
-api_router.include_router(analysis.router)
-api_router.include_router(stochastic.router)
+api_router.include_router(health.router)  # public: no API key
+api_router.include_router(scenarios.router, dependencies=PROTECTED)
+api_router.include_router(batches.router, dependencies=PROTECTED)
+api_router.include_router(vehicle.router, dependencies=PROTECTED)
+api_router.include_router(analysis.router, dependencies=PROTECTED)
+api_router.include_router(stochastic.router, dependencies=PROTECTED)

@@ -33,6 +33,28 @@ class Settings(BaseSettings):
     sweep_interval_s: float = Field(default=30.0, gt=0,
                                     description="period of the API's sweep for lost jobs, s")
     progress_interval_s: float = Field(default=0.5, gt=0, description="least time between progress writes, s")
+    # hardening (issue 9)
+    redis_timeout_s: float = Field(default=3.0, gt=0,
+                                   description="socket timeout of the API's Redis calls, s (then 503)")
+    health_timeout_s: float = Field(default=0.5, gt=0,
+                                    description="connect and socket timeout of /health's own Redis client, s")
+    worker_ttl_s: int = Field(default=30, ge=16,
+                              description="RQ worker TTL, s: an idle worker beats every ttl - 15 s; one silent "
+                                          "this long is not counted by /health")
+    worker_reconnect_max_s: float = Field(default=30.0, gt=0,
+                                          description="longest back-off of a worker waiting for Redis, s")
+    max_body_bytes: int = Field(default=16 * 1024 * 1024, ge=1024,
+                                description="largest request body, bytes (413 before parsing)")
+    max_work_steps: int = Field(default=50_000_000, ge=1,
+                                description="most integration steps (all models) of one scenario (422 beyond)")
+    api_keys: str = Field(default="", description="comma-separated API keys; empty: no authentication")
+    max_queued_per_key: int = Field(default=10_000, ge=1,
+                                    description="most unfinished tasks one API key may have (429 beyond)")
+    queue_full_retry_after_s: int = Field(default=30, ge=1, description="Retry-After of that 429, s")
+
+    @property
+    def api_key_list(self) -> list[str]:
+        return [k.strip() for k in self.api_keys.split(",") if k.strip()]
 
 
 @lru_cache

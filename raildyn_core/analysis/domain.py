@@ -52,10 +52,11 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
 
 from ..errors import SimulationError
 from ..models.params import SIGMA
-from ..scenario import MAX_SPEED_KMH, Scenario
+from ..scenario import MAX_HARMONIC_FREQUENCY_HZ, MAX_SPEED_KMH, MAX_WAVELENGTH_M, MIN_SPEED_KMH, Scenario
 from ..simulate import simulate
 from .frequency_response import harmonic_response
 from .modes import linear_system
@@ -67,7 +68,7 @@ Progress = Callable[[float], None]
 
 
 class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class HarmonicDomainTrack(_Request):
@@ -105,12 +106,29 @@ class RandomDomainTrack(_Request):
 
 
 DomainTrack = Annotated[HarmonicDomainTrack | IsolatedDomainTrack | RandomDomainTrack, Field(discriminator="type")]
+def _harmonic_in_range(track: HarmonicDomainTrack, speeds_kmh: list[float]) -> None:
+    """Each wavelength a frequency V / Lambda <= 100 Hz, each frequency a wavelength <= 10 km, at every
+    speed (the scenario's bounds; ctx "field" names the list for the API)."""
+    v_lo, v_hi = min(speeds_kmh) / 3.6, max(speeds_kmh) / 3.6
+    for w in track.wavelengths_m or []:
+        if v_hi / w > MAX_HARMONIC_FREQUENCY_HZ:
+            raise PydanticCustomError("harmonic_range", f"wavelength {w:g} m gives V / Lambda = {v_hi / w:.3g} Hz "
+                                      f"at {v_hi * 3.6:g} km/h, above {MAX_HARMONIC_FREQUENCY_HZ:g} Hz",
+                                      {"field": "track.wavelengths_m"})
+    for f in track.frequencies_hz or []:
+        if v_lo / f > MAX_WAVELENGTH_M:
+            raise PydanticCustomError("harmonic_range", f"frequency {f:g} Hz gives Lambda = V / f = {v_lo / f:.3g} m "
+                                      f"at {v_lo * 3.6:g} km/h, above {MAX_WAVELENGTH_M:g} m",
+                                      {"field": "track.frequencies_hz"})
+
+
 
 
 class DomainRequest(_Request):
     """An applicability-domain request (docs/physics.md#linear-model-analysis)."""
 
-    speeds_kmh: list[Annotated[float, Field(gt=0, le=MAX_SPEED_KMH)]] = Field(min_length=1, max_length=50)
+    # the scenario's speed bounds: every row runs scenarios at these speeds
+    speeds_kmh: list[Annotated[float, Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH)]] = Field(min_length=1, max_length=50)
     track: DomainTrack
     creepage_limit: float = Field(default=0.0015, gt=0, le=1, description="validity limit of creepage")
     max_amplitude_mm: float = Field(default=50.0, gt=0, le=100, description="cap of the amplitude search, mm")
@@ -130,6 +148,7 @@ class DomainRequest(_Request):
         n_case = 1
         if isinstance(self.track, HarmonicDomainTrack):
             n_case = len(self.track.frequencies_hz or self.track.wavelengths_m or [])
+            _harmonic_in_range(self.track, self.speeds_kmh)
         elif isinstance(self.track, RandomDomainTrack):
             n_case = len(self.track.qualities)
         if len(self.speeds_kmh) * n_case > MAX_ROWS:

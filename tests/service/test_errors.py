@@ -58,10 +58,17 @@ def test_invalid_scenario_is_422_naming_the_field(client, case, body, field, rea
     assert field in p["detail"]
 
 
-def test_invalid_json_is_422(client):
-    p = problem(client.post("/scenarios", content=b'{"speed_kmh": 200,', headers={
-        "content-type": "application/json"}), 422)
-    assert p["errors"][0]["type"] == "json_invalid"
+def test_malformed_json_is_400_with_the_position(client):
+    p = problem(client.post("/scenarios", content=b'{"speed_kmh": 200,\n "track": }', headers={
+        "content-type": "application/json"}), 400)
+    assert "malformed JSON at line 2, column 11" in p["detail"], p
+
+
+def test_nan_is_refused_naming_the_field(client):
+    # Python's json (FastAPI's parser) reads NaN; the models refuse it where it stands
+    body = b'{"speed_kmh": 100, "track": {"type": "measured", "x_m": [0, 1, 2, 3], "zeta_mm": [0, 1, NaN, 0]}}'
+    p = problem(client.post("/scenarios", content=body, headers={"content-type": "application/json"}), 422)
+    assert [e["field"] for e in p["errors"]] == ["track.zeta_mm.2"] and "finite" in p["errors"][0]["message"]
 
 
 def test_invalid_scenario_in_batch_names_its_index(client):
@@ -99,10 +106,14 @@ def test_batch_beyond_limit_is_413(client, settings: Settings):
     problem(client.post("/batches", json={"sweep": sweep}), 413)
 
 
+UNKNOWN = "0123456789abcdef0123456789abcdef"
+
+
 @pytest.mark.parametrize("path", [
-    "/scenarios/0123456789abcdef0123456789abcdef", "/scenarios/nope/result", "/scenarios/nope/compare",
+    f"/scenarios/{UNKNOWN}", "/scenarios/nope/result", "/scenarios/nope/compare",
     "/scenarios/nope/timeseries", "/scenarios/nope/figures/acceleration.png", "/batches/nope",
     "/batches/nope/results", "/batches/nope/report", "/analysis/domain/nope", "/no/such/route",
+    f"/batches/{UNKNOWN}", f"/analysis/domain/{UNKNOWN}",
 ])
 def test_unknown_id_is_404(client, path):
     problem(client.get(path), 404)
@@ -111,6 +122,50 @@ def test_unknown_id_is_404(client, path):
 def test_delete_unknown_is_404(client):
     problem(client.delete("/scenarios/nope"), 404)
     problem(client.delete("/batches/nope"), 404)
+
+
+@pytest.mark.parametrize("suffix", [":result", ":timeseries", ":figures", ":ids", "*", "/../x", "%20"])
+def test_key_like_ids_are_404_and_touch_nothing(client, redis, suffix):
+    """Ids name Redis keys: only what the service issues (32 lower-case hex) may reach one."""
+    sid = client.post("/scenarios", json=short_scenario()).json()["id"]
+    batch = client.post("/batches", json={"scenarios": [short_scenario()]}).json()
+    before = {k: redis.type(k) for k in redis.keys("raildyn:*")}
+    for method, path in [("GET", f"/scenarios/{sid}{suffix}"), ("DELETE", f"/scenarios/{sid}{suffix}"),
+                         ("GET", f"/batches/{batch['id']}{suffix}"), ("DELETE", f"/batches/{batch['id']}{suffix}"),
+                         ("GET", f"/scenarios/{sid.upper()}"), ("GET", f"/scenarios/{sid[:-1]}")]:
+        r = client.request(method, path)
+        assert r.status_code == 404, (method, path, r.status_code, r.text)
+    assert {k: redis.type(k) for k in redis.keys("raildyn:*")} == before
+    assert client.get(f"/batches/{batch['id']}").json()["total"] == 1
+
+
+@pytest.mark.parametrize("method,path,allow", [
+    ("PUT", "/scenarios", {"POST"}), ("PATCH", f"/scenarios/{UNKNOWN}", {"GET", "DELETE"}),
+    ("POST", "/health", {"GET"}), ("DELETE", "/analysis/modes", {"GET", "POST"}),
+    ("POST", f"/batches/{UNKNOWN}", {"GET", "DELETE"}),
+])
+def test_405_names_the_allowed_methods(client, method, path, allow):
+    r = client.request(method, path)
+    problem(r, 405)
+    assert set(r.headers["allow"].split(", ")) == allow
+
+
+def test_body_beyond_limit_is_413_before_parsing(settings):
+    settings = settings.model_copy(update={"max_body_bytes": 4096})
+    with TestClient(create_app(settings)) as c:
+        big = b'{"scenarios": [' + b" " * 5000 + b"]}"  # valid JSON: only its size is wrong
+        p = problem(c.post("/batches", content=big, headers={"content-type": "application/json"}), 413)
+        assert "4096" in p["detail"]
+
+        def chunks():  # no Content-Length: refused once past the limit
+            yield b'{"scenarios": ['
+            for _ in range(10):
+                yield b" " * 1000
+            yield b"]}"
+
+        p = problem(c.post("/batches", content=chunks(), headers={"content-type": "application/json"}), 413)
+        assert "4096" in p["detail"]
+        assert c.post("/scenarios", json=short_scenario()).status_code == 202  # below it: served
 
 
 def test_unknown_figure_is_404(client):
@@ -129,7 +184,7 @@ def test_redis_unreachable_is_503():
     with TestClient(create_app(settings)) as c:
         h = c.get("/health")
         assert h.status_code == 503 and h.json()["redis"] == "unreachable"
-        for r in (c.post("/scenarios", json=short_scenario()), c.get("/scenarios/x"),
+        for r in (c.post("/scenarios", json=short_scenario()), c.get(f"/scenarios/{UNKNOWN}"),
                   c.post("/batches", json={"scenarios": [short_scenario()]})):
             p = problem(r, 503)
             assert "Redis" in p["detail"] and r.headers["retry-after"]

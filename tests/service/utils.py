@@ -20,7 +20,7 @@ from app.core.config import Settings
 ROOT = Path(__file__).resolve().parents[2]
 
 #: Timings shortened so that lost jobs are noticed within seconds.
-FAST = {"lost_after_s": 2.0, "heartbeat_interval_s": 0.3, "enqueue_grace_s": 1.0, "sweep_interval_s": 0.5,
+FAST = {"lost_after_s": 4.0, "heartbeat_interval_s": 0.3, "enqueue_grace_s": 1.0, "sweep_interval_s": 0.5,
         "progress_interval_s": 0.1}
 
 
