@@ -5,7 +5,12 @@ FILE (``-`` for standard input) holds one of:
 - a scenario: ``{"speed_kmh": 200, "track": {...}}``;
 - a batch: ``{"scenarios": [...], "title": ...}``, or a bare list of scenarios;
 - a sweep: ``{"base": {...scenario...}, "speeds_kmh": [...], "amplitudes_mm": [...]}`` (or the same
-  under ``"sweep"``), expanded by the service into the product of the lists.
+  under ``"sweep"``), expanded by the service into the product of the lists;
+- an ensemble: ``{"ensemble": {"scenario": {...random track...}, "n_seeds": 20}}`` (or ``"seeds": [...]``),
+  or a random-track scenario with ``--seeds N``: N realisations as one batch. With ``--wait`` the
+  ensemble statistics (mean, sd, 95 % interval of the mean and of the runs, both models and their
+  difference, the exact spectral RMS beside them) are printed on standard error and, with
+  ``--ensemble-out FILE``, written there as JSON.
 
 Without ``--wait`` it prints the service's answer (ids). With ``--wait`` it shows a progress bar on
 standard error until every scenario has finished or failed, then writes the results table, one row per
@@ -39,7 +44,7 @@ def load_request(text: str) -> tuple[str, dict[str, Any]]:
         return "batch", {"scenarios": data}
     if not isinstance(data, dict):
         raise ValueError("the file must hold a JSON object (scenario, batch or sweep) or a list of scenarios")
-    if "scenarios" in data or "sweep" in data:
+    if "scenarios" in data or "sweep" in data or "ensemble" in data:
         return "batch", data
     if "base" in data:
         sweep = dict(data)
@@ -108,6 +113,25 @@ def _write(rows: list[dict], out: str | None) -> None:
         Path(out).write_text(json.dumps(rows, indent=2) + "\n")
 
 
+def _print_ensembles(doc: dict, err: TextIO) -> None:
+    """The ensemble statistics of a batch, a few lines per ensemble (RMS accelerations)."""
+    for g in doc.get("ensembles", []):
+        tr = g["scenario"].get("track", {})
+        err.write(f"ensemble: {g['scenario'].get('speed_kmh')} km/h, {tr.get('quality')}, {g['n']} seeds, "
+                  f"band {tr.get('wavelength_band_m')} m, scaling {tr.get('scaling')}\n")
+        spectral = (g.get("spectral") or {}).get("acceleration_rms", {})
+        for point in ("centre", "front", "rear"):
+            key = f"acceleration_rms.{point}"
+            cells = []
+            for m, st in [*g["models"].items(), ("diff %", g["difference_pct"].get(key))]:
+                st = st.get(key) if m != "diff %" else st
+                if st and st.get("ci95_mean"):
+                    cells.append(f"{m} {st['mean']:.4g} +- {st['sd']:.2g} (CI {st['ci95_mean'][0]:.4g}-"
+                                 f"{st['ci95_mean'][1]:.4g}, runs {st['p2_5_p97_5'][0]:.4g}-{st['p2_5_p97_5'][1]:.4g})")
+            exact = f"spectral {spectral[point]:.4g}; " if point in spectral else ""
+            err.write(f"  RMS {point}: {exact}{'; '.join(cells)}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="raildyn submit", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -117,11 +141,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="results table file: .csv or .json (default: JSON on standard output)")
     p.add_argument("--poll", type=float, default=1.0, help="seconds between status requests (default 1)")
     p.add_argument("--timeout", type=float, default=None, help="give up waiting after this many seconds")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="run a random-track scenario as an ensemble of N seeds (0..N-1)")
+    p.add_argument("--ensemble-out", help="with --wait: write the ensemble statistics to this JSON file")
     args = p.parse_args(argv)
 
     try:
         text = sys.stdin.read() if args.file == "-" else Path(args.file).read_text()
         kind, body = load_request(text)
+        if args.seeds is not None:
+            if kind != "scenario":
+                raise ValueError("--seeds takes one random-track scenario, not a batch")
+            kind, body = "batch", {"ensemble": {"scenario": body, "n_seeds": args.seeds}}
     except (OSError, ValueError) as e:
         print(f"raildyn submit: cannot read {args.file}: {e}", file=sys.stderr)
         return 2
@@ -140,6 +171,12 @@ def main(argv: list[str] | None = None) -> int:
                     else f"/scenarios/{accepted['id']}")
             state = _wait(http, path, args.poll, args.timeout, sys.stderr)
             rows = _rows(http, kind, accepted, state)
+            if kind == "batch" and "ensemble" in body:
+                r = http.get(f"/batches/{accepted['id']}/ensemble")
+                r.raise_for_status()
+                _print_ensembles(r.json(), sys.stderr)
+                if args.ensemble_out:
+                    Path(args.ensemble_out).write_text(json.dumps(r.json(), indent=2) + "\n")
     except (httpx.HTTPError, TimeoutError) as e:
         print(f"raildyn submit: {args.url}: {e}", file=sys.stderr)
         return 3
