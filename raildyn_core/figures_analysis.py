@@ -3,7 +3,8 @@
 ``render_domain_map``
     The applicability domain of the linear model, speed by amplitude: the largest valid amplitude of each
     harmonic frequency or wavelength (or of the isolated defect) against speed, the valid region below
-    it shaded; random-track rows as markers at their amplitude, valid or not; the UIC 518 QN1 and QN2
+    it shaded, speeds above the linear critical speed shaded red; random-track rows as markers at their
+    amplitude, valid or not; the UIC 518 QN1 and QN2
     alignment limits per speed band drawn as steps (what a real track of that quality may hold).
 ``render_tornado``
     Ranked elasticities of the linear critical speed and of the ride comfort to the vehicle parameters
@@ -112,12 +113,16 @@ def render_domain_map(result: dict, fmt: str = "png", *, title: str = "applicabi
         top = max(top, max(ys))
     if any(p[2] == "flange" for pts in curves.values() for p in pts):
         ax.plot([], [], marker="s", ms=7, mfc="none", ls="none", color="gray", label="bounded by the flange")
+    unstable = [float(r["speed_kmh"]) for r in rows if r.get("limited_by") == "instability"]
+    if unstable:  # no amplitude is valid there: shade from the first such speed on
+        ax.axvspan(min(unstable), v_max, color="tab:red", alpha=0.12, lw=0,
+                   label="linear model unstable (above its critical speed)")
     ax.set_xlim(0, v_max)
     ax.set_ylim(0, top * 1.15)
     ax.set_xlabel("speed (km/h)")
     ax.set_ylabel("irregularity amplitude (mm)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="upper right")
+    ax.legend(fontsize="small", loc="best")
     ax.set_title(f"Linear model valid below the curves: {title}")
     return _to_bytes(fig, fmt)
 

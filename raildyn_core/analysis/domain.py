@@ -58,6 +58,7 @@ from ..errors import SimulationError
 from ..models.params import SIGMA
 from ..scenario import MAX_HARMONIC_FREQUENCY_HZ, MAX_SPEED_KMH, MAX_WAVELENGTH_M, MIN_SPEED_KMH, Scenario
 from ..simulate import simulate
+from .domain_context import limit_context, random_context, run_summary, uic518_table
 from .frequency_response import harmonic_response
 from .modes import linear_system
 
@@ -105,7 +106,6 @@ class RandomDomainTrack(_Request):
     fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
 
 
-DomainTrack = Annotated[HarmonicDomainTrack | IsolatedDomainTrack | RandomDomainTrack, Field(discriminator="type")]
 def _harmonic_in_range(track: HarmonicDomainTrack, speeds_kmh: list[float]) -> None:
     """Each wavelength a frequency V / Lambda <= 100 Hz, each frequency a wavelength <= 10 km, at every
     speed (the scenario's bounds; ctx "field" names the list for the API)."""
@@ -122,6 +122,7 @@ def _harmonic_in_range(track: HarmonicDomainTrack, speeds_kmh: list[float]) -> N
                                       {"field": "track.frequencies_hz"})
 
 
+DomainTrack = Annotated[HarmonicDomainTrack | IsolatedDomainTrack | RandomDomainTrack, Field(discriminator="type")]
 
 
 class DomainRequest(_Request):
@@ -147,8 +148,8 @@ class DomainRequest(_Request):
         validate_overrides(self.vehicle)
         n_case = 1
         if isinstance(self.track, HarmonicDomainTrack):
-            n_case = len(self.track.frequencies_hz or self.track.wavelengths_m or [])
             _harmonic_in_range(self.track, self.speeds_kmh)
+            n_case = len(self.track.frequencies_hz or self.track.wavelengths_m or [])
         elif isinstance(self.track, RandomDomainTrack):
             n_case = len(self.track.qualities)
         if len(self.speeds_kmh) * n_case > MAX_ROWS:
@@ -170,7 +171,8 @@ def _run(req: DomainRequest, speed_kmh: float, track: dict, duration_s: float | 
         return {"failed": True, "error": str(exc)}
     m = res.models[models[-1]]
     out = {"failed": False, "max_creepage": m.creepage.max, "flange_contact": m.flange_contact,
-           "max_displacement_mm": max(m.max_lateral_displacement_mm), "result": res}
+           "max_displacement_mm": max(m.max_lateral_displacement_mm), "result": res, "scenario": sc,
+           **run_summary(res, models[-1])}
     return out
 
 
@@ -278,8 +280,9 @@ def _limited_by(search: dict[str, Any], limit: float, half_clearance_mm: float) 
 
 
 def _search_row(req: DomainRequest, speed_kmh: float, make_track: Callable[[float], dict],
-                duration_s: float | None, c1: float, y1_mm: float) -> dict[str, Any]:
-    """Common part of a harmonic or isolated row: linear estimate, search, verdict."""
+                duration_s: float | None, c1: float, y1_mm: float, base: dict[str, Any]) -> dict[str, Any]:
+    """Common part of a harmonic or isolated row (``base``: its speed and case): linear estimate, search,
+    verdict, and the quantities at the limit (``domain_context``)."""
     P, _, _ = linear_system(speed_kmh, req.vehicle)
     half = 0.5 * P[SIGMA] * 1e3
     est_c = req.creepage_limit / c1 if c1 > 0 else math.inf
@@ -319,6 +322,8 @@ def _search_row(req: DomainRequest, speed_kmh: float, make_track: Callable[[floa
     if lo["amplitude_mm"] == 0.0 and hi is not None:
         notes.append("no valid amplitude found above 0")
     row["note"] = "; ".join(notes)
+    at_limit = lo.get("scenario") if lo["amplitude_mm"] > 0 else None
+    row.update(limit_context(at_limit, req.model, lo, {**base, **row}))
     return row
 
 
@@ -358,13 +363,15 @@ def _harmonic_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
             row: dict[str, Any] = {"speed_kmh": float(v), "frequency_hz": float(f), "wavelength_m": float(lam)}
             if re is not None:
                 row.update(_unstable_row(req, re))
+                row.update(limit_context(None, req.model, {}, row))
             else:
                 fr = harmonic_response(P, A, B, f)
                 c1 = float(fr["creepage"].max())
                 y1 = float(fr["displacement_m"].max() * 1e3)
                 spec = {"type": "harmonic", **({"frequency_hz": f} if by_freq else {"wavelength_m": c})}
                 dur = req.duration_s or harmonic_duration_s(f)
-                row.update(_search_row(req, v, lambda a, spec=spec: {**spec, "amplitude_mm": a}, dur, c1, y1))
+                row.update(_search_row(req, v, lambda a, spec=spec: {**spec, "amplitude_mm": a}, dur, c1, y1,
+                                       row))
             rows.append(row)
             k += 1
             if progress:
@@ -383,13 +390,15 @@ def _isolated_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
         re = _unstable(v, req.vehicle)
         if re is not None:
             row.update(_unstable_row(req, re))
+            row.update(limit_context(None, req.model, {}, row))
         else:
             def spec(a: float) -> dict:
                 return {"type": "isolated", "amplitude_mm": a, "length_m": tr.length_m, "start_m": tr.start_m}
             lin = _run(req, v, spec(1.0), req.duration_s, ["linear"])
             if lin["failed"]:
                 raise SimulationError(f"linear run on the isolated defect failed at {v} km/h: {lin['error']}")
-            row.update(_search_row(req, v, spec, req.duration_s, lin["max_creepage"], lin["max_displacement_mm"]))
+            row.update(_search_row(req, v, spec, req.duration_s, lin["max_creepage"], lin["max_displacement_mm"],
+                                   row))
         rows.append(row)
         if progress:
             progress((i + 1) / len(req.speeds_kmh))
@@ -429,6 +438,7 @@ def _random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
                                else "creepage" if non["max_creepage"] >= req.creepage_limit else "flange"),
                 "note": "; ".join(notes),
             })
+            row.update(random_context(non.get("scenario"), non.get("result"), row))
             rows.append(row)
             k += 1
             if progress:
@@ -468,6 +478,7 @@ def domain(request: dict | DomainRequest, progress: Progress | None = None) -> d
         "request": req.model_dump(mode="json"),
         "creepage_limit": req.creepage_limit,
         "half_clearance_mm": float(0.5 * P[SIGMA] * 1e3),
+        "uic518": uic518_table(),
         "wall_time_s": time.perf_counter() - t0,
         "method": ("largest amplitude with max creepage < limit and |y_w - zeta| <= sigma/2 on the "
                    f"{req.model} model, bracketed from the linear estimate to max({req.rel_tol:g} a, "

@@ -126,14 +126,15 @@ def _A(v: Vehicle, speed_ms: float) -> np.ndarray:
 # ---------------------------------------------------------------- critical speed
 
 
-def _critical_mode(A: np.ndarray) -> tuple[complex, np.ndarray, np.ndarray, float]:
+def _critical_mode(A: np.ndarray) -> tuple[complex, np.ndarray, np.ndarray, float | None]:
     """(lambda, w, v, gap): the oscillatory eigenvalue with the largest real part (Im > 0 member), its left
-    and right eigenvectors, and the distance (1/s) of the next other oscillatory mode's real part."""
+    and right eigenvectors, and the distance (1/s) of the next other oscillatory mode's real part (None if
+    there is no other)."""
     lam, wl, vr = scipy.linalg.eig(A, left=True, right=True)
     osc = np.flatnonzero((np.abs(lam.imag) > REAL_TOL * np.abs(lam)) & (lam.imag > 0))
     order = osc[np.argsort(-lam[osc].real)]
     k = order[0]
-    gap = float(lam[k].real - lam[order[1]].real) if order.size > 1 else math.inf
+    gap = float(lam[k].real - lam[order[1]].real) if order.size > 1 else None
     return complex(lam[k]), wl[:, k], vr[:, k], gap
 
 
