@@ -3,6 +3,7 @@ response, against real Redis and real workers."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -82,3 +83,26 @@ def test_stochastic_endpoint_answers_synchronously_and_scales_with_the_level(cli
     assert r.status_code == 422 and "random track" in r.text
     r = client.post("/analysis/stochastic", json={**BASE, "speed_kmh": 300})
     assert r.status_code == 422 and "unstable" in r.text
+
+
+def test_submit_seeds_runs_an_ensemble_and_writes_its_statistics(live_server, workers, tmp_path, capsys):
+    from app import client as submit
+
+    workers.start(1)
+    path = tmp_path / "random.json"
+    path.write_text(json.dumps({**BASE, "models": ["linear"], "duration_s": 10}))
+    out, stats = tmp_path / "rows.json", tmp_path / "ensemble.json"
+    assert submit.main([str(path), "--url", live_server, "--wait", "--poll", "0.1", "--seeds", "3",
+                        "--out", str(out), "--ensemble-out", str(stats)]) == 0
+    rows = json.loads(out.read_text())
+    assert len(rows) == 3 and all(r["status"] == "finished" for r in rows)
+    (ens,) = json.loads(stats.read_text())["ensembles"]
+    assert sorted(ens["seeds"]) == [0, 1, 2]
+    front = [r["linear_front_rms_ms2"] for r in rows]
+    assert math.isclose(ens["models"]["linear"]["acceleration_rms.front"]["mean"], float(np.mean(front)),
+                        rel_tol=1e-12)
+    err = capsys.readouterr().err
+    assert "QN1, 3 seeds" in err and "RMS front: spectral" in err
+    # --seeds takes one scenario, not a batch
+    path.write_text(json.dumps({"scenarios": [BASE]}))
+    assert submit.main([str(path), "--url", live_server, "--seeds", "3"]) == 2
