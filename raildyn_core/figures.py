@@ -339,7 +339,7 @@ def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spect
         ax.axvline(m["frequency_hz"], color="grey", ls=":", lw=1.0)
         ax.annotate(f"{m['label']}\n{m['frequency_hz']:.2f} Hz", (m["frequency_hz"], 1.0),
                     xycoords=("data", "axes fraction"), xytext=(2, -4 - 22 * k), textcoords="offset points",
-                    fontsize="x-small", va="top", color="dimgrey")
+                    fontsize="x-small", va="top", color="dimgrey", bbox={"fc": "white", "alpha": 0.7, "lw": 0})
     p_max = max(max(psd["psd"][p]) for p in POINTS)
     if p_max > 0:
         ax.set_ylim(p_max * 1e-6, p_max * 3.0)
