@@ -33,6 +33,9 @@ MAX_SAMPLES = 2_000_000
 MAX_MEASURED_SAMPLES = 200_000
 
 ModelName = Literal["linear", "nonlinear"]
+#: what ``models`` may name: a model, or "auto" alone (the linear model, the non-linear one where the
+#: linear result may be invalid: ``raildyn_core.fidelity``)
+RequestedModel = Literal["linear", "nonlinear", "auto"]
 
 #: pydantic error type of a request that is well formed but larger than the service accepts (413)
 LIMIT_EXCEEDED = "limit_exceeded"
@@ -136,7 +139,10 @@ class Scenario(_Request):
 
     speed_kmh: float = Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="vehicle speed V, km/h")
     track: Track
-    models: list[ModelName] = Field(default_factory=lambda: ["linear", "nonlinear"], min_length=1)
+    models: list[RequestedModel] = Field(
+        default_factory=lambda: ["linear", "nonlinear"], min_length=1,
+        description='models to run: "linear", "nonlinear", or ["auto"] (linear, and non-linear only where '
+        'the linear result may be invalid; the result\'s fidelity block says which)')
     vehicle: dict[str, float] = Field(default_factory=dict,
                                       description="parameter overrides by symbol, SI units")
     duration_s: float | None = Field(default=None, gt=0, le=3600,
@@ -154,6 +160,8 @@ class Scenario(_Request):
     def _unique_models(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
             raise ValueError("each model may be named once")
+        if "auto" in v and len(v) > 1:
+            raise ValueError('"auto" chooses the models itself: give it alone, as ["auto"]')
         return v
 
     @field_validator("vehicle")

@@ -217,6 +217,10 @@ def evaluation_start(scenario: Scenario) -> float:
 
 def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation:
     """Run every model of the scenario; raise SimulationError on a numerical failure."""
+    if scenario.models == ["auto"]:
+        from .fidelity import simulate_auto
+
+        return simulate_auto(scenario, progress)
     setup = prepare(scenario)
     start = evaluation_start(scenario)
     series, summaries = {}, {}
