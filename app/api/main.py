@@ -1,7 +1,7 @@
 from fastapi import APIRouter
 
 from app.api.deps import PROTECTED  # API key, then ids in the path: every router but health
-from app.api.routes import analysis, batches, health, scenarios, stochastic, vehicle
+from app.api.routes import analysis, batches, domain_figure, health, scenarios, sensitivity, stochastic, vehicle
 
 api_router = APIRouter()
 api_router.include_router(health.router)  # public: no API key
@@ -10,3 +10,5 @@ api_router.include_router(batches.router, dependencies=PROTECTED)
 api_router.include_router(vehicle.router, dependencies=PROTECTED)
 api_router.include_router(analysis.router, dependencies=PROTECTED)
 api_router.include_router(stochastic.router, dependencies=PROTECTED)
+api_router.include_router(sensitivity.router, dependencies=PROTECTED)
+api_router.include_router(domain_figure.router, dependencies=PROTECTED)

@@ -1,0 +1,122 @@
+"""Sensitivities of the linear model (synchronous: about 2 s on one core the first time, then cached per
+vehicle, speed and seed like the critical speed) and their tornado figure."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Query, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from app.api.deps import StoreDep
+from app.models import SpeedKmh, VehicleOverrides
+from app.problems import FieldError, ProblemError, responses
+from app.storage import Storage
+from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH
+
+router = APIRouter(prefix="/analysis", tags=["analysis"])
+
+FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
+CACHE = "sensitivity"
+DEFAULT_SPEED_KMH = 200.0
+
+
+class SensitivityRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    vehicle: VehicleOverrides
+    speed_kmh: SpeedKmh = Field(default=DEFAULT_SPEED_KMH, description="speed of the ride-comfort evaluation "
+                                                                        "on a QN1 track, km/h")
+    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the QN1 track (sets only the comfort "
+                                                                 "value's scale K, not the elasticities)")
+
+
+class SensitivityRow(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    parameter: str = Field(description="vehicle parameter by the paper's symbol")
+    value: float = Field(description="the value the derivatives are taken at, SI (Q_w: the derived wheel load)")
+    unit: str
+    critical_speed_elasticity: float | None = Field(description="d ln V_cr / d ln p (null at p = 0)")
+    critical_speed_derivative: float | None = Field(default=None, description="d V_cr / d p, km/h per unit")
+    comfort_elasticity: float | None = Field(default=None, description="d ln a_Wd / d ln p, ride comfort on QN1")
+    sperling_wz_elasticity: float | None = Field(default=None, description="d ln Wz / d ln p")
+    comfort_derivative: float | None = Field(default=None, description="d a_Wd / d p, m/s^2 per unit")
+    note: str = ""
+
+
+class SensitivityPublic(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    critical_speed_kmh: float | None = Field(description="linear critical speed, km/h")
+    speed_kmh: float = Field(description="speed of the comfort evaluation, km/h")
+    comfort: dict[str, Any] | None = Field(description="nominal comfort: a_Wd r.m.s. (m/s^2) and Sperling Wz at "
+                                                       "the worst reference point; null at or above V_cr")
+    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|")
+    comfort_ranking: list[str] = Field(description="parameters by |comfort elasticity|")
+    method: dict[str, str]
+    note: str = ""
+
+
+def _sensitivity(store: Storage, req: SensitivityRequest) -> dict[str, Any]:
+    from raildyn_core.analysis.sensitivity import sensitivity
+
+    data = req.model_dump(mode="json")
+    key = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:32]
+    found = store.cached(CACHE, key)
+    if found is None:
+        try:
+            found = sensitivity(req.vehicle or None, req.speed_kmh, seed=req.seed)
+        except ValueError as e:  # a vehicle the linear model cannot use (no critical mode crossing ...)
+            raise ProblemError(422, f"vehicle: {e}", [FieldError(field="vehicle", message=str(e),
+                                                                 type="value_error")]) from None
+        found.pop("wall_time_s", None)  # the cached answer is not timed again
+        store.put_cached(CACHE, key, found)
+    return found
+
+
+_SPEED_QUERY = Query(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="speed of the comfort evaluation, km/h")
+_EXAMPLES = {"softer primary lateral": {"value": {"vehicle": {"k_yb": 2.0e6}, "speed_kmh": 160}}}
+
+
+@router.get("/sensitivity", response_model=SensitivityPublic, responses=responses(422, 503))
+def sensitivity_default(store: StoreDep, speed_kmh: Annotated[float, _SPEED_QUERY] = DEFAULT_SPEED_KMH
+                        ) -> dict[str, Any]:
+    """Elasticities of the paper vehicle's linear critical speed and QN1 ride comfort to every parameter."""
+    return _sensitivity(store, SensitivityRequest(speed_kmh=speed_kmh))
+
+
+@router.post("/sensitivity", response_model=SensitivityPublic, responses=responses(422, 503))
+def sensitivity(body: Annotated[SensitivityRequest, Body(openapi_examples=_EXAMPLES)], store: StoreDep
+                ) -> dict[str, Any]:
+    """Elasticities d ln y / d ln p of the linear critical speed (analytic eigenvalue derivative and the
+    implicit function theorem) and of the carbody ride comfort on a QN1 track at ``speed_kmh`` (exact
+    spectral response, central differences) to every vehicle parameter, ranked. Answers directly (about
+    2 s, then cached)."""
+    return _sensitivity(store, body)
+
+
+_FIGURE_RESPONSES = {**responses(422, 503), 200: {"content": {
+    m: {"schema": {"type": "string", "format": "binary"}} for m in FIGURE_MEDIA.values()},
+    "description": "the tornado chart: PNG or SVG bytes, by the extension"}}
+
+
+def _tornado(store: Storage, req: SensitivityRequest, fmt: str) -> Response:
+    from raildyn_core.figures_analysis import render_tornado
+
+    title = "paper vehicle" if not req.vehicle else "vehicle " + ", ".join(f"{k} = {v:g}" for k, v in
+                                                                           sorted(req.vehicle.items()))
+    return Response(render_tornado(_sensitivity(store, req), fmt, title=title), media_type=FIGURE_MEDIA[fmt])
+
+
+@router.get("/sensitivity/tornado.{fmt}", response_class=Response, responses=_FIGURE_RESPONSES)
+def tornado_default(fmt: Literal["png", "svg"], store: StoreDep,
+                    speed_kmh: Annotated[float, _SPEED_QUERY] = DEFAULT_SPEED_KMH) -> Response:
+    """Tornado chart of the paper vehicle's largest elasticities (critical speed and ride comfort)."""
+    return _tornado(store, SensitivityRequest(speed_kmh=speed_kmh), fmt)
+
+
+@router.post("/sensitivity/tornado.{fmt}", response_class=Response, responses=_FIGURE_RESPONSES)
+def tornado(fmt: Literal["png", "svg"], body: Annotated[SensitivityRequest, Body(openapi_examples=_EXAMPLES)],
+            store: StoreDep) -> Response:
+    """Tornado chart of the largest elasticities for a vehicle with overrides."""
+    return _tornado(store, body, fmt)
