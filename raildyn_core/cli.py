@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import sys
 from pathlib import Path
 
@@ -29,16 +31,34 @@ def _vehicle(path: str | None) -> dict:
     return data.get("vehicle", data)
 
 
+def _finite(doc: object) -> object:
+    """The document with every NaN or infinity as None: JSON has no NaN (``json.dump`` would write an
+    invalid ``NaN``), and null is what the service answers for the same values."""
+    if isinstance(doc, float):
+        return doc if math.isfinite(doc) else None
+    if isinstance(doc, dict):
+        return {k: _finite(v) for k, v in doc.items()}
+    if isinstance(doc, list | tuple):
+        return [_finite(v) for v in doc]
+    return doc
+
+
 def _print(doc: object) -> None:
-    json.dump(doc, sys.stdout, indent=2)
+    json.dump(_finite(doc), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def plain(text: str) -> str:
+    """Help text without the reStructuredText literals of the docstrings (``raildyn`` -> raildyn)."""
+    return re.sub(r"``(.+?)``", r"\1", text)
 
 
 def _format_validation(err: ValidationError) -> str:
     parts = []
     for e in err.errors():
         loc = ".".join(str(x) for x in e["loc"]) or "scenario"
-        parts.append(f"{loc}: {e['msg']}")
+        # a message that names its own field (track.type ...) needs no prefix
+        parts.append(e["msg"] if e["msg"].startswith(loc + ".") else f"{loc}: {e['msg']}")
     return "invalid scenario: " + "; ".join(parts)
 
 
@@ -71,7 +91,12 @@ def cmd_reproduce(args) -> int:
 def cmd_modes(args) -> int:
     from .analysis import modes
 
-    _print(modes(args.speed_kmh, _vehicle(args.vehicle)))
+    doc = modes(args.speed_kmh, _vehicle(args.vehicle))
+    # oscillatory modes first, by frequency: they are the ones a reader looks for (0.46 / 0.78 / 1.21 Hz);
+    # the real (overdamped, frequency 0) ones follow, by their decay rate
+    doc["modes"] = sorted(doc["modes"], key=lambda m: (m["frequency_hz"] == 0, m["frequency_hz"] or
+                                                        m["natural_frequency_hz"]))
+    _print(doc)
     return 0
 
 
@@ -85,7 +110,42 @@ def cmd_critical_speed(args) -> int:
 def cmd_domain(args) -> int:
     from .analysis import domain
 
-    _print(domain(_read_json(args.file)))
+    doc = domain(_read_json(args.file))
+    if args.figure:
+        from .figures_analysis import render_domain_map
+
+        Path(args.figure).write_bytes(render_domain_map(doc, _figure_format(args.figure)))
+    _print(doc)
+    return 0
+
+
+def _figure_format(path: str) -> str:
+    fmt = Path(path).suffix.lstrip(".").lower()
+    if fmt not in ("png", "svg"):
+        raise ValueError(f"--figure {path}: the file name must end in .png or .svg")
+    return fmt
+
+
+def cmd_sensitivity(args) -> int:
+    from .analysis.sensitivity import sensitivity
+
+    if args.figure:
+        _figure_format(args.figure)  # refuse a bad name before the few seconds of work
+    doc = sensitivity(_vehicle(args.vehicle), args.speed_kmh)
+    if args.figure:
+        from .figures_analysis import render_tornado
+
+        Path(args.figure).write_bytes(render_tornado(doc, _figure_format(args.figure),
+                                                     title=args.vehicle or "paper vehicle"))
+    _print(doc)
+    return 0
+
+
+def cmd_stochastic(args) -> int:
+    from .analysis.stochastic import stochastic
+    from .scenario import Scenario
+
+    _print(stochastic(Scenario.model_validate(_read_json(args.file))))
     return 0
 
 
@@ -102,7 +162,8 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="raildyn", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="raildyn", description=plain(__doc__),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("run", help="run a scenario (JSON file or - for stdin), print the result document")
     s.add_argument("file")
@@ -114,21 +175,24 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("modes", help="eigenvalues and labelled modes of the linear model at a speed")
     s.add_argument("--speed-kmh", type=float, required=True)
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
-def cmd_stochastic(args) -> int:
-    from .analysis.stochastic import stochastic
-    from .scenario import Scenario
-
-    _print(stochastic(Scenario.model_validate(_read_json(args.file))))
-    return 0
-
-
     s.set_defaults(func=cmd_modes)
     s = sub.add_parser("critical-speed", help="linear critical speed (least damping crosses zero)")
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
     s.set_defaults(func=cmd_critical_speed)
     s = sub.add_parser("domain", help="applicability domain of the linear model (JSON request file)")
     s.add_argument("file")
+    s.add_argument("--figure", metavar="PATH", help="also write the speed-by-amplitude map (.png or .svg)")
     s.set_defaults(func=cmd_domain)
+    s = sub.add_parser("sensitivity", help="elasticities of the linear critical speed and of the QN1 ride "
+                       "comfort to every vehicle parameter, ranked")
+    s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
+    s.add_argument("--speed-kmh", type=float, default=200.0, help="speed of the comfort evaluation (default 200)")
+    s.add_argument("--figure", metavar="PATH", help="also write the tornado chart (.png or .svg)")
+    s.set_defaults(func=cmd_sensitivity)
+    s = sub.add_parser("stochastic", help="linear model's exact stationary response to a random-track scenario "
+                       "(JSON file or -): expected RMS, PSDs, comfort, Rice exceedance probability")
+    s.add_argument("file")
+    s.set_defaults(func=cmd_stochastic)
     s = sub.add_parser("report", help="run scenarios from a JSON file and write an HTML report")
     s.add_argument("file")
     s.add_argument("--out", required=True, metavar="DIR")
@@ -155,10 +219,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"invalid JSON: {e}", file=sys.stderr)
         return 2
     except FileNotFoundError as e:
-    s = sub.add_parser("stochastic", help="linear model's exact stationary response to a random-track scenario "
-                       "(JSON file or -): expected RMS, PSDs, comfort, Rice exceedance probability")
-    s.add_argument("file")
-    s.set_defaults(func=cmd_stochastic)
         print(f"no such file: {e.filename}", file=sys.stderr)
         return 2
     except SimulationError as e:

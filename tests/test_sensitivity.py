@@ -137,3 +137,36 @@ def test_tornado_figure_is_an_image_of_the_promised_size(sens):
     assert "<svg" in svg and sens["rows"][0]["parameter"] in svg
     with pytest.raises(ValueError, match="format"):
         render_tornado(sens, "gif")
+
+
+def test_cli_sensitivity_prints_the_contract_document_and_writes_the_figure(tmp_path, capsys):
+    import json
+
+    from raildyn_core.cli import main
+
+    vehicle = tmp_path / "v.json"
+    vehicle.write_text(json.dumps({"k_yb": 3.0e6}))
+    fig = tmp_path / "tornado.svg"
+    assert main(["sensitivity", "--vehicle", str(vehicle), "--speed-kmh", "160", "--figure", str(fig)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["critical_speed_kmh"] == pytest.approx(_v_cr({"k_yb": 3.0e6}), abs=1e-9)
+    row = _rows(doc)["k_yb"]
+    assert row["value"] == 3.0e6 and row["unit"] == "N/m" and row["critical_speed_elasticity"] > 0
+    assert doc["speed_kmh"] == 160 and fig.read_bytes().startswith(b"<?xml")
+    assert main(["sensitivity", "--figure", str(tmp_path / "t.gif")]) == 2
+    assert "png or .svg" in capsys.readouterr().err
+
+
+def test_cli_domain_figure(tmp_path, capsys):
+    import json
+
+    from raildyn_core.cli import main
+
+    req = tmp_path / "d.json"
+    req.write_text(json.dumps({"speeds_kmh": [100], "track": {"type": "harmonic", "frequencies_hz": [2.0]},
+                               "model": "linear"}))
+    fig = tmp_path / "domain.png"
+    assert main(["domain", str(req), "--figure", str(fig)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["rows"][0]["uic518_qn1_limit_mm"] == 8.0
+    assert fig.read_bytes()[:4] == b"\x89PNG"
