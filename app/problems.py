@@ -86,8 +86,19 @@ def document(schema: dict[str, Any]) -> dict[str, Any]:
     ref = {"$ref": "#/components/schemas/Problem"}
     for path_item in schema.get("paths", {}).values():
         for op in path_item.values():
-            if "requestBody" in op:  # FastAPI answers 400 for a body it cannot decode (not UTF-8)
-                op["responses"].setdefault("400", {"description": "Bad Request: body not decodable"})
+            responses_ = op["responses"]
+            if "requestBody" in op:  # refused before validation: not JSON (with the position), too large
+                responses_.setdefault("400", {"description": "Bad Request: malformed JSON (its line and column)"})
+                responses_.setdefault("413", {"description": "Content Too Large: body beyond "
+                                                             "RAILDYN_MAX_BODY_BYTES, or the request beyond a limit"})
+            if op.get("security"):
+                responses_.setdefault("401", {
+                    "description": "Unauthorized: the server has API keys and none valid was sent",
+                    "headers": {"WWW-Authenticate": {"schema": {"type": "string"}, "description": "Bearer"}}})
+            if "202" in responses_:  # queues work
+                responses_.setdefault("429", {
+                    "description": "Too Many Requests: this API key's unfinished tasks are at its cap",
+                    "headers": {"Retry-After": {"schema": {"type": "integer"}, "description": "seconds"}}})
             for code, resp in op.get("responses", {}).items():
                 if code[0] in "45":
                     resp["content"] = {PROBLEM_JSON: {"schema": ref}}

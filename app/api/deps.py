@@ -93,9 +93,10 @@ ID_PATTERN = re.compile(r"[0-9a-f]{32}")
 _KINDS = {"scenario_id": "scenario", "batch_id": "batch", "analysis_id": "analysis"}
 
 
-def check_path_ids(request: Request) -> None:
+async def check_path_ids(request: Request) -> None:
     """Every ``*_id`` path parameter must look like an issued id, else 404: such ids never reach a
-    Redis key (``abc:result`` would name another key) and cannot exist."""
+    Redis key (``abc:result`` would name another key) and cannot exist. Async because it does no I/O:
+    as a plain def it would cost every request, the status poll included, a hop to the thread pool."""
     for name, value in request.path_params.items():
         if name.endswith("_id") and not ID_PATTERN.fullmatch(str(value)):
             raise ProblemError(404, f"no {_KINDS.get(name, name.removesuffix('_id'))} with id {value!r}: "

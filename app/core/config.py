@@ -39,8 +39,8 @@ class Settings(BaseSettings):
     health_timeout_s: float = Field(default=0.5, gt=0,
                                     description="connect and socket timeout of /health's own Redis client, s")
     worker_ttl_s: int = Field(default=30, ge=16,
-                              description="RQ worker TTL, s: an idle worker beats every ttl - 15 s; one silent "
-                                          "this long is not counted by /health")
+                              description="RQ worker TTL, s: an idle worker beats every ttl - 15 s and /health "
+                                          "stops counting one silent for that plus 5 s")
     worker_reconnect_max_s: float = Field(default=30.0, gt=0,
                                           description="longest back-off of a worker waiting for Redis, s")
     max_body_bytes: int = Field(default=16 * 1024 * 1024, ge=1024,

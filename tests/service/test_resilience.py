@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -16,7 +19,17 @@ from app.core.config import Settings
 from app.main import create_app
 from app.tasks import make_queue
 
-from .utils import FAST, Workers, horses, long_scenario, poll_status, short_scenario, wait_until
+from .utils import (
+    FAST,
+    ROOT,
+    Workers,
+    horses,
+    long_scenario,
+    poll_status,
+    service_env,
+    short_scenario,
+    wait_until,
+)
 
 
 def _started(client, sid: str) -> bool:
@@ -117,5 +130,90 @@ def test_redis_restart_mid_job_still_finishes(own_redis: RedisServer):
             own_redis.start()
             state = poll_status(client, f"/scenarios/{sid}", 120)
             assert state["status"] == "finished", state
+    finally:
+        workers.stop_all()
+
+
+# ---------------------------------------------------------------- workers that outlive Redis
+
+
+def _worker_process(settings: Settings) -> subprocess.Popen:
+    """``python -m worker`` without waiting for it to register (Redis may not be there yet)."""
+    return subprocess.Popen([sys.executable, "-m", "worker", "--log-level", "WARNING"], cwd=ROOT,
+                            env=service_env(settings), start_new_session=True)
+
+
+def test_worker_started_before_redis_serves_once_redis_appears():
+    server = RedisServer()  # port chosen, not started
+    settings = Settings(redis_url=server.url, **FAST)
+    proc = _worker_process(settings)
+    try:
+        time.sleep(4)  # it used to exit after 2 s
+        assert proc.poll() is None, "the worker gave up waiting for Redis"
+        server.start()
+        with TestClient(create_app(settings)) as client:
+            sid = client.post("/scenarios", json=short_scenario()).json()["id"]
+            assert poll_status(client, f"/scenarios/{sid}", 60)["status"] == "finished"
+        assert proc.poll() is None
+    finally:
+        Workers.kill(proc)
+        server.stop()
+
+
+def test_redis_down_mid_job_same_worker_finishes_it(own_redis: RedisServer):
+    """An outage of several seconds under a running job: the worker (RQ's loop quits on the error)
+    reconnects by itself, and the interrupted job is run again rather than left started or queued."""
+    settings = Settings(redis_url=own_redis.url, **FAST)
+    workers = Workers(settings)
+    try:
+        with TestClient(create_app(settings)) as client:
+            (worker,) = workers.start(1)
+            sid = client.post("/scenarios", json=long_scenario()).json()["id"]
+            wait_until(lambda: _started(client, sid), 60, what="the job to run")
+            own_redis.crash()
+            time.sleep(5)
+            own_redis.start()
+            state = poll_status(client, f"/scenarios/{sid}", 120)
+            assert state["status"] == "finished", state
+            assert worker.poll() is None, "the worker process should have survived the outage"
+            nxt = client.post("/scenarios", json=short_scenario()).json()["id"]
+            assert poll_status(client, f"/scenarios/{nxt}", 60)["status"] == "finished"
+            assert worker.poll() is None and len(workers.procs) == 1
+    finally:
+        workers.stop_all()
+
+
+def test_hung_redis_health_answers_fast_and_requests_time_out(own_redis: RedisServer):
+    settings = Settings(redis_url=own_redis.url, redis_timeout_s=1.0, **FAST)
+    workers = Workers(settings)
+    try:
+        with TestClient(create_app(settings)) as client:
+            (worker,) = workers.start(1)
+            assert client.get("/health").json()["workers"] == 1
+            os.kill(own_redis.proc.pid, signal.SIGSTOP)
+            try:
+                t0 = time.monotonic()
+                h = client.get("/health")
+                assert time.monotonic() - t0 < 2.0 and h.status_code == 503, h.text
+                t0 = time.monotonic()
+                r = client.get("/scenarios/0123456789abcdef0123456789abcdef")
+                assert r.status_code == 503 and time.monotonic() - t0 < 4.0, r.text
+            finally:
+                os.kill(own_redis.proc.pid, signal.SIGCONT)
+            sid = client.post("/scenarios", json=short_scenario()).json()["id"]
+            assert poll_status(client, f"/scenarios/{sid}", 60)["status"] == "finished"
+            assert worker.poll() is None
+    finally:
+        workers.stop_all()
+
+
+def test_health_counts_live_workers_only(client, settings: Settings):
+    s = settings.model_copy(update={"worker_ttl_s": 16})  # idle workers beat every second
+    workers = Workers(s)
+    try:
+        first, _ = workers.start(2)
+        wait_until(lambda: client.get("/health").json()["workers"] == 2, 20, what="2 live workers")
+        workers.kill(first)  # SIGKILL: it cannot deregister
+        wait_until(lambda: client.get("/health").json()["workers"] == 1, 20, what="the dead worker to drop out")
     finally:
         workers.stop_all()

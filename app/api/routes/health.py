@@ -2,12 +2,14 @@
 
 It uses a Redis client of its own with ``health_timeout_s`` connect and socket timeouts and no retries,
 and counts only *live* workers: registered on the service's queues and with an RQ heartbeat younger than
-``worker_ttl_s`` (an idle RQ worker beats every ``worker_ttl - 15`` s, a busy one every monitoring
-interval), so a killed worker drops out of the count within ``worker_ttl_s``.
+``silence_limit_s`` (an idle RQ worker beats every ``worker_ttl - 15`` s, a busy one every monitoring
+interval, ``ceil(heartbeat_interval_s)``; 5 s more for a loaded machine), so a killed worker drops out
+of the count within 20 s by default instead of RQ's key expiry (minutes).
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 from fastapi import APIRouter, Request
@@ -31,6 +33,11 @@ def health_client(settings: Settings) -> Redis:
     t = settings.health_timeout_s
     return Redis.from_url(settings.redis_url, socket_connect_timeout=t, socket_timeout=t, retry=None,
                           retry_on_timeout=False)
+
+
+def silence_limit_s(settings: Settings) -> float:
+    """Longest gap between two RQ heartbeats of a live worker, s (plus 5 s of slack)."""
+    return max(settings.worker_ttl_s - 15, math.ceil(settings.heartbeat_interval_s)) + 5.0
 
 
 def live_workers(redis: Redis, queues: list[str], max_silence_s: float) -> int:
@@ -58,7 +65,7 @@ def health(request: Request, settings: SettingsDep):
     names = [settings.queue, settings.batch_queue]
     try:
         redis.ping()
-        workers = live_workers(redis, names, float(settings.worker_ttl_s))
+        workers = live_workers(redis, names, silence_limit_s(settings))
         queued = {q: make_queue(redis, q).count for q in names}
     except RedisError as e:
         body = HealthPublic(status="unavailable", redis="unreachable", detail=str(e),
