@@ -23,7 +23,7 @@ from pydantic import (
 
 from raildyn_core.analysis import DomainRequest
 from raildyn_core.ensemble import EnsembleSpec
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Result, Scenario
+from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Result, Safety, Scenario
 
 from .storage import Record, Status
 from .table import COLUMNS
@@ -103,6 +103,9 @@ class ComparePublic(BaseModel):
     points: dict[str, PointCompare] = Field(description="centre, front, rear: both models' values")
     creepage_max: dict[str, float] = Field(description="largest creepage per model, -")
     linear_model_valid: bool = Field(description="creepage stays below the creepage limit")
+    safety: dict[str, Safety | None] = Field(
+        default_factory=dict, description="per model, wheel-rail forces against EN 14363 (Y/Q, sum Y, Q), "
+        "raw and 2 m sliding mean")
 
 
 class TimeseriesPublic(BaseModel):
@@ -110,7 +113,8 @@ class TimeseriesPublic(BaseModel):
     model: Literal["linear", "nonlinear"]
     samples: int = Field(description="number of rows")
     columns: dict[str, list[float]] = Field(
-        description="t_s (s), acc_{centre,front,rear}_ms2 (m/s^2), creepage_w1..w4 (-), zeta_w1..w4_mm (mm)")
+        description="t_s (s), acc_{centre,front,rear}_ms2 (m/s^2), creepage_w1..w4 (-), zeta_w1..w4_mm (mm), "
+        "y_w1_right_kn..q_w4_left_kn: lateral Y and vertical Q of each wheel (kN, Y > 0 toward the right rail)")
 
 
 # ---------------------------------------------------------------- batches

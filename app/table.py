@@ -32,9 +32,19 @@ for _m in MODELS:
                     (f"{_m}_{_p}_rms_ms2", float, f"{_m} model, RMS lateral acceleration {_p}, m/s^2")]
     COLUMNS += [(f"{_m}_critical_point", str, f"{_m} model, point of the highest max acceleration"),
                 (f"{_m}_creepage_max", float, f"{_m} model, largest creepage, -"),
-                (f"{_m}_flange_contact", bool, f"{_m} model, any wheelset beyond half the clearance")]
+                (f"{_m}_flange_contact", bool, f"{_m} model, any wheelset beyond half the clearance"),
+                # EN 14363 running safety (raildyn_core/safety.py): raw maxima and 2 m sliding means
+                (f"{_m}_y_q_max", float, f"{_m} model, largest Y/Q of any wheel, raw, -"),
+                (f"{_m}_y_q_max_2m", float, f"{_m} model, largest 2 m sliding mean of Y/Q (limit 0.8), -"),
+                (f"{_m}_sum_y_max_kn", float, f"{_m} model, largest track shift force sum Y, raw, kN"),
+                (f"{_m}_sum_y_max_2m_kn", float, f"{_m} model, largest 2 m sliding mean of sum Y, kN"),
+                (f"{_m}_sum_y_limit_kn", float, f"{_m} model, EN 14363 limit 10 + 2 Q0 / 3, kN"),
+                (f"{_m}_q_min_kn", float, f"{_m} model, smallest wheel load Q, raw, kN"),
+                (f"{_m}_q_max_kn", float, f"{_m} model, largest wheel load Q, raw, kN"),
+                (f"{_m}_safety_within_limits", bool, f"{_m} model, 2 m sliding means within the EN 14363 limits")]
 COLUMNS += [("max_creepage", float, "largest creepage of the validity check, -"),
-            ("linear_model_valid", bool, "creepage stays below the creepage limit")]
+            ("linear_model_valid", bool, "creepage stays below the creepage limit"),
+            ("fidelity_used", str, 'models ["auto"]: the model whose result to use, linear or nonlinear')]
 for _p in POINTS:
     COLUMNS += [(f"max_diff_pct_{_p}", float, f"(linear - nonlinear) / nonlinear max acceleration {_p}, %"),
                 (f"rms_diff_pct_{_p}", float, f"(linear - nonlinear) / nonlinear RMS acceleration {_p}, %")]
@@ -68,8 +78,15 @@ def row(index: int, scenario_id: str, status: str, scenario: dict | None, result
             r[f"{m}_critical_point"] = mr.get("critical_point")
             r[f"{m}_creepage_max"] = mr.get("creepage", {}).get("max")
             r[f"{m}_flange_contact"] = mr.get("flange_contact")
+            s = mr.get("safety") or {}
+            yq, sy, q = s.get("y_q") or {}, s.get("sum_y_kn") or {}, s.get("q_kn") or {}
+            r.update({f"{m}_y_q_max": yq.get("max"), f"{m}_y_q_max_2m": yq.get("max_sliding_mean"),
+                      f"{m}_sum_y_max_kn": sy.get("max"), f"{m}_sum_y_max_2m_kn": sy.get("max_sliding_mean"),
+                      f"{m}_sum_y_limit_kn": sy.get("limit"), f"{m}_q_min_kn": q.get("min"),
+                      f"{m}_q_max_kn": q.get("max"), f"{m}_safety_within_limits": s.get("within_limits")})
         validity = result.get("validity") or {}
         r["max_creepage"], r["linear_model_valid"] = validity.get("max_creepage"), validity.get("linear_model_valid")
+        r["fidelity_used"] = (result.get("fidelity") or {}).get("used")
         compare = result.get("compare") or {}
         for p in POINTS:
             r[f"max_diff_pct_{p}"] = (compare.get("max_diff_pct") or {}).get(p)

@@ -15,6 +15,10 @@ Names for :func:`render` are in :data:`FIGURE_NAMES`:
     Lateral track irregularity zeta seen by each wheelset, mm (the same input for every model).
 ``psd``
     Welch PSD of the three accelerations, one panel per model (see :mod:`raildyn_core.spectra`).
+``forces``
+    Wheel-rail forces (see :mod:`raildyn_core.safety`): Y/Q of every wheel and the track shift force
+    sum Y of every wheelset over time, with the EN 14363 limits; with ``speed_kmh`` the 2 m sliding mean
+    on which the standard judges them is drawn over the raw signal. One column per model.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from matplotlib.figure import Figure
 from . import spectra
 from .timeseries import POINTS, TimeSeries
 
-FIGURE_NAMES = ("acceleration", "creepage", "track", "psd")
+FIGURE_NAMES = ("acceleration", "creepage", "track", "psd", "forces")
 FORMATS = ("png", "svg")
 #: Resolution of PNG output, dots per inch; figure sizes below are in inches, so PNG size = size x DPI.
 DPI = 100
@@ -39,6 +43,7 @@ SIZE_IN = {
     "creepage": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 4.5),
     "track": lambda n_models: (8.0, 4.5),
     "psd": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 4.5),
+    "forces": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 7.0),
     "domain_sweep": lambda n_models: (8.0, 5.0),
     "root_locus": lambda n_models: (11.0, 4.5),
     "spectral_psd": lambda n_models: (8.0, 4.5),
@@ -176,8 +181,53 @@ def _psd(fig: Figure, series: dict[str, TimeSeries], title: str, start_s: float 
     fig.suptitle(f"Power spectral density (Welch, Hann): {title}")
 
 
+def _forces(fig: Figure, series: dict[str, TimeSeries], title: str, speed_kmh: float | None) -> None:
+    from . import safety
+
+    models = _check_series(series)
+    axes = fig.subplots(2, len(models), sharex=True, sharey="row", squeeze=False)
+    for j, model in enumerate(models):
+        ts = series[model]
+        ax_yq, ax_sy = axes[0, j], axes[1, j]
+        ax_yq.set_title(_model_label(model))
+        ax_sy.set_xlabel("time (s)")
+        if ts.wheel_y_n is None or ts.wheel_q_n is None:
+            for ax in (ax_yq, ax_sy):
+                ax.text(0.5, 0.5, "no wheel forces recorded", ha="center", va="center", transform=ax.transAxes)
+            continue
+        yq = ts.wheel_y_n / np.maximum(ts.wheel_q_n, 1.0)
+        sum_y = (ts.wheel_y_n[0::2] + ts.wheel_y_n[1::2]) / 1e3
+        q0 = float(np.mean(ts.wheel_q_n[0::2] + ts.wheel_q_n[1::2])) / 2.0  # (11): each wheelset carries 2 Q0
+        n_win = None
+        if speed_kmh and ts.t_s.size > 1:
+            n_win = safety.window_samples(speed_kmh / 3.6, 1.0 / (ts.t_s[1] - ts.t_s[0]))
+        for ax, rows, labels in ((ax_yq, yq, [safety.wheel_label(i) for i in range(8)]),
+                                 (ax_sy, sum_y, [f"wheelset {w + 1}" for w in range(4)])):
+            for k, (y, lab) in enumerate(zip(rows, labels, strict=True)):
+                if n_win is None:
+                    ax.plot(*_thin(ts.t_s, y), lw=0.8, color=f"C{k}", label=lab)
+                    continue
+                ax.plot(*_thin(ts.t_s, y), lw=0.5, color=f"C{k}", alpha=0.3)
+                t_mid = ts.t_s[(n_win - 1) // 2:(n_win - 1) // 2 + y.size - min(n_win, y.size) + 1]
+                ax.plot(*_thin(t_mid, safety.sliding_mean(y, n_win)), lw=1.0, color=f"C{k}", label=lab)
+            ax.grid(True, alpha=0.3)
+        lim = safety.sum_y_limit_kn(q0)
+        for sgn in (1, -1):
+            ax_yq.axhline(sgn * safety.Y_Q_LIMIT, color="red", ls="--", lw=1.2,
+                          label="EN 14363 limit 0.8" if sgn > 0 else None)
+            ax_sy.axhline(sgn * lim, color="red", ls="--", lw=1.2,
+                          label=f"EN 14363 limit {lim:.1f} kN" if sgn > 0 else None)
+        ax_yq.legend(loc="upper right", fontsize="x-small", ncol=3)
+        ax_sy.legend(loc="upper right", fontsize="x-small", ncol=3)
+    axes[0, 0].set_ylabel("Y/Q per wheel (-)")
+    axes[1, 0].set_ylabel("track shift force $\\Sigma Y$ (kN)")
+    how = "2 m sliding mean over raw (light)" if speed_kmh else "raw"
+    fig.suptitle(f"Wheel-rail forces, {how}, Y > 0 toward the right rail: {title}")
+
+
 def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png", *,
-           creepage_limit: float = DEFAULT_CREEPAGE_LIMIT, start_s: float | None = None) -> bytes:
+           creepage_limit: float = DEFAULT_CREEPAGE_LIMIT, start_s: float | None = None,
+           speed_kmh: float | None = None) -> bytes:
     """Render one figure of a run.
 
     Parameters
@@ -194,6 +244,8 @@ def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png
         Validity limit drawn on the "creepage" figure, dimensionless.
     start_s : float, optional
         Start of the window analysed by the "psd" figure, s (None: whole run).
+    speed_kmh : float, optional
+        Vehicle speed: the "forces" figure then draws the 2 m sliding mean (its window in samples).
 
     Returns
     -------
@@ -216,6 +268,8 @@ def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png
         _creepage(fig, series, title, creepage_limit)
     elif name == "track":
         _track(fig, series, title)
+    elif name == "forces":
+        _forces(fig, series, title, speed_kmh)
     else:
         _psd(fig, series, title, start_s)
     return _to_bytes(fig, fmt)

@@ -70,6 +70,7 @@ class _Model:
     creepage_max: float | None = None
     flange_contact: bool | None = None
     comfort: dict | None = None
+    safety: dict | None = None
 
 
 @dataclass
@@ -137,6 +138,7 @@ def _from_nested(raw: dict) -> _Row:
             creepage_max=(mr.get("creepage") or {}).get("max"),
             flange_contact=mr.get("flange_contact"),
             comfort=mr.get("comfort") or comfort_top.get(m),
+            safety=mr.get("safety"),
         )
     validity = result.get("validity") or {}
     row.max_creepage = validity.get("max_creepage")
@@ -161,6 +163,13 @@ def _from_flat(raw: dict) -> _Row:
             row.models[m] = _Model(acc=acc, critical_point=raw.get(f"{m}_critical_point"),
                                    creepage_max=raw.get(f"{m}_creepage_max"),
                                    flange_contact=raw.get(f"{m}_flange_contact"))
+            if raw.get(f"{m}_y_q_max") is not None:  # the batch table's safety columns (app/table.py)
+                row.models[m].safety = {
+                    "y_q": {"max": raw.get(f"{m}_y_q_max"), "max_sliding_mean": raw.get(f"{m}_y_q_max_2m")},
+                    "sum_y_kn": {"max": raw.get(f"{m}_sum_y_max_kn"), "limit": raw.get(f"{m}_sum_y_limit_kn"),
+                                 "max_sliding_mean": raw.get(f"{m}_sum_y_max_2m_kn")},
+                    "q_kn": {"min": raw.get(f"{m}_q_min_kn"), "max": raw.get(f"{m}_q_max_kn")},
+                    "within_limits": raw.get(f"{m}_safety_within_limits")}
     row.max_diff_pct = {p: raw.get(f"max_diff_pct_{p}") for p in POINTS}
     row.rms_diff_pct = {p: raw.get(f"rms_diff_pct_{p}") for p in POINTS}
     return row
@@ -358,6 +367,38 @@ def _comfort_table(rows: list[_Row]) -> str:
     return "\n".join(out)
 
 
+def _safety_table(rows: list[_Row]) -> str:
+    """Wheel-rail forces against EN 14363 per scenario and model; empty string when no row has them."""
+    if not any(m.safety for r in rows for m in r.models.values()):
+        return ""
+    head = ["#", "scenario", "model", "Y/Q max", "Y/Q 2 m mean", "&Sigma;Y max, kN", "&Sigma;Y 2 m mean, kN",
+            "&Sigma;Y limit, kN", "Q min, kN", "Q max, kN", "within limits"]
+    out = ['<div class="scroll">', '<table class="results" id="safety">', "<thead><tr>",
+           "".join(f"<th>{h}</th>" for h in head), "</tr></thead>", "<tbody>"]
+    for i, r in enumerate(rows):
+        for m, mr in r.models.items():
+            s = mr.safety
+            if not s:
+                continue
+            yq, sy, q = s.get("y_q") or {}, s.get("sum_y_kn") or {}, s.get("q_kn") or {}
+            ok = s.get("within_limits")
+            cells = [f"<td>{i + 1}</td>", f'<td class="text label">{_esc(r.label)}</td>',
+                     f'<td class="text">{_esc(MODEL_LABELS.get(m, m))}</td>',
+                     f"<td>{_num(yq.get('max'), 3)}</td>", f"<td>{_num(yq.get('max_sliding_mean'), 3)}</td>",
+                     f"<td>{_num(sy.get('max'), 2)}</td>", f"<td>{_num(sy.get('max_sliding_mean'), 2)}</td>",
+                     f"<td>{_num(sy.get('limit'), 1)}</td>", f"<td>{_num(q.get('min'), 1)}</td>",
+                     f"<td>{_num(q.get('max'), 1)}</td>",
+                     f'<td class="text">{"" if ok is None else ("yes" if ok else "NO")}</td>']
+            out.append("<tr>" + "".join(cells) + "</tr>")
+    out += ["</tbody>", "</table>", "</div>",
+            '<p class="note">Y, Q: lateral and vertical force of the rail on each wheel; &Sigma;Y = Y<sub>right</sub> '
+            "+ Y<sub>left</sub>, the track shift force of a wheelset. Limits of EN 14363: Y/Q &le; 0.8 (derailment "
+            "quotient) and &Sigma;Y &le; 10 + 2Q<sub>0</sub>/3 kN (2Q<sub>0</sub> the static axle load in kN), "
+            "both on the 2 m sliding mean, which is what &ldquo;within limits&rdquo; checks; max is the largest raw "
+            "sample. The linear model has no flange force.</p>"]
+    return "\n".join(out)
+
+
 #: statistics of an ensemble shown in the report, with their labels (keys of ``ensemble.STATISTICS``)
 _ENSEMBLE_ROWS = (*((f"acceleration_rms.{p}", f"RMS acc. {POINT_HEADERS[p]}, m/s<sup>2</sup>") for p in POINTS),
                   *((f"acceleration_max.{p}", f"max acc. {POINT_HEADERS[p]}, m/s<sup>2</sup>") for p in POINTS),
@@ -476,6 +517,9 @@ def _page(rows: list[dict], title: str, figures: dict[str, bytes] | None,
     comfort_table = _comfort_table(norm)
     if comfort_table:
         parts += ["<h2>Ride comfort</h2>", comfort_table]
+    safety_table = _safety_table(norm)
+    if safety_table:
+        parts += ["<h2>Running safety (EN 14363)</h2>", safety_table]
     ensemble_html = _ensemble_section(rows)
     if ensemble_html:
         parts.append(ensemble_html)

@@ -179,3 +179,19 @@ def test_forces_survive_the_npz_round_trip_and_old_series_still_load():
     assert "y_w1_right_kn" in back.columns() and "q_w4_left_kn" in back.columns()
     old = TimeSeries(ts.t_s, ts.acc, ts.creepage, ts.zeta_mm, ts.y_rel_mm, ts.flange_force_n)
     assert TimeSeries.from_npz_bytes(old.to_npz_bytes()).wheel_y_n is None
+
+
+def test_safety_reaches_the_batch_table_and_the_report():
+    from app.table import row
+    from raildyn_core.report import batch_report_html
+
+    sc = Scenario(speed_kmh=100.0, track={"type": "isolated", "amplitude_mm": 6.0}, models=["nonlinear"])
+    res = simulate(sc).result
+    s = res.models["nonlinear"].safety
+    r = row(0, "0" * 32, "finished", sc.model_dump(mode="json"), res.model_dump(mode="json"))
+    assert r["nonlinear_y_q_max"] == s.y_q.max and r["nonlinear_y_q_max_2m"] == s.y_q.max_sliding_mean
+    assert r["nonlinear_sum_y_limit_kn"] == pytest.approx(48.42, abs=0.01) and r["linear_y_q_max"] is None
+    assert s.y_q.max > s.y_q.max_sliding_mean  # the flange contact is a spike shorter than 2 m
+    for doc in ({"scenario": sc, "result": res}, r):  # nested result and flat table row
+        page = batch_report_html([doc], "safety")
+        assert "Running safety (EN 14363)" in page and f"{s.y_q.max:.3f}" in page

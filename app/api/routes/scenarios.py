@@ -98,7 +98,8 @@ def compare(scenario_id: str, store: StoreDep, tasks: TasksDep) -> ComparePublic
     return ComparePublic(id=scenario_id, max_diff_pct=result.compare.max_diff_pct,
                          rms_diff_pct=result.compare.rms_diff_pct, points=points,
                          creepage_max={"linear": lin.creepage.max, "nonlinear": non.creepage.max},
-                         linear_model_valid=result.validity.linear_model_valid)
+                         linear_model_valid=result.validity.linear_model_valid,
+                         safety={"linear": lin.safety, "nonlinear": non.safety})
 
 
 def _series(store: Storage, scenario_id: str, rec: Record, models: list[str]) -> dict:
@@ -154,7 +155,8 @@ def figure_title(scenario: Scenario) -> str:
             responses={**responses(404, 409, 503), 200: {"content": {"image/png": {}, "image/svg+xml": {}},
                                                          "description": "the figure"}})
 def figure(scenario_id: str, name: str, fmt: FigureFormat, store: StoreDep, tasks: TasksDep) -> Response:
-    """A figure of a finished scenario (both models side by side): acceleration, creepage, track, psd."""
+    """A figure of a finished scenario (both models side by side): acceleration, creepage, track, psd,
+    forces (Y/Q and sum Y against the EN 14363 limits)."""
     from raildyn_core.figures import FIGURE_NAMES, render
 
     if name not in FIGURE_NAMES:
@@ -165,6 +167,7 @@ def figure(scenario_id: str, name: str, fmt: FigureFormat, store: StoreDep, task
     if data is None:
         scenario = Scenario.model_validate_json(rec.request)
         data = render(name, _series(store, scenario_id, rec, list(result.models)), figure_title(scenario),
-                      fmt, creepage_limit=scenario.creepage_limit, start_s=result.evaluation_window_s[0])
+                      fmt, creepage_limit=scenario.creepage_limit, start_s=result.evaluation_window_s[0],
+                      speed_kmh=scenario.speed_kmh)
         store.put_figure(rec, key, data)
     return Response(data, media_type=FIGURE_MEDIA[fmt])
