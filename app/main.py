@@ -9,11 +9,13 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from redis import Redis
+from redis.asyncio import Redis as AsyncRedis
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
 from app import openapi, problems
 from app.api.main import api_router
+from app.blobs import open_blob_store
 from app.api.routes.health import health_client
 from app.core.config import Settings, get_settings
 from app.limits import BodyLimit
@@ -50,16 +52,37 @@ async def _sweep_forever(tasks: TaskQueue, interval_s: float) -> None:
         await asyncio.sleep(interval_s)
 
 
+async def _sweep_blobs_forever(store: Storage, settings: Settings) -> None:
+    """Time-series retention and the orphan-blob sweep, every ``blob_sweep_interval_s``."""
+    while True:
+        await asyncio.sleep(settings.blob_sweep_interval_s)
+        try:
+            if settings.timeseries_retention_days > 0:
+                await run_in_threadpool(store.drop_timeseries, settings.timeseries_retention_days * 86400.0)
+            await run_in_threadpool(store.sweep_blobs, settings.orphan_grace_s)
+        except Exception as e:  # keep sweeping whatever happened this time
+            log.warning("blob sweep failed: %s", e)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         sweeper = asyncio.create_task(_sweep_forever(app.state.tasks, settings.sweep_interval_s))
+        blob_sweeper = asyncio.create_task(_sweep_blobs_forever(app.state.tasks.store, settings))
+        # the status poll's client, made here to belong to the server's event loop
+        store = app.state.tasks.store
+        store.attach_async(AsyncRedis.from_url(settings.redis_url, socket_connect_timeout=2,
+                                               socket_timeout=getattr(settings, "redis_timeout_s", 30)))
+        follower = asyncio.create_task(store.follow_invalidations(settings.redis_url))
         try:
             yield
         finally:
             sweeper.cancel()
+            blob_sweeper.cancel()
+            follower.cancel()
+            await store.detach_async()
             app.state.redis.close()
             app.state.health_redis.close()
 
@@ -72,7 +95,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.redis = redis
     app.state.health_redis = health_client(settings)
-    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix), settings)
+    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, open_blob_store(settings.blob_url)), settings)
     problems.install(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     openapi.install(app)

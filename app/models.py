@@ -117,6 +117,16 @@ class TimeseriesPublic(BaseModel):
         "y_w1_right_kn..q_w4_left_kn: lateral Y and vertical Q of each wheel (kN, Y > 0 toward the right rail)")
 
 
+class PsdPublic(BaseModel):
+    """Welch PSD of one model's carbody lateral accelerations (``raildyn_core.spectra.psd``)."""
+
+    model_config = ConfigDict(extra="allow")
+    resolution_hz: float = Field(description="frequency resolution, Hz")
+    frequency_hz: list[float] = Field(description="frequencies, Hz")
+    psd: dict[str, list[float]] = Field(description="centre, front, rear: PSD at each frequency, (m/s^2)^2/Hz")
+    dominant_hz: dict[str, list[float]] = Field(description="centre, front, rear: dominant frequencies, Hz")
+
+
 # ---------------------------------------------------------------- batches
 
 
@@ -210,8 +220,11 @@ class BatchPublic(BaseModel):
     deleted: int = Field(description="scenarios deleted since the batch was submitted")
     progress: float = Field(ge=0, le=1, description="mean progress of the scenarios")
     created_at: datetime
+    offset: int = Field(default=0, description="index of the first row in results")
+    limit: int = Field(default=0, description="most rows in results; the page is offset to offset + limit - 1")
     results: list[ResultRow] | None = Field(  # type: ignore[valid-type]
-        default=None, description="one row per scenario (omitted with include_results=false)")
+        default=None, description="one row per scenario of the page, in submission order (omitted with "
+                                  "include_results=false); /batches/{id}/results streams the whole table")
 
 
 # ---------------------------------------------------------------- vehicle and analyses

@@ -96,8 +96,16 @@ def row(index: int, scenario_id: str, status: str, scenario: dict | None, result
 
 def to_csv(rows: list[dict[str, Any]]) -> str:
     """Rows as CSV with the fixed header; empty cells for None."""
+    return csv_header() + csv_rows(rows)
+
+
+def csv_header() -> str:
+    """The header line of the CSV table (what a streamed table sends first)."""
+    return ",".join(COLUMN_NAMES) + "\n"
+
+
+def csv_rows(rows: list[dict[str, Any]]) -> str:
+    """Rows as CSV lines without the header, for a table streamed in chunks."""
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMN_NAMES, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
+    csv.DictWriter(buf, fieldnames=COLUMN_NAMES, extrasaction="ignore", lineterminator="\n").writerows(rows)
     return buf.getvalue()

@@ -1,13 +1,18 @@
 """Benchmark of the service on this machine, loopback only (not run by the tests).
 
-    .venv/bin/python bench/bench_service.py [--redis-url redis://127.0.0.1:6379/14]
+    .venv/bin/python bench/bench_service.py [--only accept,throughput,poll,sweep] [--api-workers 2]
 
-Starts its own uvicorn and ``python -m worker`` processes against a Redis DB of its own (flushed before
-and after) and prints:
+Starts a redis-server of its own (a free port, a temporary directory; or ``--redis-url`` to a DB it may
+flush), a blob directory of its own, uvicorn and ``python -m worker`` processes, and prints:
 
-1. the time to accept a batch of 1000 scenarios (POST /batches until the 202, no worker running);
-2. the throughput of short scenarios (2 s of both models) with 1 and then 2 workers, and their ratio;
-3. p50/p99 latency of GET /scenarios/{id} under 100 concurrent clients.
+1. accept: the time to accept a batch of 1000 scenarios (POST /batches until the 202, no worker);
+2. throughput: short scenarios (2 s of both models) with 1 and then 2 workers, and their ratio;
+3. poll: GET /scenarios/{id} of a finished scenario beside a trivial endpoint of the same app (a route
+   added by this script that touches neither Redis nor the disk), in the same run: p50/p99 at 10
+   keep-alive clients and requests/s at 100;
+4. sweep: a 1000-scenario batch end to end (submit, two workers, all finished, results CSV): wall time,
+   scenarios/s against the same scenarios run in-process one after another, Redis memory and blob-store
+   bytes per scenario.
 
 Counts and time are bounded by the options; every process it starts is stopped at the end.
 """
@@ -19,6 +24,7 @@ import asyncio
 import os
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,9 +33,29 @@ from redis import Redis
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
 
+from app.blobs import open_blob_store  # noqa: E402
 from app.core.config import Settings  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
+
+TRIVIAL = "/bench/trivial"
+
+
+def trivial_app():
+    """``uvicorn --factory bench.bench_service:trivial_app``: the service's app plus one route that
+    touches neither Redis nor the disk, the yardstick of the polling figures."""
+    from fastapi import Response
+
+    from app.main import create_app
+
+    app = create_app()
+
+    @app.get(TRIVIAL, include_in_schema=False)
+    async def trivial() -> Response:
+        return Response(b'{"status":"ok"}', media_type="application/json")
+
+    return app
 
 
 def scenario(i: int, duration_s: float = 2.0) -> dict:
@@ -38,6 +64,10 @@ def scenario(i: int, duration_s: float = 2.0) -> dict:
     return {"speed_kmh": 100 + 0.001 * i,
             "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},
             "duration_s": duration_s, "sample_rate_hz": 100}
+
+
+def batch_state(http: httpx.Client, batch_id: str) -> dict:
+    return http.get(f"/batches/{batch_id}", params={"include_results": "false"}).json()
 
 
 def bench_accept(http: httpx.Client, n: int) -> float:
@@ -50,21 +80,26 @@ def bench_accept(http: httpx.Client, n: int) -> float:
     return dt
 
 
-def bench_throughput(settings: Settings, http: httpx.Client, n_workers: int, n: int, offset: int,
-                     timeout_s: float) -> float:
+def run_batch(settings: Settings, http: httpx.Client, n_workers: int, scenarios: list[dict],
+              timeout_s: float) -> tuple[str, float]:
+    """Submit ``scenarios`` as one batch, run it on ``n_workers`` workers; (batch id, wall time to all
+    finished). Refuses to report a time when any scenario failed."""
     workers = Workers(settings)
     workers.start(n_workers)
-    body = {"scenarios": [scenario(offset + i) for i in range(n)]}
-    t0 = time.perf_counter()
-    batch = http.post("/batches", json=body).json()
-    wait_until(lambda: http.get(f"/batches/{batch['id']}", params={"include_results": "false"}).json()["status"]
-               == "finished", timeout_s, 0.05, what="the batch")
-    dt = time.perf_counter() - t0
-    workers.stop_all()
-    state = http.get(f"/batches/{batch['id']}", params={"include_results": "false"}).json()
+    try:
+        t0 = time.perf_counter()
+        batch = http.post("/batches", json={"scenarios": scenarios})
+        batch.raise_for_status()
+        batch_id = batch.json()["id"]
+        wait_until(lambda: batch_state(http, batch_id)["status"] == "finished", timeout_s, 0.2, what="the batch")
+        dt = time.perf_counter() - t0
+    finally:
+        workers.stop_all()
+    state = batch_state(http, batch_id)
     if state["failed"]:
-        raise RuntimeError(f"{state['failed']} of {n} scenarios failed: the throughput would be meaningless")
-    return n / dt
+        raise RuntimeError(f"{state['failed']} of {len(scenarios)} scenarios failed: the figures would be "
+                           "meaningless")
+    return batch_id, dt
 
 
 async def bench_latency(port: int, path: str, clients: int, per_client: int) -> tuple[list[float], float]:
@@ -98,52 +133,118 @@ async def bench_latency(port: int, path: str, clients: int, per_client: int) -> 
     return [x for run in runs for x in run], time.perf_counter() - t0
 
 
-def percentile(xs: list[float], q: float) -> float:
+def percentile(xs: list[float], q: int) -> float:
     return statistics.quantiles(xs, n=100, method="inclusive")[q - 1] if len(xs) > 1 else xs[0]
+
+
+def bench_poll(settings: Settings, http: httpx.Client, port: int, api_workers: int, requests: int) -> None:
+    sid = http.post("/scenarios", json=scenario(0)).json()["id"]
+    workers = Workers(settings)
+    workers.start(1)
+    try:
+        wait_until(lambda: http.get(f"/scenarios/{sid}").json()["status"] == "finished", 60)
+    finally:
+        workers.stop_all()
+    size = len(http.get(f"/scenarios/{sid}").content)
+    print(f"poll: GET /scenarios/{{id}} of a finished scenario ({size} bytes) beside GET {TRIVIAL}, "
+          f"{api_workers} uvicorn process(es)")
+    paths = {"status": f"/scenarios/{sid}", "trivial": TRIVIAL}
+    asyncio.run(bench_latency(port, paths["status"], 10, 50))  # warm every process and connection
+    for clients in (10, 100):
+        per_client = max(requests // clients, 20)
+        rates = {}
+        for name, path in paths.items():
+            lat, wall = asyncio.run(bench_latency(port, path, clients, per_client))
+            rates[name] = len(lat) / wall
+            print(f"  {clients:3d} clients, {name:7s}: {len(lat)} requests, p50 {1000 * percentile(lat, 50):.1f} ms, "
+                  f"p99 {1000 * percentile(lat, 99):.1f} ms, {rates[name]:.0f} req/s")
+        print(f"  {clients:3d} clients: status / trivial throughput {rates['status'] / rates['trivial']:.2f}")
+
+
+def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, timeout_s: float) -> None:
+    from raildyn_core.scenario import Scenario
+    from raildyn_core.simulate import simulate
+
+    scenarios = [scenario(20_000 + i) for i in range(n)]
+    redis.flushdb()
+    blobs = open_blob_store(settings.blob_url)
+    mem0, blob0 = redis.info("memory")["used_memory"], blobs.size()
+    t0 = time.perf_counter()
+    batch_id, _ = run_batch(settings, http, 2, scenarios, timeout_s)
+    with http.stream("GET", f"/batches/{batch_id}/results", params={"format": "csv"}) as r:
+        r.raise_for_status()
+        lines = sum(chunk.count("\n") for chunk in r.iter_text())
+    wall = time.perf_counter() - t0
+    if lines != n + 1:
+        raise RuntimeError(f"the results CSV has {lines} lines, not {n + 1}")
+    time.sleep(1.0)
+    mem = redis.info("memory")["used_memory"] - mem0
+    blob = blobs.size() - blob0
+
+    from raildyn_core import warmup
+
+    warmup()
+    t1 = time.perf_counter()
+    for s in scenarios:
+        simulate(Scenario.model_validate(s))
+    inproc = time.perf_counter() - t1
+    print(f"sweep: {n} scenarios (2 s of both models, 100 Hz) submitted, run on 2 workers, results CSV read: "
+          f"{wall:.1f} s, {n / wall:.1f} scenarios/s")
+    print(f"  in-process, one after another: {inproc:.1f} s, {n / inproc:.1f} scenarios/s; "
+          f"service / in-process rate {inproc / wall:.2f} (2 workers on {os.cpu_count()} CPUs)")
+    print(f"  Redis used_memory +{mem / n / 1000:.1f} kB per scenario (RQ's finished jobs included), "
+          f"blob store +{blob / n / 1000:.1f} kB per scenario")
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--redis-url", default="redis://127.0.0.1:6379/14", help="a DB the bench may flush")
+    p.add_argument("--redis-url", default=None, help="a DB the bench may flush (default: a redis-server of its own)")
+    p.add_argument("--only", default="accept,throughput,poll,sweep", help="comma-separated parts to run")
     p.add_argument("--accept", type=int, default=1000, help="scenarios in the accepted batch")
     p.add_argument("--scenarios", type=int, default=200, help="scenarios per throughput run")
-    p.add_argument("--clients", type=int, default=100, help="concurrent GET clients")
-    p.add_argument("--requests", type=int, default=20, help="GET requests per client")
-    p.add_argument("--timeout", type=float, default=600, help="limit of each throughput run, s")
-    p.add_argument("--api-workers", type=int, default=1, help="uvicorn worker processes")
+    p.add_argument("--sweep", type=int, default=1000, help="scenarios of the end-to-end sweep")
+    p.add_argument("--requests", type=int, default=4000, help="GET requests per polling measurement")
+    p.add_argument("--timeout", type=float, default=900, help="limit of each batch run, s")
+    p.add_argument("--api-workers", type=int, default=2, help="uvicorn worker processes")
     args = p.parse_args(argv)
+    parts = set(args.only.split(","))
 
-    settings = Settings(redis_url=args.redis_url)
+    server = None
+    if args.redis_url is None:
+        from redis_server import RedisServer
+
+        server = RedisServer()
+        server.start()
+        args.redis_url = server.url
+    blob_dir = tempfile.mkdtemp(prefix="raildyn-bench-blobs-")
+    settings = Settings(redis_url=args.redis_url, blob_url=blob_dir, max_batch_size=max(5000, args.sweep))
     redis = Redis.from_url(args.redis_url)
     redis.flushdb()
-    service = LiveServer(settings, "--workers", str(args.api_workers))
+    service = LiveServer(settings, "--factory", "--workers", str(args.api_workers),
+                         app="bench.bench_service:trivial_app")
     try:
         with httpx.Client(base_url=service.url, timeout=120) as http:
-            dt = bench_accept(http, args.accept)
-            print(f"accept a batch of {args.accept}: {dt:.2f} s ({args.accept / dt:.0f} scenarios/s)")
-            redis.flushdb()
-
-            rates = {}
-            for i, n_workers in enumerate((1, 2)):
-                rates[n_workers] = bench_throughput(settings, http, n_workers, args.scenarios,
-                                                    10_000 * (i + 1), args.timeout)
-                print(f"throughput, {n_workers} worker(s): {rates[n_workers]:.1f} scenarios/s "
-                      f"({args.scenarios} scenarios of 2 s, both models)")
-            print(f"scaling 2 workers / 1 worker: {rates[2] / rates[1]:.2f} (on {os.cpu_count()} CPUs)")
-
-            sid = http.post("/scenarios", json=scenario(0)).json()["id"]
-            workers = Workers(settings)
-            workers.start(1)
-            wait_until(lambda: http.get(f"/scenarios/{sid}").json()["status"] == "finished", 60)
-            workers.stop_all()
-        lat, wall = asyncio.run(bench_latency(service.port, f"/scenarios/{sid}", args.clients, args.requests))
-        print(f"GET /scenarios/{{id}} (finished, with result), {args.clients} concurrent clients, "
-              f"{args.api_workers} uvicorn process(es), "
-              f"{len(lat)} requests: p50 {1000 * percentile(lat, 50):.1f} ms, "
-              f"p99 {1000 * percentile(lat, 99):.1f} ms, {len(lat) / wall:.0f} req/s")
+            if "accept" in parts:
+                dt = bench_accept(http, args.accept)
+                print(f"accept a batch of {args.accept}: {dt:.2f} s ({args.accept / dt:.0f} scenarios/s)")
+                redis.flushdb()
+            if "throughput" in parts:
+                rates = {}
+                for i, n_workers in enumerate((1, 2)):
+                    sc = [scenario(10_000 * (i + 1) + j) for j in range(args.scenarios)]
+                    rates[n_workers] = args.scenarios / run_batch(settings, http, n_workers, sc, args.timeout)[1]
+                    print(f"throughput, {n_workers} worker(s): {rates[n_workers]:.1f} scenarios/s "
+                          f"({args.scenarios} scenarios of 2 s, both models)")
+                print(f"scaling 2 workers / 1 worker: {rates[2] / rates[1]:.2f} (on {os.cpu_count()} CPUs)")
+            if "poll" in parts:
+                bench_poll(settings, http, service.port, args.api_workers, args.requests)
+            if "sweep" in parts:
+                bench_sweep(settings, http, redis, args.sweep, args.timeout)
     finally:
         service.stop()
         redis.flushdb()
+        if server is not None:
+            server.stop()
     return 0
 
 

@@ -7,6 +7,8 @@ from functools import lru_cache
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.blobs import default_blob_url
+
 
 class Settings(BaseSettings):
     """Everything the API and the workers share; each field is ``RAILDYN_<NAME>`` in the environment."""
@@ -33,6 +35,16 @@ class Settings(BaseSettings):
     sweep_interval_s: float = Field(default=30.0, gt=0,
                                     description="period of the API's sweep for lost jobs, s")
     progress_interval_s: float = Field(default=0.5, gt=0, description="least time between progress writes, s")
+    blob_url: str = Field(default_factory=default_blob_url,
+                          description="blob store of time series, PSDs, figures and reports: a directory or an "
+                                      "fsspec URL (s3://bucket/prefix with the s3 extra)")
+    timeseries_retention_days: float = Field(
+        default=0.0, ge=0, description="drop time series and figures this many days after a run finished, "
+                                       "keeping results and PSDs; 0 keeps them")
+    blob_sweep_interval_s: float = Field(default=3600.0, gt=0,
+                                         description="period of the API's retention and orphan-blob sweep, s")
+    orphan_grace_s: float = Field(default=3600.0, ge=0,
+                                  description="a blob folder no record names is removed once this old, s")
     # hardening (issue 9)
     redis_timeout_s: float = Field(default=3.0, gt=0,
                                    description="socket timeout of the API's Redis calls, s (then 503)")

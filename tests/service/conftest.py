@@ -47,8 +47,9 @@ def redis(redis_url: str) -> Iterator[Redis]:
 
 
 @pytest.fixture
-def settings(redis: Redis, redis_url: str) -> Settings:
-    return Settings(redis_url=redis_url, max_batch_size=100, **FAST)
+def settings(redis: Redis, redis_url: str, tmp_path) -> Settings:
+    # each test its own blob directory, shared by its API and workers like the compose volume
+    return Settings(redis_url=redis_url, max_batch_size=100, blob_url=str(tmp_path / "blobs"), **FAST)
 
 
 @pytest.fixture

@@ -124,13 +124,13 @@ class Workers:
 
 
 class LiveServer:
-    """``uvicorn app.main:app [uvicorn_args]`` on a free loopback port."""
+    """``uvicorn {app} [uvicorn_args]`` on a free loopback port (``app.main:app`` by default)."""
 
-    def __init__(self, settings: Settings, *uvicorn_args: str) -> None:
+    def __init__(self, settings: Settings, *uvicorn_args: str, app: str = "app.main:app") -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(self.port),
+            [sys.executable, "-m", "uvicorn", app, "--host", "127.0.0.1", "--port", str(self.port),
              "--log-level", "warning", *uvicorn_args], cwd=ROOT, env=service_env(settings), start_new_session=True)
         wait_until(self._up, 30, what="uvicorn to answer")
 

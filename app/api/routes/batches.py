@@ -3,18 +3,19 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Query, Request, Response
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import HTMLResponse, JSONResponse, StreamingResponse
 
 from app import examples, table
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, timestamp
 from app.problems import ProblemError, responses
 from app.storage import Batch, Status, Storage
-from app.tasks import TaskQueue, scenario_task
+from app.tasks import TaskQueue, batch_scenario_tasks
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 
@@ -35,13 +36,15 @@ def submit_batch(
     if len(scenarios) > settings.max_batch_size:
         raise ProblemError(413, f"scenarios: {len(scenarios)} scenarios exceed the batch limit of "
                                 f"{settings.max_batch_size}; split the batch")
-    new_tasks = [scenario_task(s, settings.batch_queue, settings) for s in scenarios]
+    new_tasks = batch_scenario_tasks(scenarios, settings.batch_queue, settings, listed=body.scenarios is not None)
     created = tasks.submit(new_tasks)
     ids = [t.id for t in new_tasks]
     batch = Batch(id=batch_id_for(ids, body.title), title=body.title, created_at=time.time(), scenario_ids=ids)
     tasks.store.put_batch(batch)
     response.headers["Location"] = str(request.url_for("get_batch", batch_id=batch.id))
-    return BatchAccepted(id=batch.id, status=Status.QUEUED, total=len(ids), new=sum(created), scenario_ids=ids)
+    # a resubmitted batch may share only finished scenarios: say what it is, not "queued"
+    status = Status.QUEUED if all(created) else _state(tasks.store, tasks, batch, False)[0].status
+    return BatchAccepted(id=batch.id, status=status, total=len(ids), new=sum(created), scenario_ids=ids)
 
 
 def _load(store: Storage, batch_id: str) -> Batch:
@@ -66,22 +69,31 @@ class Entry:
         return table.row(self.index, self.scenario_id, self.status, self.scenario, self.result, self.error)
 
 
-def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool) -> tuple[BatchPublic, list[Entry]]:
-    """The batch's counts and progress, and its scenarios (empty unless ``with_results``)."""
+#: Rows of GET /batches/{id} by default, and the most one page may have.
+DEFAULT_LIMIT = 100
+MAX_LIMIT = 1000
+#: Scenarios read from Redis per round trip while streaming a table.
+CHUNK = 500
+
+
+def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool, offset: int = 0,
+           limit: int | None = None) -> tuple[BatchPublic, list[Entry]]:
+    """The batch's counts and progress over all its scenarios, and the entries of rows ``offset`` to
+    ``offset + limit - 1`` (none unless ``with_results``; all with ``limit=None``).
+
+    Counts need every record, but only its light fields (not the request): a 5000-scenario poll reads
+    about 1 MB from Redis, not 5+. Unfinished records are reconciled with their jobs as on any read.
+    """
     unique = list(dict.fromkeys(batch.scenario_ids))
-    records = dict(zip(unique, tasks.reconcile(store.get_many("scenario", unique)), strict=True))
-    done = [i for i in unique if records[i] is not None and records[i].status == Status.FINISHED]
-    results = dict(zip(done, store.results("scenario", done), strict=True)) if with_results else {}
+    records = {}
+    for ids in _chunks(unique, 5 * CHUNK):
+        records.update(zip(ids, tasks.reconcile(store.get_many("scenario", ids, light=True)), strict=True))
     counts = dict.fromkeys(["queued", "started", "finished", "failed", "deleted"], 0)
-    progress, entries = 0.0, []
-    for index, sid in enumerate(batch.scenario_ids):
+    progress = 0.0
+    for sid in batch.scenario_ids:
         rec = records[sid]
-        status = rec.status.value if rec is not None else "deleted"
-        counts[status] += 1
+        counts[rec.status.value if rec is not None else "deleted"] += 1
         progress += 1.0 if rec is None or rec.terminal else rec.progress
-        if with_results:
-            entries.append(Entry(index, sid, status, json.loads(rec.request) if rec else None,
-                                 results.get(sid), rec.error if rec else None))
     total = len(batch.scenario_ids)
     if counts["queued"] + counts["started"] == 0:
         status = Status.FINISHED
@@ -89,9 +101,37 @@ def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool) -
         status = Status.QUEUED
     else:
         status = Status.STARTED
+    end = total if limit is None else min(total, offset + limit)
+    entries = _entries(store, batch, offset, end) if with_results else []
     return BatchPublic(id=batch.id, title=batch.title, status=status, total=total,
                        progress=progress / total if total else 1.0, created_at=timestamp(batch.created_at),
-                       **counts), entries
+                       offset=offset, limit=(end - offset if limit is None else limit), **counts), entries
+
+
+def _entries(store: Storage, batch: Batch, start: int, end: int) -> list[Entry]:
+    """Rows ``start`` to ``end - 1``: full records (with requests) and results, one round trip each."""
+    ids = batch.scenario_ids[start:end]
+    unique = list(dict.fromkeys(ids))
+    records = dict(zip(unique, store.get_many("scenario", unique), strict=True))
+    done = [i for i in unique if records[i] is not None and records[i].status == Status.FINISHED]
+    results = dict(zip(done, store.results("scenario", done), strict=True))
+    out = []
+    for index, sid in enumerate(ids, start):
+        rec = records[sid]
+        out.append(Entry(index, sid, rec.status.value if rec is not None else "deleted",
+                         json.loads(rec.request) if rec else None, results.get(sid), rec.error if rec else None))
+    return out
+
+
+def _chunks(xs: list, n: int) -> Iterator[list]:
+    for i in range(0, len(xs), n):
+        yield xs[i:i + n]
+
+
+def _rows(store: Storage, batch: Batch) -> Iterator[list[dict]]:
+    """The whole table, CHUNK rows at a time (what the streamed results read)."""
+    for start in range(0, len(batch.scenario_ids), CHUNK):
+        yield [e.row() for e in _entries(store, batch, start, min(start + CHUNK, len(batch.scenario_ids)))]
 
 
 @router.get("/{batch_id}", response_model=BatchPublic, response_model_exclude_none=False,
@@ -99,9 +139,13 @@ def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool) -
 def get_batch(
     batch_id: str, store: StoreDep, tasks: TasksDep,
     include_results: Annotated[bool, Query(description="false: counts and progress only")] = True,
+    offset: Annotated[int, Query(ge=0, description="first row of the page")] = 0,
+    limit: Annotated[int, Query(ge=1, le=MAX_LIMIT, description="rows in the page")] = DEFAULT_LIMIT,
 ) -> Response:
-    """Progress of a batch (counts per status) and, unless include_results=false, its results table."""
-    state, entries = _state(store, tasks, _load(store, batch_id), include_results)
+    """Progress of a batch (counts per status, over all its scenarios) and, unless include_results=false,
+    one page of its results table: rows offset to offset + limit - 1 (default the first 100; at most
+    1000 a page). The whole table streams from /batches/{id}/results."""
+    state, entries = _state(store, tasks, _load(store, batch_id), include_results, offset, limit)
     body = state.model_dump(mode="json")
     if include_results:  # plain rows of fixed columns: no need to validate thousands of them again
         body["results"] = [e.row() for e in entries]
@@ -115,23 +159,48 @@ def batch_results(
     batch_id: str, store: StoreDep, tasks: TasksDep,
     format: Annotated[Literal["json", "csv"], Query(description="json or csv")] = "json",
 ) -> Response:
-    """The results table of a batch, one row per scenario, in submission order."""
-    rows = [e.row() for e in _state(store, tasks, _load(store, batch_id), True)[1]]
+    """The results table of a batch, one row per scenario, in submission order, streamed: rows are read
+    from Redis 500 at a time while the body is sent (in a worker thread, not the event loop)."""
+    batch = _load(store, batch_id)
+    tasks.reconcile(store.get_many("scenario", list(dict.fromkeys(batch.scenario_ids)), light=True))
     if format == "csv":
-        return Response(table.to_csv(rows), media_type="text/csv",
-                        headers={"Content-Disposition": f'attachment; filename="batch-{batch_id}.csv"'})
-    return JSONResponse(rows)
+        def csv_body() -> Iterator[str]:
+            yield table.csv_header()
+            for rows in _rows(store, batch):
+                yield table.csv_rows(rows)
+
+        return StreamingResponse(csv_body(), media_type="text/csv", headers={
+            "Content-Disposition": f'attachment; filename="batch-{batch_id}.csv"'})
+
+    def json_body() -> Iterator[str]:
+        yield "["
+        sep = ""
+        for rows in _rows(store, batch):
+            if rows:
+                yield sep + ",".join(json.dumps(r) for r in rows)
+                sep = ","
+        yield "]"
+
+    return StreamingResponse(json_body(), media_type="application/json")
 
 
 @router.get("/{batch_id}/report", response_class=HTMLResponse, responses=responses(404, 503))
 def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLResponse:
-    """An HTML report of the batch: its table and the linear/non-linear comparison."""
+    """An HTML report of the batch: its table and the linear/non-linear comparison. The report of a
+    finished batch is made once and kept in the blob store."""
     from raildyn_core.report import batch_report_html
 
     batch = _load(store, batch_id)
+    state, _ = _state(store, tasks, batch, False)
+    digest = f"{state.finished}-{state.failed}-{state.deleted}"
+    if state.status == Status.FINISHED and (html := store.report(batch_id, digest)) is not None:
+        return HTMLResponse(html)
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
-             "error": e.error} for e in _state(store, tasks, batch, True)[1]]
-    return HTMLResponse(batch_report_html(rows, batch.title or f"batch {batch_id}"))
+             "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
+    html = batch_report_html(rows, batch.title or f"batch {batch_id}")
+    if state.status == Status.FINISHED:
+        store.put_report(batch_id, digest, html.encode())
+    return HTMLResponse(html)
 
 
 @router.delete("/{batch_id}", status_code=204, responses=responses(404, 503))

@@ -6,11 +6,12 @@ from typing import Annotated, Literal
 import numpy as np
 from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 
 from app import examples
 from app.api.common import accept
 from app.api.deps import SettingsDep, StoreDep, TasksDep
-from app.models import ComparePublic, PointCompare, ScenarioPublic, TaskAccepted, TimeseriesPublic
+from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
 from app.problems import ProblemError, responses
 from app.storage import Record, Status, Storage
 from app.table import POINTS
@@ -56,19 +57,43 @@ def submit_scenario(
 
 
 @router.get("/{scenario_id}", response_model=ScenarioPublic, responses=responses(404, 503))
-def get_scenario(scenario_id: str, store: StoreDep, tasks: TasksDep) -> Response:
-    """Status and progress of a scenario; its result when finished, its error when failed."""
-    rec, result = store.get_with_result(KIND, scenario_id)
+async def get_scenario(scenario_id: str, request: Request) -> Response:
+    """Status and progress of a scenario; its result when finished (without the PSD arrays: those are
+    at /scenarios/{id}/psd), its error when failed.
+
+    The hottest path of the API: async, no dependencies. A finished or failed scenario's document is
+    serialised once, kept in Redis and in this process's memory (evicted through Redis pub/sub whenever
+    any process or worker changes or deletes the record), and served from memory after that.
+    """
+    tasks: TaskQueue = request.app.state.tasks
+    store = tasks.store
+    member = f"{KIND}:{scenario_id}"
+    doc = store.doc_cache.get(member)
+    if doc is not None:
+        return Response(doc, media_type="application/json")
+    token = store.doc_cache.token()
+    if store.aredis is None:  # app not started by a server (no lifespan): the synchronous reads
+        rec, result = await run_in_threadpool(store.get_with_result, KIND, scenario_id)
+    else:
+        doc = await store.doc(KIND, scenario_id)
+        if doc is not None:
+            store.doc_cache.put(member, doc, token)
+            return Response(doc, media_type="application/json")
+        rec, result = await store.get_with_result_async(KIND, scenario_id)
     if rec is not None and not rec.terminal:  # not finished: no result to show; repair a lost job
-        rec = tasks.reconcile([rec])[0]
+        rec = (await run_in_threadpool(tasks.reconcile, [rec]))[0]
     if rec is None:
         raise ProblemError(404, f"no scenario with id {scenario_id!r}")
-    return Response(ScenarioPublic.json_from_record(rec, result), media_type="application/json")
+    body = ScenarioPublic.json_from_record(rec, result)
+    if rec.terminal and store.aredis is not None and await store.put_doc(rec, body):
+        store.doc_cache.put(member, body, token)
+    return Response(body, media_type="application/json")
 
 
 @router.delete("/{scenario_id}", status_code=204, responses=responses(404, 503))
 def delete_scenario(scenario_id: str, tasks: TasksDep) -> Response:
-    """Remove a scenario, its result, time series and figures; stop its job if running."""
+    """Remove a scenario, its result, time series, PSD and figures (Redis and blob store); stop its job
+    if running."""
     if not tasks.delete(KIND, scenario_id):
         raise ProblemError(404, f"no scenario with id {scenario_id!r}")
     return Response(status_code=204)
@@ -102,19 +127,37 @@ def compare(scenario_id: str, store: StoreDep, tasks: TasksDep) -> ComparePublic
                          safety={"linear": lin.safety, "nonlinear": non.safety})
 
 
+def _dropped(rec: Record) -> ProblemError:
+    return ProblemError(410, f"scenario {rec.id}: its time series and figures were dropped on "
+                             f"{iso(rec.timeseries_dropped_at)} (RAILDYN_TIMESERIES_RETENTION_DAYS); its result, "
+                             "comparison and PSD are kept")
+
+
 def _series(store: Storage, scenario_id: str, rec: Record, models: list[str]) -> dict:
     from raildyn_core.timeseries import TimeSeries
 
-    blobs = store.timeseries_blobs(KIND, scenario_id)
-    missing = [m for m in models if m not in blobs]
-    if missing:
-        ran = Scenario.model_validate_json(rec.request).models
-        raise ProblemError(409, f"scenario {scenario_id} has no {missing[0]} time series; it ran {ran}")
-    return {m: TimeSeries.from_npz_bytes(blobs[m]) for m in models}
+    if rec.timeseries_dropped_at is not None:
+        raise _dropped(rec)
+    out = {}
+    for m in models:
+        blob = store.timeseries_blob(rec, m)
+        if blob is None:
+            ran = Scenario.model_validate_json(rec.request).models
+            raise ProblemError(409, f"scenario {scenario_id} has no {m} time series; it ran {ran}")
+        out[m] = TimeSeries.from_npz_bytes(blob)
+    return out
+
+
+@router.get("/{scenario_id}/psd", response_model=dict[str, PsdPublic], responses=responses(404, 409, 503))
+def psd(scenario_id: str, store: StoreDep, tasks: TasksDep) -> JSONResponse:
+    """Welch PSD of the carbody lateral accelerations of a finished scenario, by model: the bulk arrays
+    that the status and result documents leave out (their ``psd`` is null)."""
+    rec, _ = load_finished(store, tasks, scenario_id)
+    return JSONResponse(store.psd(rec))
 
 
 @router.get("/{scenario_id}/timeseries", response_model=TimeseriesPublic,
-            responses={**responses(404, 409, 503), 200: {"content": {"text/csv": {}}, "description":
+            responses={**responses(404, 409, 410, 503), 200: {"content": {"text/csv": {}}, "description":
                        "JSON (format=json) or CSV with a header row (format=csv)"}})
 def timeseries(
     scenario_id: str, store: StoreDep, tasks: TasksDep,
@@ -152,8 +195,9 @@ def figure_title(scenario: Scenario) -> str:
 
 
 @router.get("/{scenario_id}/figures/{name}.{fmt}", response_class=Response,
-            responses={**responses(404, 409, 503), 200: {"content": {"image/png": {}, "image/svg+xml": {}},
-                                                         "description": "the figure"}})
+            responses={**responses(404, 409, 410, 503), 200: {"content": {
+                media: {"schema": {"type": "string", "format": "binary"}} for media in FIGURE_MEDIA.values()},
+                "description": "the figure: PNG or SVG bytes, by the extension"}})
 def figure(scenario_id: str, name: str, fmt: FigureFormat, store: StoreDep, tasks: TasksDep) -> Response:
     """A figure of a finished scenario (both models side by side): acceleration, creepage, track, psd,
     forces (Y/Q and sum Y against the EN 14363 limits)."""
@@ -163,7 +207,7 @@ def figure(scenario_id: str, name: str, fmt: FigureFormat, store: StoreDep, task
         raise ProblemError(404, f"no figure {name!r}; figures: {', '.join(FIGURE_NAMES)}")
     rec, result = load_finished(store, tasks, scenario_id)
     key = f"{name}.{fmt}"
-    data = store.figure(KIND, scenario_id, key)
+    data = store.figure(rec, key)
     if data is None:
         scenario = Scenario.model_validate_json(rec.request)
         data = render(name, _series(store, scenario_id, rec, list(result.models)), figure_title(scenario),
