@@ -4,7 +4,11 @@ Linear model (Kalker's linear creep theory) versus non-linear model (Polach's cr
 transfer and flange contact), after the paper cited in docs/physics.md#source.
 """
 
+from ._kernel_cache import configure as _configure_kernel_cache
+
 __version__ = "0.1.0"
+
+_configure_kernel_cache()  # before any kernel is compiled or loaded (see _kernel_cache)
 
 
 def warmup() -> float:

@@ -13,16 +13,15 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import safety
+from . import linear_response, safety
 from . import track as trackmod
 from .comfort import comfort, comfort_compare
 from .errors import SimulationError
-from .integrate import choose_step, failure_message, foh_discretisation, linear_run, rk4_run
+from .integrate import choose_step, failure_message, rk4_run
 from .models import linear
 from .models.params import (
     A_B,
     A_C,
-    N_Q,
     N_STATE,
     SIGMA,
     mass_diagonal,
@@ -75,9 +74,10 @@ def prepare(scenario: Scenario) -> Setup:
     c = contact_constants(v)
     V = scenario.speed_ms
     P = pack(v, V, c)
-    A, B = linear.state_space(P)
     duration = scenario.resolved_duration_s()
     dt_out = 1.0 / scenario.sample_rate_hz
+    lin = linear_response.linear_system(P, dt_out)  # cached: a sweep at one vehicle and speed builds it once
+    A, B = lin.A, lin.B
     n_out = int(math.floor(duration / dt_out + 1e-9)) + 1
     irr = trackmod.build_irregularity(scenario.track, V, duration)
     s0 = trackmod.front_wheelset_start(scenario.track, v.a_c, v.a_b)
@@ -97,79 +97,72 @@ def initial_state(setup: Setup) -> np.ndarray:
     the start-up transient of the linear run entirely and leaves the non-linear run a small one,
     decayed before the evaluation window.
     """
-    x0 = np.zeros(N_STATE)
+    phasor = harmonic_steady_state(setup)
+    return np.zeros(N_STATE) if phasor is None else phasor[1].real.copy()
+
+
+def harmonic_steady_state(setup: Setup) -> tuple[float, np.ndarray] | None:
+    """(omega, x_hat) with x(t) = Re(x_hat e^(i omega t)) the linear model's periodic solution on a
+    harmonic track, (i omega I - A) x_hat = B u_hat; None for other tracks and zero amplitude."""
     tr = setup.scenario.track
     if not isinstance(tr, HarmonicTrack) or tr.amplitude_mm == 0:
-        return x0
+        return None
     V = setup.scenario.speed_ms
     omega = 2 * np.pi * V / tr.wavelength_at(V)
     z, zd, _ = excitation(setup, np.array([0.0, 0.5 * np.pi / omega]))
     u_hat = np.concatenate([z[:, 0] - 1j * z[:, 1], zd[:, 0] - 1j * zd[:, 1]])
-    x_hat = np.linalg.solve(1j * omega * np.eye(N_STATE) - setup.A, setup.B @ u_hat)
-    return x_hat.real.copy()
+    return omega, np.linalg.solve(1j * omega * np.eye(N_STATE) - setup.A, setup.B @ u_hat)
 
 
-def _linear_creepage(P: np.ndarray, X: np.ndarray, z: np.ndarray, zd: np.ndarray) -> np.ndarray:
-    """Creepage (55) per contact from the linear run's states, shape (8, n)."""
-    out = np.empty((8, X.shape[1]))
-    for j in range(4):
-        w = 9 + 2 * j
-        nu_x1, nu_x2, nu_y = linear.linear_creepages(X[w] - z[j], X[N_Q + w], X[w + 1], X[N_Q + w + 1],
-                                                     X[2 * N_Q + j], zd[j], P)
-        out[2 * j] = np.hypot(nu_x1, nu_y)
-        out[2 * j + 1] = np.hypot(nu_x2, nu_y)
-    return out
-
-
-def check_linear_stability(A: np.ndarray) -> None:
-    """A linear run above the critical speed only grows without bound: refuse it with the mode."""
-    ev = np.linalg.eigvals(A)
-    worst = ev[np.argmax(ev.real)]
+def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
+    """A linear run above the critical speed only grows without bound: refuse it, naming the mode
+    (its label from ``analysis.modes`` when the parameters ``P`` are given)."""
+    ev, vec = np.linalg.eig(A)
+    k = int(np.argmax(ev.real))
+    worst = ev[k]
     if worst.real > 0:
+        name = "a mode"
+        if P is not None:
+            from .analysis.modes import describe
+
+            name = f"the {describe(P, worst, vec[:, k])['label']} mode"
         raise SimulationError(
-            f"the linear model is unstable at this speed (above the critical speed): eigenvalue "
-            f"{worst.real:.3g} {worst.imag:+.3g}j 1/s, {abs(worst.imag) / (2 * np.pi):.2f} Hz grows without bound")
-
-
-def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
-    check_linear_stability(setup.A)
-    dt = setup.dt_out
-    n_sub = max(1, math.ceil(dt / LINEAR_MAX_STEP_S - 1e-9))
-    h = dt / n_sub
-    Phi, G0, G1 = foh_discretisation(setup.A, setup.B, h)
-    x = initial_state(setup)
-    n = setup.n_out
-    X = np.empty((N_STATE, n))
-    U_out = np.empty((8, n))  # inputs at the sample times, kept for the outputs
-    for s0 in range(0, n, CHUNK_SAMPLES):
-        m = min(CHUNK_SAMPLES, n - s0)
-        t = (s0 + np.arange(m * n_sub + 1) / n_sub) * dt
-        z, zd, _ = excitation(setup, t)
-        U = np.vstack([z, zd])
-        U_out[:, s0:s0 + m] = U[:, 0:m * n_sub:n_sub]
-        W = np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:])  # input part of every step, one product
-        Xc = np.empty((N_STATE, m))
-        st, _ = linear_run(x, Phi, W, n_sub, m, Xc)
-        if st != 0:
-            raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + m) * dt:.3f} s")
-        X[:, s0:s0 + m] = Xc
-        if progress:
-            progress((s0 + m) / n)
-    t = np.arange(n) * dt
-    z, zd = U_out[:4], U_out[4:]
-    Ca, Da = linear.acceleration_rows(setup.P, setup.A, setup.B)
-    acc = Ca @ X + Da @ U_out
-    yrel = (X[9:17:2] - z) * 1e3
-    Cf, Df, f0 = safety.linear_force_rows(setup.P)  # wheel forces Y, Q as output rows, like acc
-    forces = Cf @ X + Df @ U_out + f0[:, None]
-    ts = TimeSeries(t_s=t, acc=acc, creepage=_linear_creepage(setup.P, X, z, zd), zeta_mm=z * 1e3,
-                    y_rel_mm=yrel, flange_force_n=np.zeros((4, n)), wheel_y_n=forces[:8], wheel_q_n=forces[8:])
-    return ts, h
+            f"the linear model is unstable at this speed (above the critical speed): {name} at "
+            f"{abs(worst.imag) / (2 * np.pi):.2f} Hz grows without bound (eigenvalue "
+            f"{worst.real:.3g} {worst.imag:+.3g}j 1/s)")
 
 
 def chunk_samples(n_sub: int) -> int:
     """Output samples per call of a compiled loop: CHUNK_SAMPLES, fewer when each takes many steps."""
     return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
+
+
+def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
+    """The linear run by linear_response: closed form on a harmonic track, modal march of the exact
+    discretisation otherwise; every output row of one linear map of state and input."""
+    lin = linear_response.linear_system(setup.P, setup.dt_out)
+    if lin.eigenvalues.real.max() > 0:
+        check_linear_stability(setup.A, setup.P)  # raises, naming the mode
+    n, dt = setup.n_out, setup.dt_out
+
+    def exc(t):
+        return excitation(setup, t)
+
+    phasor = harmonic_steady_state(setup)
+    if phasor is not None:  # from the steady state the run is the steady state: no stepping needed
+        Y, U = linear_response.harmonic(lin, exc, phasor[0], phasor[1], n, dt, progress)
+    else:
+        Y, U = linear_response.march(lin, exc, initial_state(setup), n, dt, progress)
+    out = linear_response.split(lin, Y)
+    nu = out["creepage"]  # nu_x1, nu_x2, nu_y per wheelset: creepage (55) per contact
+    creepage = np.empty((8, n))
+    creepage[0::2] = np.hypot(nu[0::3], nu[2::3])
+    creepage[1::2] = np.hypot(nu[1::3], nu[2::3])
+    forces = out["wheel_force"]  # wheel forces Y, Q as output rows, like acc
+    ts = TimeSeries(t_s=np.arange(n) * dt, acc=out["acc"], creepage=creepage, zeta_mm=U[:4] * 1e3,
+                    y_rel_mm=out["y_rel"] * 1e3, flange_force_n=np.zeros((4, n)), wheel_y_n=forces[:8],
+                    wheel_q_n=forces[8:])
+    return ts, lin.h
 
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:

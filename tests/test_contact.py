@@ -107,7 +107,7 @@ def test_flange_force_is_zero_inside_clearance_and_stiff_outside():
 
 def _wheelset(d, dy=0.0, phib=0.0):
     P = pack(V0, 200 / 3.6)
-    out = np.empty(9)
+    out = np.zeros(9)  # zero loads: start from the static load (np.empty would hand it leftover memory)
     st = wheelset_forces(d, dy, 0.0, 0.0, 0.0, 0.0, 0.0, phib, 0.0, 0.0, P, out)
     return st, out
 

@@ -70,3 +70,22 @@ def test_linear_spin_equation_is_decoupled_and_stable():
     spin = slice(2 * N_Q, N_STATE)
     assert np.all(A[spin, :2 * N_Q] == 0) and np.all(B[spin] == 0)
     assert np.all(np.diag(A[spin, spin]) < 0)
+
+
+@pytest.mark.parametrize("d_mm,dy,al", [(0.5, 0.01, 1e-4), (3.0, 0.05, 2e-3), (6.5, 0.1, 4e-3)],
+                         ids=["small", "saturating", "flange"])
+def test_normal_loads_end_at_a_fixed_point_of_32_37(d_mm, dy, al):
+    """The iteration stops once the loads change by < TOL Q_w; restarted from its own result it must stop
+    at once (one iteration) and move the loads by far less than that: they solve (32)-(37)."""
+    from raildyn_core.contact.normal_load import OK, TOL, wheelset_forces
+    from raildyn_core.models.params import Q_W
+
+    P = pack(DEFAULT_VEHICLE, 200 / 3.6)
+    args = (d_mm * 1e-3, dy, al, 0.02, 0.1, 0.0, 0.0, 1e-3, 0.0, -2e3, P)
+    first = np.zeros(9)
+    assert wheelset_forces(*args, first) == OK
+    again = first.copy()
+    assert wheelset_forces(*args, again) == OK
+    assert again[8] == 1
+    assert abs(again[5] - first[5]) + abs(again[6] - first[6]) < TOL * P[Q_W]
+    assert abs(again[0] - first[0]) < 1e-6 * abs(first[0]) + 1e-6

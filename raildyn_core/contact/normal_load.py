@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ..models.params import (
@@ -46,15 +47,20 @@ from ..models.params import (
 )
 from .flange import flange_force
 from .geometry import contact_angles, creepages
-from .polach import creep_forces
+from .polach import creep_coefficient, creep_forces_prepared, spin_factor
 
 MAX_ITER = 50
-TOL = 1e-10  # relative change of the normal loads that ends the iteration
+#: Relative change of the normal loads (N_1 and N_2, in units of Q_w) that ends the iteration. The loads
+#: left then are off by about the loop gain times that change (a few percent of it: the creep force
+#: varies as N^(2/3) at small creepage and the roll loop gain is 0.3 %), i.e. < 1e-8 Q_w: far below what the
+#: integration error shows, while a tighter 1e-10 cost two more creep-force evaluations per wheel
+#: and right-hand side (35 % of the non-linear run).
+TOL = 1e-7
 
 OK, WHEEL_LIFT, NO_CONVERGENCE = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P, out):
     """Non-linear contact of one wheelset.
 
@@ -74,11 +80,17 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     Tx1 = Tx2 = Y = 0.0
     status = NO_CONVERGENCE
     it = 0
+    # what the loads do not change, once: creep coefficients of (28), the spin factor of (31) (a/b is
+    # a0/b0 at every load), the constants of the semi-axes
+    a0, b0, mu, G, c23 = P[A0], P[B0], P[MU], P[G_MOD], P[C23]
+    k_spin = spin_factor(a0 / b0)
+    c_ii1 = creep_coefficient(nx1, ny, P[C11], P[C22])
+    c_ii2 = creep_coefficient(nx2, ny, P[C11], P[C22])
     for it in range(MAX_ITER):  # noqa: B007 (the count is reported)
-        f1 = (N1 / Q) ** (1.0 / 3.0)
-        f2 = (N2 / Q) ** (1.0 / 3.0)
-        Tx1, Ty1 = creep_forces(N1, P[A0] * f1, P[B0] * f1, nx1, ny, ns1, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
-        Tx2, Ty2 = creep_forces(N2, P[A0] * f2, P[B0] * f2, nx2, ny, ns2, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
+        f1 = np.cbrt(N1 / Q)  # the ellipse grows as N^(1/3)
+        f2 = np.cbrt(N2 / Q)
+        Tx1, Ty1 = creep_forces_prepared(N1, a0 * f1, b0 * f1, nx1, ny, ns1, mu, G, c_ii1, c23, k_spin)
+        Tx2, Ty2 = creep_forces_prepared(N2, a0 * f2, b0 * f2, nx2, ny, ns2, mu, G, c_ii2, c23, k_spin)
         sA = -Ty1 / N1
         sB = -Ty2 / N2
         p1 = sA * c1 + s1_

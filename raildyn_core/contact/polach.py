@@ -20,7 +20,49 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def spin_factor(a_over_b):
+    """Polach's spin factor 1 + 6.3 (1 - exp(-a/b)) of (31)."""
+    return 1.0 + 6.3 * (1.0 - math.exp(-a_over_b))
+
+
+@njit(cache=True, nogil=True)
+def creep_coefficient(nu_x, nu_y, C11, C22):
+    """c_11,22 of (28): Kalker's coefficient in the direction of the creepage."""
+    nu = math.sqrt(nu_x * nu_x + nu_y * nu_y)
+    if nu > 0.0:
+        cx, cy = C11 * nu_x / nu, C22 * nu_y / nu
+        return math.sqrt(cx * cx + cy * cy)
+    return C22
+
+
+@njit(cache=True, nogil=True)
+def creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, c_ii, C23, k_spin):
+    """``creep_forces`` with the load-independent factors given: c_ii (``creep_coefficient``) and
+    k_spin (``spin_factor`` of a/b). The normal-load iteration changes N, a and b but not the
+    creepages or a/b (the ellipse scales as N^(1/3) in both axes), so it computes them once."""
+    # spin-corrected lateral creepage, (23)-(24)
+    nu_yc = nu_y + a * nu_s
+    if abs(nu_yc) <= abs(nu_y):
+        nu_yc = nu_y
+    nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)
+    if nu_c == 0.0:
+        return 0.0, 0.0
+    muN = mu * N
+    kappa = 0.25 * G * math.pi * a * b * c_ii / muN * nu_c  # (27)
+    F = 2.0 / math.pi * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
+    kappa_s = 8.0 / 3.0 * G * b * math.sqrt(a * b) / muN * C23 * nu_yc / k_spin  # (31)
+    ks2 = kappa_s * kappa_s
+    delta = (ks2 - 1.0) / (ks2 + 1.0)  # (30)
+    one_d2 = 1.0 - delta * delta
+    K_M = abs(kappa_s) * (delta * delta * delta / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) \
+        - one_d2 * math.sqrt(one_d2) / 3.0  # (29)
+    T_x = -muN * F * nu_x / nu_c
+    T_y = -muN * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s) / nu_c
+    return T_x, T_y
+
+
+@njit(cache=True, nogil=True)
 def creep_forces(N, a, b, nu_x, nu_y, nu_s, mu, G, C11, C22, C23):
     """Longitudinal and lateral creep forces (N) on the wheel, Polach's model.
 
@@ -30,28 +72,5 @@ def creep_forces(N, a, b, nu_x, nu_y, nu_s, mu, G, C11, C22, C23):
     nu_x, nu_y : creepages (-). nu_s : spin creepage, 1/m.
     mu : friction coefficient. G : shear modulus, Pa. C11, C22, C23 : Kalker's coefficients.
     """
-    # spin-corrected lateral creepage, (23)-(24)
-    nu_yc = nu_y + a * nu_s
-    if abs(nu_yc) <= abs(nu_y):
-        nu_yc = nu_y
-    nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)
-    if nu_c == 0.0:
-        return 0.0, 0.0
-    nu = math.sqrt(nu_x * nu_x + nu_y * nu_y)
-    if nu > 0.0:
-        cx, cy = C11 * nu_x / nu, C22 * nu_y / nu
-        c_ii = math.sqrt(cx * cx + cy * cy)  # (28)
-    else:
-        c_ii = C22
-    muN = mu * N
-    kappa = 0.25 * G * math.pi * a * b * c_ii / muN * nu_c  # (27)
-    F = 2.0 / math.pi * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
-    k_spin = 1.0 + 6.3 * (1.0 - math.exp(-a / b))
-    kappa_s = 8.0 / 3.0 * G * b * math.sqrt(a * b) / muN * C23 * nu_yc / k_spin  # (31)
-    ks2 = kappa_s * kappa_s
-    delta = (ks2 - 1.0) / (ks2 + 1.0)  # (30)
-    K_M = abs(kappa_s) * (delta ** 3 / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) \
-        - math.sqrt((1.0 - delta * delta) ** 3) / 3.0  # (29)
-    T_x = -muN * F * nu_x / nu_c
-    T_y = -muN * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s) / nu_c
-    return T_x, T_y
+    return creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, creep_coefficient(nu_x, nu_y, C11, C22), C23,
+                                 spin_factor(a / b))

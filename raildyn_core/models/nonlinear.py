@@ -11,17 +11,18 @@ from numba import njit
 
 from ..contact.normal_load import OK, wheelset_forces
 from .params import J_YW, LAM, N_Q, R_W, SPEED
-from .suspension import suspension_forces
+from .suspension import suspension_forces_into
 
 N_AUX = 9
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rhs(x, z, zd, zdd, P, minv, xdot, aux):
     """Fill xdot (38,) and aux (4, 9) (see ``wheelset_forces``); return the first failure status."""
     q = x[:N_Q]
     qd = x[N_Q:2 * N_Q]
-    f = suspension_forces(q, qd, P)
+    f = xdot[N_Q:2 * N_Q]  # the forces are summed in place, then divided by the masses
+    suspension_forces_into(q, qd, P, f)
     V, r = P[SPEED], P[R_W]
     gyro = P[J_YW] * V / r * P[LAM] / r
     status = OK

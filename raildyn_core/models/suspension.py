@@ -40,10 +40,19 @@ from .params import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def suspension_forces(q, qd, P):
     """Generalised forces (shape (17,)) of suspensions and gravity; M qdd = this + contact forces."""
-    f = np.zeros(N_Q)
+    f = np.empty(N_Q)
+    suspension_forces_into(q, qd, P, f)
+    return f
+
+
+@njit(cache=True, nogil=True)
+def suspension_forces_into(q, qd, P, f):
+    """``suspension_forces`` written into f (17,): no allocation in the right-hand side."""
+    for i in range(N_Q):
+        f[i] = 0.0
     yc, phic, alc = q[0], q[1], q[2]
     dyc, dphic, dalc = qd[0], qd[1], qd[2]
     ac, ab, bc, bb = P[A_C], P[A_B], P[B_C], P[B_B]
@@ -90,10 +99,9 @@ def suspension_forces(q, qd, P):
         # primary vertical springs act on the bogie roll alone (eq. 5); gravity terms of eq. (5)
         f[k + 1] -= (4.0 * P[K_ZB] * bb * bb - GRAV_term_b(P)) * phib + 4.0 * P[C_ZB] * bb * bb * dphib
     f[1] += P[M_C] * P[GRAV] * hc * phic  # eq. (2): - m_c g h_c phi_c on the left-hand side
-    return f
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def GRAV_term_b(P):
     """g (h_12 m_c / 2 + h_b1 m_b) of eq. (5), h_12 = h_b1 + h_b2."""
     return P[GRAV] * ((P[H_B1] + P[H_B2]) * P[M_C] / 2.0 + P[H_B1] * P[M_B])

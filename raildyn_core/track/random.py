@@ -49,6 +49,7 @@ import math
 
 import numpy as np
 import scipy.fft
+from numba import njit
 
 from . import Irregularity
 
@@ -230,24 +231,34 @@ def _hermite5(nodes: np.ndarray, h: float, s: np.ndarray) -> tuple[np.ndarray, n
     -------
     g, dg_ds, d2g_ds2 : ndarray, shape (n,)
     """
+    out = np.empty((3, s.size))
+    _hermite5_into(nodes, h, np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
+    return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
+
+
+@njit(cache=True, nogil=True)
+def _hermite5_into(nodes, h, s, out):
+    # compiled: one pass per abscissa instead of some thirty array temporaries (the excitation of a
+    # run is evaluated at every step)
     n_nodes = nodes.shape[1]
-    x = np.mod(s / h, n_nodes)
-    i = np.minimum(x.astype(np.intp), n_nodes - 1)  # x can round to n_nodes itself
-    t = x - i
-    j = i + 1
-    j[j == n_nodes] = 0
-    p0, d0, c0 = nodes[0, i], nodes[1, i], nodes[2, i]
-    dp = nodes[0, j] - p0
-    d1, c1 = nodes[1, j], nodes[2, j]
-    # power-form coefficients of the quintic matching (p, d, c) at t = 0 and t = 1
-    a2 = 0.5 * c0
-    a3 = 10.0 * dp - 6.0 * d0 - 4.0 * d1 - 1.5 * c0 + 0.5 * c1
-    a4 = -15.0 * dp + 8.0 * d0 + 7.0 * d1 + 1.5 * c0 - c1
-    a5 = 6.0 * dp - 3.0 * (d0 + d1) + 0.5 * (c1 - c0)
-    g = p0 + t * (d0 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
-    dg = (d0 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) / h
-    d2g = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) / (h * h)
-    return g, dg, d2g
+    for k in range(s.size):
+        x = np.mod(s[k] / h, n_nodes)
+        i = min(int(x), n_nodes - 1)  # x can round to n_nodes itself
+        t = x - i
+        j = i + 1
+        if j == n_nodes:
+            j = 0
+        p0, d0, c0 = nodes[0, i], nodes[1, i], nodes[2, i]
+        dp = nodes[0, j] - p0
+        d1, c1 = nodes[1, j], nodes[2, j]
+        # power-form coefficients of the quintic matching (p, d, c) at t = 0 and t = 1
+        a2 = 0.5 * c0
+        a3 = 10.0 * dp - 6.0 * d0 - 4.0 * d1 - 1.5 * c0 + 0.5 * c1
+        a4 = -15.0 * dp + 8.0 * d0 + 7.0 * d1 + 1.5 * c0 - c1
+        a5 = 6.0 * dp - 3.0 * (d0 + d1) + 0.5 * (c1 - c0)
+        out[0, k] = p0 + t * (d0 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
+        out[1, k] = (d0 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) / h
+        out[2, k] = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) / (h * h)
 
 
 class RandomIrregularity(Irregularity):
@@ -367,10 +378,15 @@ class RandomIrregularity(Irregularity):
 
     def _faded(self, s: np.ndarray, r0: np.ndarray, r1: np.ndarray, r2: np.ndarray):
         """f(s) times the sum, with derivatives by the product rule; zero for s <= 0 (eq. 63)."""
-        f, df, d2f = quintic_fade(s, self.fade_in_m)
-        ideal = s <= 0.0
-        f[ideal] = 0.0
-        return f * r0, df * r0 + f * r1, d2f * r0 + 2.0 * df * r1 + f * r2
+        k = np.flatnonzero(s <= self.fade_in_m)  # beyond the fade f = 1, f' = f'' = 0: the sum itself
+        if k.size == 0:
+            return r0, r1, r2
+        f, df, d2f = quintic_fade(s[k], self.fade_in_m)
+        f[s[k] <= 0.0] = 0.0
+        g0, g1, g2 = r0[k], r1[k], r2[k]
+        r0, r1, r2 = r0.copy(), r1.copy(), r2.copy()
+        r0[k], r1[k], r2[k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
+        return r0, r1, r2
 
     def _evaluate_unscaled(self, s: np.ndarray):
         return self._faded(s, *_hermite5(self._nodes, self.grid_step_m, s))

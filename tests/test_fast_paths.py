@@ -1,0 +1,133 @@
+"""The fast paths give the numbers of the reference paths they replace.
+
+Linear model: the modal march against the original-coordinate march of the same exact discretisation
+(same numbers up to rounding: 1e-6 relative is asserted, 1e-9 is typical), the harmonic closed form
+against a fine-step march (the closed form has no first-order hold of the input; 1e-4 relative).
+"""
+
+import numpy as np
+import pytest
+
+from raildyn_core import linear_response as lr
+from raildyn_core.scenario import Scenario
+from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, prepare, simulate
+
+
+def _measured():
+    rng = np.random.default_rng(3)
+    x = np.arange(0.0, 600.0, 0.5)
+    zeta = np.convolve(rng.normal(size=x.size), np.ones(30) / 30, mode="same") * 6.0
+    return {"type": "measured", "x_m": x.tolist(), "zeta_mm": zeta.tolist()}
+
+
+def _setup(track, speed=160, duration=20, rate=200.0):
+    return prepare(Scenario(speed_kmh=speed, track=track, models=["linear"], duration_s=duration,
+                            sample_rate_hz=rate))
+
+
+def _assert_rows_agree(Y, Y_ref, rtol):
+    """Every row's maximum |y| and RMS within rtol; and the whole series within rtol of the row's peak."""
+    peak = np.abs(Y_ref).max(axis=1)
+    live = peak > 1e-12 * peak.max()
+    for f in (lambda a: np.abs(a).max(axis=1), lambda a: np.sqrt(np.mean(a ** 2, axis=1))):
+        a, b = f(Y)[live], f(Y_ref)[live]
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=0)
+    assert np.all(np.abs(Y - Y_ref)[live] <= rtol * peak[live, None])
+
+
+@pytest.mark.parametrize("track", [{"type": "random", "quality": "QN1", "seed": 2},
+                                   {"type": "isolated", "amplitude_mm": 4.0}, _measured()],
+                         ids=["random", "isolated", "measured"])
+@pytest.mark.parametrize("rate", [200.0, 90.0])  # one and three steps per sample
+def test_modal_march_equals_the_original_coordinate_march(track, rate):
+    s = _setup(track, rate=rate)
+    lin = lr.linear_system(s.P, s.dt_out)
+    assert lin.modal
+
+    def exc(t):
+        return excitation(s, t)
+
+    Y, U = lr.march(lin, exc, initial_state(s), s.n_out, s.dt_out)
+    Y_ref, U_ref = lr.reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out)
+    np.testing.assert_array_equal(U, U_ref)
+    _assert_rows_agree(Y, Y_ref, 1e-6)
+
+
+def test_march_in_original_coordinates_when_the_eigenbasis_is_refused(monkeypatch):
+    s = _setup({"type": "random", "quality": "QN2", "seed": 5}, duration=10)
+
+    def exc(t):
+        return excitation(s, t)
+
+    modal = lr.linear_system(s.P, s.dt_out)
+    monkeypatch.setattr(lr, "MAX_CONDITION", 0.0)
+    lr._system.cache_clear()
+    try:
+        dense = lr.linear_system(s.P, s.dt_out)
+        assert not dense.modal
+        Y_d, _ = lr.march(dense, exc, initial_state(s), s.n_out, s.dt_out)
+    finally:
+        lr._system.cache_clear()
+    Y_m, _ = lr.march(modal, exc, initial_state(s), s.n_out, s.dt_out)
+    _assert_rows_agree(Y_m, Y_d, 1e-6)
+
+
+@pytest.mark.parametrize("speed,freq", [(100, 0.46), (200, 1.21), (160, 4.0)])
+def test_harmonic_closed_form_equals_a_fine_step_march(speed, freq):
+    s = _setup({"type": "harmonic", "amplitude_mm": 1.0, "frequency_hz": freq}, speed=speed, duration=12)
+    lin = lr.linear_system(s.P, s.dt_out)
+
+    def exc(t):
+        return excitation(s, t)
+
+    omega, x_hat = harmonic_steady_state(s)
+    Y, U = lr.harmonic(lin, exc, omega, x_hat, s.n_out, s.dt_out)
+    # 0.25 ms steps: the first-order hold's own error, (omega h)^2 / 12, is below 1e-6 at 4 Hz
+    Y_ref, U_ref = lr.reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out, h_max=2.5e-4)
+    np.testing.assert_allclose(U, U_ref, rtol=0, atol=1e-15)
+    _assert_rows_agree(Y, Y_ref, 1e-4)
+
+
+def test_simulate_uses_the_fast_paths_and_reports_the_reference_numbers():
+    """A whole linear run: maxima and RMS of the result document against the reference march."""
+    sc = Scenario(speed_kmh=160, track={"type": "random", "quality": "QN1", "seed": 1}, models=["linear"],
+                  duration_s=20)
+    res = simulate(sc).result.models["linear"]
+    s = prepare(sc)
+    lin = lr.linear_system(s.P, s.dt_out)
+    Y_ref, _ = lr.reference_march(lin, lambda t: excitation(s, t), initial_state(s), s.n_out, s.dt_out)
+    acc = Y_ref[lin.slices["acc"]]
+    for i, p in enumerate(("centre", "front", "rear")):
+        assert res.acceleration[p].max == pytest.approx(np.abs(acc[i]).max(), rel=1e-6)
+        assert res.acceleration[p].rms == pytest.approx(np.sqrt(np.mean(acc[i] ** 2)), rel=1e-6)
+    nu = Y_ref[lin.slices["creepage"]]
+    creep = max(np.hypot(nu[3 * j + k], nu[3 * j + 2]).max() for j in range(4) for k in (0, 1))
+    assert res.creepage.max == pytest.approx(creep, rel=1e-6)
+
+
+def test_linear_system_is_built_once_per_vehicle_speed_and_step():
+    a = _setup({"type": "isolated", "amplitude_mm": 1.0}, speed=120)
+    b = _setup({"type": "random", "quality": "QN2"}, speed=120)
+    c = _setup({"type": "isolated", "amplitude_mm": 1.0}, speed=121)
+    assert lr.linear_system(a.P, a.dt_out) is lr.linear_system(b.P, b.dt_out)
+    assert lr.linear_system(a.P, a.dt_out) is not lr.linear_system(c.P, c.dt_out)
+    assert lr.linear_system(a.P, a.dt_out) is not lr.linear_system(a.P, a.dt_out / 2)
+    with pytest.raises(ValueError):  # the cached arrays are shared: they refuse writes
+        lr.linear_system(a.P, a.dt_out).A[0, 0] = 1.0
+
+
+def test_output_rows_are_the_functions_they_stand_for():
+    """The creepage rows reproduce linear_creepages at a random state and input."""
+    from raildyn_core.models import linear
+    from raildyn_core.models.params import N_Q
+
+    s = _setup({"type": "isolated", "amplitude_mm": 1.0})
+    rng = np.random.default_rng(0)
+    x, u = rng.normal(size=38) * 1e-3, rng.normal(size=8) * 1e-3
+    C, D = linear.creepage_rows(s.P)
+    y = C @ x + D @ u
+    for j in range(4):
+        w = 9 + 2 * j
+        ref = linear.linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1], x[2 * N_Q + j], u[4 + j],
+                                      s.P)
+        np.testing.assert_allclose(y[3 * j:3 * j + 3], ref, rtol=1e-12, atol=1e-18)
