@@ -39,7 +39,8 @@ wheelset delays, evaluated in modal form) on a log grid of 800 wavenumbers (reso
 derivative is a central difference with relative step 1e-3 (truncation ~1e-6, the spectral quadrature
 is the same grid on both sides so its error cancels to first order). K does not depend on the vehicle,
 so it cancels from the elasticity. Each parameter costs two spectral evaluations (~10 ms each).
-The whole call takes about 2 s for the paper's vehicle on one core (mostly the critical-speed search).
+The whole call takes about 2 s for the paper's vehicle on an idle core (about 200 builds of the state
+matrix, the critical-speed search and 100 spectral evaluations), up to 4 s on a loaded one.
 
 Parameters with a zero nominal value
 ------------------------------------
@@ -62,6 +63,7 @@ import numpy as np
 import scipy.linalg
 
 from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from ..linear_response import few_blas_threads
 from ..models.linear import acceleration_rows, state_space
 from ..models.params import N_STATE, SPEED, pack
 from ..scenario import MAX_SPEED_KMH, RandomTrack
@@ -228,6 +230,12 @@ def sensitivity(vehicle: Vehicle | dict | None = None, speed_kmh: float = DEFAUL
         "sperling_wz_elasticity", "comfort_derivative", "note"}, ...] (ranked by |critical-speed
         elasticity|), "comfort_ranking": [parameter, ...], "method", "wall_time_s", ...}``.
     """
+    # small matrix products: BLAS threads only contend (4x slower on a loaded 2-core host, measured)
+    with few_blas_threads():
+        return _sensitivity(vehicle, speed_kmh, seed)
+
+
+def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     speed_kmh = float(speed_kmh)
     if not (math.isfinite(speed_kmh) and 0 < speed_kmh <= MAX_SPEED_KMH):
