@@ -36,6 +36,12 @@ applies, and decays with the least-damped carbody mode (0.05 damping at 0.46 Hz:
 Isolated defects are judged over the whole run (the scenario's default duration: the defect passes
 every wheelset and 8 s of decay follow).
 
+Context
+-------
+Every row also gives, at its limit amplitude, the carbody floor acceleration, the secondary lateral
+stroke, what bounded it, and whether the limit reaches the UIC 518 QN1 / QN2 alignment limits at the
+row's speed (``domain_context.py``; the limit amplitude runs once more to keep its states).
+
 Random tracks
 -------------
 For each quality (QN1, QN2) and speed, the scenario is run once on both models and judged on the
@@ -499,13 +505,15 @@ def estimate_wall_time_s(request: dict | DomainRequest) -> float:
             cases = req.track.frequencies_hz or [v / 3.6 / w for w in req.track.wavelengths_m or []]
             for f in cases:
                 d = req.duration_s or harmonic_duration_s(f)
-                total += req.max_runs * (per_run + d / 50.0 * factor)
+                # + 1: the limit amplitude runs again for its states (domain_context)
+                total += (req.max_runs + 1) * (per_run + d / 50.0 * factor)
         elif isinstance(req.track, IsolatedDomainTrack):
             d = req.duration_s or (req.track.start_m + req.track.length_m + 25.0) / (v / 3.6) + 8.0
-            total += (req.max_runs + 1) * (per_run + d / 50.0 * factor)
+            total += (req.max_runs + 2) * (per_run + d / 50.0 * factor)  # the linear run, the states run
         else:
             d = req.duration_s or 60.0
-            total += len(req.track.qualities) * (2 * per_run + d / 50.0 * factor + d / 500.0)
+            # the linear run, the non-linear run and its repeat for the states
+            total += len(req.track.qualities) * (3 * per_run + 2 * d / 50.0 * factor + d / 500.0)
     return total
 
 
