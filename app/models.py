@@ -167,12 +167,15 @@ class BatchCreate(_Request):
     """Either ``scenarios`` (a list) or ``sweep`` (a product of values around a base scenario)."""
 
     model_config = ConfigDict(extra="forbid",
-                              json_schema_extra={"oneOf": [{"required": ["scenarios"]}, {"required": ["sweep"]}]})
+                              json_schema_extra={"oneOf": [{"required": ["scenarios"]}, {"required": ["sweep"]},
+                                                  {"required": ["ensemble"]}]})
 
     title: str = Field(default="", max_length=200, description="shown in the report")
     # absent means None; an explicit null is refused like any other non-list
     scenarios: list[Scenario] = Field(default=None, min_length=1, description="the scenarios, in order")
     sweep: Sweep = Field(default=None, description="a base scenario and the values to sweep")
+    ensemble: EnsembleSpec = Field(default=None, description="N seeds of one random-track scenario; "
+                                   "statistics at GET /batches/{id}/ensemble")
 
     @model_validator(mode="after")
     def _one_source(self) -> BatchCreate:
@@ -181,13 +184,13 @@ class BatchCreate(_Request):
         return self
 
     def expanded(self) -> list[Scenario]:
+        if self.ensemble is not None:
+            return self.ensemble.scenarios()
         return self.scenarios if self.scenarios is not None else self.sweep.scenarios()
 
 
 class BatchAccepted(BaseModel):
     id: str
-    ensemble: EnsembleSpec = Field(default=None, description="N seeds of one random-track scenario; "
-                                   "statistics at GET /batches/{id}/ensemble")
     status: Status
     total: int = Field(description="scenarios in the batch")
     new: int = Field(description="scenarios not stored before (the others reuse stored results)")
@@ -196,8 +199,6 @@ class BatchAccepted(BaseModel):
 
 def _column_type(t: type) -> Any:
     return t | None
-        if self.ensemble is not None:
-            return self.ensemble.scenarios()
 
 
 ResultRow = create_model(

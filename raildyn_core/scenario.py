@@ -90,16 +90,6 @@ class RandomTrack(_Request):
     amplitude_limit_mm: float | None = Field(default=None, gt=0, le=100,
                                              description="zeta_adm, mm, overriding the quality preset")
     fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
-
-
-class MeasuredTrack(_Request):
-    """Measured alignment samples, interpolated (cubic spline) between the given abscissae."""
-
-    type: Literal["measured"]
-    x_m: list[float] = Field(min_length=4, description="abscissae along the track, m, strictly increasing")
-    zeta_mm: list[Annotated[float, Field(ge=-100, le=100)]] = Field(
-        min_length=4, description="lateral alignment at x_m, mm (|zeta| <= 100 mm, as amplitude_mm)")
-
     scaling: Literal["paper", "spectrum"] = Field(
         default="paper", description="'paper': eq. (61), max |zeta| = zeta_adm; 'spectrum': the ORE B176 "
         "level of the quality, unscaled (a sample of the PSD)")
@@ -118,6 +108,16 @@ class MeasuredTrack(_Request):
             raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
                              f"<= 1000 m, got [{lo}, {hi}]")
         return v
+
+
+class MeasuredTrack(_Request):
+    """Measured alignment samples, interpolated (cubic spline) between the given abscissae."""
+
+    type: Literal["measured"]
+    x_m: list[float] = Field(min_length=4, description="abscissae along the track, m, strictly increasing")
+    zeta_mm: list[Annotated[float, Field(ge=-100, le=100)]] = Field(
+        min_length=4, description="lateral alignment at x_m, mm (|zeta| <= 100 mm, as amplitude_mm)")
+
     @model_validator(mode="after")
     def _check_samples(self) -> MeasuredTrack:
         if len(self.x_m) != len(self.zeta_mm):
