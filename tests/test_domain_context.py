@@ -82,3 +82,18 @@ def test_domain_map_figure(linear_rows):
     assert "UIC 518 alignment limit QN1" in svg and "UIC 518 alignment limit QN2" in svg
     with pytest.raises(ValueError, match="no rows"):
         render_domain_map({"rows": []})
+
+
+def test_isolated_row_on_the_linear_model_scales_the_one_millimetre_response():
+    from raildyn_core.analysis.domain_context import secondary_stroke_max_mm
+    from raildyn_core.scenario import Scenario
+
+    r = domain({"speeds_kmh": [100.0], "track": {"type": "isolated", "length_m": 10.0}, "model": "linear"})
+    row = r["rows"][0]
+    a = row["max_valid_amplitude_mm"]
+    one = Scenario(speed_kmh=100.0, track={"type": "isolated", "amplitude_mm": 1.0, "length_m": 10.0, "start_m": 5.0},
+                   models=["linear"])
+    # the linear model is linear in the amplitude: every quantity at the limit is a x its 1 mm value
+    assert row["secondary_stroke_at_limit_mm"] == pytest.approx(a * secondary_stroke_max_mm(one, "linear"), rel=1e-6)
+    assert row["displacement_mm_at_limit"] == pytest.approx(a * row["max_displacement_mm_per_mm_linear"], rel=1e-6)
+    assert row["in_uic518_band"] is True and row["uic518_qn1_limit_mm"] == 8.0
