@@ -7,6 +7,7 @@ FROM python:3.11-slim
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     NUMBA_CACHE_DIR=/var/cache/raildyn/numba \
+    RAILDYN_BLOB_URL=/var/lib/raildyn/blobs \
     MPLCONFIGDIR=/tmp/matplotlib
 
 WORKDIR /srv/raildyn
@@ -16,8 +17,8 @@ COPY app ./app
 COPY worker ./worker
 RUN pip install --no-cache-dir . \
     && useradd --system --uid 10001 raildyn \
-    && mkdir -p "$NUMBA_CACHE_DIR" \
-    && chown raildyn "$NUMBA_CACHE_DIR"
+    && mkdir -p "$NUMBA_CACHE_DIR" "$RAILDYN_BLOB_URL" \
+    && chown raildyn "$NUMBA_CACHE_DIR" "$RAILDYN_BLOB_URL"
 USER raildyn
 # compile the numba kernels into the image, so no container (and no job) pays compilation
 RUN python -c "import raildyn_core; raildyn_core.warmup()"

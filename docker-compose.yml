@@ -1,4 +1,4 @@
-# Redis (append-only persistence), the API and N workers:
+# Redis (append-only persistence), the API and N workers, sharing the blob volume:
 #   docker compose up --build --scale worker=4
 # Swagger UI at http://localhost:8000/docs.
 name: raildyn
@@ -9,6 +9,12 @@ x-service: &service
   restart: unless-stopped
   environment:
     RAILDYN_REDIS_URL: redis://redis:6379/0
+    # comma-separated API keys, from the shell or an .env file next to this one; empty: no authentication
+    RAILDYN_API_KEYS: ${RAILDYN_API_KEYS:-}
+    # time series, PSDs, figures and reports: one volume that the API and every worker mount
+    RAILDYN_BLOB_URL: /var/lib/raildyn/blobs
+  volumes:
+    - blobs:/var/lib/raildyn/blobs
   depends_on:
     redis:
       condition: service_healthy
@@ -28,7 +34,8 @@ services:
 
   api:
     <<: *service
-    command: ["uvicorn", "app.main:app", "--host", "0.0.0.0", "--port", "8000"]
+    # two processes: what bench/bench_service.py measured (status polls over 1500 req/s on 2 CPUs)
+    command: ["uvicorn", "app.main:app", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
     ports:
       - "8000:8000"
     healthcheck:
@@ -54,3 +61,4 @@ services:
 
 volumes:
   redis-data:
+  blobs:

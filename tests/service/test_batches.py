@@ -90,3 +90,44 @@ def test_deleted_scenario_shows_in_its_batch(client):
     assert [r["status"] for r in state["results"]] == ["deleted", "queued"]
     assert client.delete(f"/batches/{accepted['id']}").status_code == 204
     assert client.get(f"/batches/{accepted['id']}").status_code == 404
+
+
+def test_batch_rows_are_paged_and_the_table_streams(client, workers):
+    scenarios = [short_scenario(60 + 2 * i, models=["linear"]) for i in range(30)]
+    accepted = client.post("/batches", json={"scenarios": scenarios}).json()
+    workers.start(2)
+    poll_status(client, f"/batches/{accepted['id']}?include_results=false", 120, until=("finished",))
+
+    whole = client.get(f"/batches/{accepted['id']}").json()  # default page: the first 100 rows
+    assert (whole["offset"], whole["limit"], len(whole["results"])) == (0, 100, 30)
+    pages = []
+    for offset in range(0, 30, 7):
+        page = client.get(f"/batches/{accepted['id']}", params={"offset": offset, "limit": 7}).json()
+        # counts are over the whole batch, whatever the page
+        assert (page["total"], page["finished"], page["offset"], page["limit"]) == (30, 30, offset, 7)
+        pages += page["results"]
+    assert pages == whole["results"]
+    assert [r["index"] for r in pages] == list(range(30))
+    beyond = client.get(f"/batches/{accepted['id']}", params={"offset": 40}).json()
+    assert beyond["results"] == [] and beyond["total"] == 30
+    for bad in ({"limit": 0}, {"limit": 1001}, {"offset": -1}):
+        assert client.get(f"/batches/{accepted['id']}", params=bad).status_code == 422
+
+    with client.stream("GET", f"/batches/{accepted['id']}/results", params={"format": "csv"}) as r:
+        assert r.status_code == 200 and "content-length" not in r.headers  # streamed, not built whole
+        text = "".join(r.iter_text())
+    table = list(csv.DictReader(io.StringIO(text)))
+    assert [t["scenario_id"] for t in table] == accepted["scenario_ids"]
+    assert [float(t["linear_front_max_ms2"]) for t in table] == [r["linear_front_max_ms2"] for r in pages]
+    assert client.get(f"/batches/{accepted['id']}/results").json() == pages
+
+
+def test_streamed_table_crosses_chunk_boundaries_in_order(client, monkeypatch):
+    from app.api.routes import batches
+
+    monkeypatch.setattr(batches, "CHUNK", 3)  # 10 queued rows in chunks of 3
+    accepted = client.post("/batches", json={"scenarios": [short_scenario(100 + i) for i in range(10)]}).json()
+    rows = client.get(f"/batches/{accepted['id']}/results").json()
+    assert [r["index"] for r in rows] == list(range(10)) and {r["status"] for r in rows} == {"queued"}
+    text = client.get(f"/batches/{accepted['id']}/results", params={"format": "csv"}).text
+    assert [t["scenario_id"] for t in csv.DictReader(io.StringIO(text))] == accepted["scenario_ids"]
