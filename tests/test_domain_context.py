@@ -69,6 +69,13 @@ def test_random_rows_give_the_run_quantities_and_the_leaflet_limit():
     assert row["covers_uic518_limit"] is False
     assert 0 < row["carbody_acceleration_ms2"] < 5 and 0 < row["secondary_stroke_mm"] < 100
     assert row["speed_kmh"] == 100.0 and isinstance(row["linear_model_valid"], bool)
+    assert "says nothing" in row["uic518_verdict"]
+    # with the leaflet's table the run is at the QN1 limit itself and the verdict speaks for QN1 tracks
+    r = domain({"speeds_kmh": [100.0], "track": {"type": "random", "qualities": ["QN1"], "length_m": 1500.0,
+                                                  "amplitude_table": "uic518"}})
+    row = r["rows"][0]
+    assert row["amplitude_limit_mm"] == 8.0 and row["covers_uic518_limit"] is True
+    assert ("UIC 518 limit 8 mm" in row["uic518_verdict"]) and row["secondary_stroke_mm"] > 0
 
 
 def test_domain_map_figure(linear_rows):

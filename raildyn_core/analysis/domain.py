@@ -110,6 +110,9 @@ class RandomDomainTrack(_Request):
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     length_m: float | None = Field(default=None, gt=0, le=200_000, description="track length, m")
     fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
+    amplitude_table: Literal["paper", "uic518"] = Field(
+        default="paper", description="zeta_adm per quality: 'paper' 4 / 6 mm (QN1 / QN2), 'uic518' the "
+        "leaflet's speed bands (then linear_model_valid answers 'valid on every track of this quality')")
 
 
 def _harmonic_in_range(track: HarmonicDomainTrack, speeds_kmh: list[float]) -> None:
@@ -414,16 +417,18 @@ def _isolated_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
 def _random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     tr = req.track
     assert isinstance(tr, RandomDomainTrack)
-    from ..track.random import alignment_limit_mm
+    from ..track.random import AMPLITUDE_TABLES, alignment_limit_mm
 
     rows, n, k = [], len(req.speeds_kmh) * len(tr.qualities), 0
     for q in tr.qualities:
         for v in req.speeds_kmh:
-            spec = {"type": "random", "quality": q, "seed": tr.seed, "fade_in_m": tr.fade_in_m}
+            spec = {"type": "random", "quality": q, "seed": tr.seed, "fade_in_m": tr.fade_in_m,
+                    "amplitude_table": tr.amplitude_table}
             if tr.length_m is not None:
                 spec["length_m"] = tr.length_m
             row: dict[str, Any] = {"speed_kmh": float(v), "quality": q, "seed": tr.seed,
-                                   "amplitude_limit_mm": alignment_limit_mm(q, v)}
+                                   "amplitude_limit_mm": alignment_limit_mm(q, v, AMPLITUDE_TABLES[tr.amplitude_table]),
+                                   "amplitude_table": tr.amplitude_table}
             re = _unstable(v, req.vehicle)
             lin = _run(req, v, spec, req.duration_s, ["linear"]) if re is None else {"failed": True}
             non = _run(req, v, spec, req.duration_s, ["nonlinear"])

@@ -21,8 +21,10 @@ in the 3-25 m band, per speed band): ``uic518_qn1_limit_mm``, ``uic518_qn2_limit
 ``valid_for_qn2`` (the limit amplitude is at or above the track-quality limit: every alignment defect of
 this shape that a track of that quality may contain keeps the linear model valid), ``in_uic518_band``
 (the wavelength lies in the leaflet's 3-25 m band; outside it the comparison is indicative only) and a
-sentence, ``uic518_verdict``. Random-track rows are judged at their own amplitude (``amplitude_limit_mm``):
-``covers_uic518_limit`` says whether that amplitude reaches the leaflet's limit for the row's quality.
+sentence, ``uic518_verdict``. Random-track rows are judged at their own amplitude (``amplitude_limit_mm``,
+the paper's 4 / 6 mm, or the leaflet's limit with ``"amplitude_table": "uic518"``): ``covers_uic518_limit``
+says whether that amplitude reaches the leaflet's limit for the row's quality, ``uic518_verdict`` what
+the row then says about tracks of that quality (one seed is one sample of them).
 """
 
 from __future__ import annotations
@@ -164,9 +166,19 @@ def uic518_comparison(row: dict[str, Any]) -> dict[str, Any]:
 def random_context(scenario: Scenario, result: Any | None, row: dict[str, Any]) -> dict[str, Any]:
     """The same quantities for a random-track row, on its non-linear run at the row's amplitude."""
     lim = uic518_limits(row["speed_kmh"])[row["quality"]]
+    covers = bool(row["amplitude_limit_mm"] >= lim - 1e-12)
+    q, v, a = row["quality"], row["speed_kmh"], row["amplitude_limit_mm"]
+    if not covers:
+        verdict = (f"run at {a:g} mm, below the UIC 518 {q} limit {lim:g} mm at {v:g} km/h: says nothing about "
+                   f"the worst {q} track (use amplitude_table 'uic518')")
+    elif row.get("linear_model_valid"):
+        verdict = (f"valid on this {q} sample scaled to the UIC 518 limit {lim:g} mm at {v:g} km/h (one seed: "
+                   "repeat with other seeds before relying on it for every such track)")
+    else:
+        verdict = f"not valid on a {q} track at the UIC 518 limit {lim:g} mm at {v:g} km/h"
     out: dict[str, Any] = {"carbody_acceleration_ms2": None, "carbody_acceleration_point": None,
-                           "secondary_stroke_mm": None, "uic518_limit_mm": lim,
-                           "covers_uic518_limit": bool(row["amplitude_limit_mm"] >= lim - 1e-12)}
+                           "secondary_stroke_mm": None, "uic518_limit_mm": lim, "covers_uic518_limit": covers,
+                           "uic518_verdict": verdict}
     if result is not None:
         s = run_summary(result, "nonlinear")
         out.update(carbody_acceleration_ms2=s["carbody_acceleration_max_ms2"],
