@@ -153,6 +153,10 @@ def cmd_report(args) -> int:
     from .report_paper import write_scenarios_report
 
     data = _read_json(args.file)
+    if isinstance(data, dict) and "ensemble" in data:  # N seeds of one random-track scenario
+        from .ensemble import EnsembleSpec
+
+        data = [s.model_dump(mode="json") for s in EnsembleSpec.model_validate(data["ensemble"]).scenarios()]
     scenarios = data["scenarios"] if isinstance(data, dict) and "scenarios" in data else data
     if isinstance(scenarios, dict):
         scenarios = [scenarios]
@@ -193,7 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "(JSON file or -): expected RMS, PSDs, comfort, Rice exceedance probability")
     s.add_argument("file")
     s.set_defaults(func=cmd_stochastic)
-    s = sub.add_parser("report", help="run scenarios from a JSON file and write an HTML report")
+    s = sub.add_parser("report", help="run scenarios from a JSON file (a scenario, a list, {\"scenarios\": [...]} "
+                       "or {\"ensemble\": {...}}) and write an HTML report")
     s.add_argument("file")
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--title", default="raildyn report")

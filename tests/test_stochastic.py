@@ -177,3 +177,26 @@ def test_ensemble_spec_expands_seeds_and_refuses_bad_requests():
     with pytest.raises(ValueError, match="random track"):
         ensemble.EnsembleSpec.model_validate({"scenario": {"speed_kmh": 100, "track": {
             "type": "isolated", "amplitude_mm": 1}}, "n_seeds": 3})
+
+
+def test_cli_stochastic_and_ensemble_report(tmp_path, capsys):
+    import json
+
+    from raildyn_core.cli import main
+
+    path = tmp_path / "random.json"
+    path.write_text(json.dumps(BASE))
+    assert main(["stochastic", str(path)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["acceleration_rms"]) == set(POINTS) and len(doc["creepage_rms"]) == 8
+    path.write_text(json.dumps({"speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 1,
+                                                           "wavelength_m": 30}}))
+    assert main(["stochastic", str(path)]) == 2
+    assert "random track" in capsys.readouterr().err
+    # raildyn report takes an ensemble and shows its statistics beside the spectral RMS
+    short = {**BASE, "track": {**BASE["track"], "length_m": 500}, "sample_rate_hz": 100}
+    path.write_text(json.dumps({"ensemble": {"scenario": short, "n_seeds": 3}}))
+    assert main(["report", str(path), "--out", str(tmp_path / "rep")]) == 0
+    html = (tmp_path / "rep" / "index.html").read_text()
+    spectral = stochastic(short)["acceleration_rms"]["front"]
+    assert "Ensemble 1" in html and "3 seeds" in html and f"{spectral:.4f}" in html
