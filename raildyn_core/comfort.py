@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.fft
 from scipy.signal import bilinear, sosfilt, sosfreqz, tf2sos
 
 from .spectra import sample_rate_hz, window_indices
@@ -273,7 +274,7 @@ def sperling_wz(acc: np.ndarray, fs: float, method: str = "energy") -> float | N
     n = x.size
     if n < 4:
         return None
-    spectrum = np.fft.rfft(x - x.mean())
+    spectrum = scipy.fft.rfft(x - x.mean())  # scipy's: 1.5x numpy's on lengths with a large prime factor
     f = np.fft.rfftfreq(n, d=1.0 / fs)
     amp = 2.0 * np.abs(spectrum) / n  # peak amplitude per line, m/s^2 (the Nyquist line is out of band)
     lo, hi = SPERLING_BAND_HZ

@@ -9,6 +9,7 @@ RK4's stability function, times ``SAFETY``. A user step beyond that limit is ref
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -47,10 +48,16 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
     return lo
 
 
+@lru_cache(maxsize=256)
+def _step_limit(A_bytes: bytes, flange_rad_s: float) -> float:
+    # cached: a sweep repeats a vehicle and speed, and the eigenvalues and the bisection are its set-up
+    A = np.frombuffer(A_bytes).reshape(N_STATE, N_STATE)
+    return stable_step_limit(np.linalg.eigvals(A), (flange_rad_s,))
+
+
 def choose_step(A: np.ndarray, P: np.ndarray, dt_out: float, step_s: float | None) -> tuple[float, int]:
     """(h, substeps per output sample) for the RK4 integration of the non-linear model."""
-    flange = math.sqrt(P[K_YR] / P[M_W])
-    h_max = stable_step_limit(np.linalg.eigvals(A), (flange,))
+    h_max = _step_limit(np.ascontiguousarray(A).tobytes(), math.sqrt(P[K_YR] / P[M_W]))
     if step_s is not None:
         if step_s > h_max:
             raise SimulationError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "

@@ -13,7 +13,8 @@ def window_mask(ts: TimeSeries, start_s: float) -> np.ndarray:
 
 
 def model_summary(ts: TimeSeries, start_s: float, sigma_m: float, step_s: float, wall_s: float) -> ModelResult:
-    w = window_mask(ts, start_s)
+    # t_s increases: the window is a tail, taken as a slice (a boolean mask copied every array)
+    w = slice(int(np.searchsorted(ts.t_s, start_s - 1e-9)), None)
     acc = ts.acc[:, w]
     stats = {p: PointStats(max=float(np.max(np.abs(acc[i]))), rms=float(np.sqrt(np.mean(acc[i] ** 2))))
              for i, p in enumerate(POINTS)}

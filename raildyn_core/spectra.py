@@ -67,7 +67,7 @@ def welch_psd(x: np.ndarray, fs: float, nperseg_s: float = DEFAULT_NPERSEG_S) ->
 
     Parameters
     ----------
-    x : ndarray, shape (n,)
+    x : ndarray, shape (n,) or (..., n)
         Signal, e.g. acceleration in m/s^2.
     fs : float
         Sample rate, Hz.
@@ -86,7 +86,7 @@ def welch_psd(x: np.ndarray, fs: float, nperseg_s: float = DEFAULT_NPERSEG_S) ->
     if nperseg_s <= 0:
         raise ValueError("nperseg_s must be positive")
     x = np.asarray(x, dtype=float)
-    nperseg = int(min(len(x), max(8, round(nperseg_s * fs))))
+    nperseg = int(min(x.shape[-1], max(8, round(nperseg_s * fs))))  # along the last axis
     f, p = welch(x, fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
                  detrend="constant", scaling="density", return_onesided=True)
     return f, p, fs / nperseg
@@ -161,8 +161,9 @@ def psd(ts: TimeSeries, nperseg_s: float = DEFAULT_NPERSEG_S, fmax_hz: float = D
     dominant: dict[str, list[float]] = {}
     f = np.array([])
     resolution = float("nan")
+    f, p_all, resolution = welch_psd(ts.acc[:, sl], fs, nperseg_s)  # all points in one call
     for i, point in enumerate(POINTS):
-        f, p, resolution = welch_psd(ts.acc[i, sl], fs, nperseg_s)
+        p = p_all[i]
         keep = f <= fmax_hz * (1 + 1e-9)  # f is k fs / nperseg: let round-off keep fmax itself
         out_psd[point] = _compact(p[keep])
         dominant[point] = [float(f"{x:.6g}") for x in dominant_frequencies(f[keep], p[keep], n_dominant)]
