@@ -13,10 +13,10 @@ from redis.asyncio import Redis as AsyncRedis
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
-from app import openapi, problems
+from app import docs, openapi, problems
 from app.api.main import api_router
-from app.blobs import open_blob_store
 from app.api.routes.health import health_client
+from app.blobs import open_blob_store
 from app.core.config import Settings, get_settings
 from app.limits import BodyLimit
 from app.storage import Storage
@@ -86,8 +86,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.redis.close()
             app.state.health_redis.close()
 
+    # docs_url/redoc_url None: app.docs serves both pages with local assets (no CDN)
     app = FastAPI(title="raildyn", version=raildyn_core.__version__, description=DESCRIPTION,
-                  openapi_tags=TAGS, lifespan=lifespan)
+                  openapi_tags=TAGS, lifespan=lifespan, docs_url=None, redoc_url=None,
+                  generate_unique_id_function=openapi.operation_id)
     # the client connects lazily: the app starts (and answers 503) while Redis is down
     # socket timeout: a hung Redis costs a request redis_timeout_s (then 503), not 30 s
     redis = Redis.from_url(settings.redis_url, socket_connect_timeout=min(2.0, settings.redis_timeout_s),
@@ -99,6 +101,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     problems.install(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     openapi.install(app)
+    docs.install(app)
     app.include_router(api_router)
     return app
 
