@@ -90,16 +90,19 @@ class ScenarioPublic(BaseModel):
 class PointCompare(BaseModel):
     linear_max_ms2: float = Field(description="linear model, max |lateral acceleration|, m/s^2")
     nonlinear_max_ms2: float = Field(description="non-linear model, max |lateral acceleration|, m/s^2")
-    max_diff_pct: float = Field(description="(linear - nonlinear) / nonlinear x 100 of max, %")
+    max_diff_pct: float | None = Field(description="(linear - nonlinear) / nonlinear x 100 of max, %; null "
+                                              "when the non-linear value is 0")
     linear_rms_ms2: float = Field(description="linear model, RMS lateral acceleration, m/s^2")
     nonlinear_rms_ms2: float = Field(description="non-linear model, RMS lateral acceleration, m/s^2")
-    rms_diff_pct: float = Field(description="(linear - nonlinear) / nonlinear x 100 of RMS, %")
+    rms_diff_pct: float | None = Field(description="(linear - nonlinear) / nonlinear x 100 of RMS, %; null "
+                                              "when the non-linear value is 0")
 
 
 class ComparePublic(BaseModel):
     id: str
-    max_diff_pct: dict[str, float] = Field(description="per point, (linear - nonlinear) / nonlinear x 100, %")
-    rms_diff_pct: dict[str, float] = Field(description="per point, same for the RMS values, %")
+    max_diff_pct: dict[str, float | None] = Field(
+        description="per point, (linear - nonlinear) / nonlinear x 100, %; null when the non-linear value is 0")
+    rms_diff_pct: dict[str, float | None] = Field(description="per point, same for the RMS values, %")
     points: dict[str, PointCompare] = Field(description="centre, front, rear: both models' values")
     creepage_max: dict[str, float] = Field(description="largest creepage per model, -")
     linear_model_valid: bool = Field(description="creepage stays below the creepage limit")
@@ -164,11 +167,10 @@ class Sweep(_Request):
 
 
 class BatchCreate(_Request):
-    """Either ``scenarios`` (a list) or ``sweep`` (a product of values around a base scenario)."""
+    """Exactly one of ``scenarios`` (a list) or ``sweep`` (a product of values around a base scenario).
 
-    model_config = ConfigDict(extra="forbid",
-                              json_schema_extra={"oneOf": [{"required": ["scenarios"]}, {"required": ["sweep"]},
-                                                  {"required": ["ensemble"]}]})
+    Two optional fields, not a ``oneOf``: a client generator types both (the rule "exactly one" is checked
+    by the service and answered with a 422)."""
 
     title: str = Field(default="", max_length=200, description="shown in the report")
     # absent means None; an explicit null is refused like any other non-list
@@ -260,31 +262,102 @@ class ModesRequest(_Request):
     vehicle: VehicleOverrides
 
 
+class Participation(BaseModel):
+    """Share of the mode's kinetic energy per motion group (sums to 1)."""
+
+    carbody_lateral: float
+    carbody_roll: float
+    carbody_yaw: float
+    bogie_lateral: float
+    bogie_roll: float
+    bogie_yaw: float
+    wheelset_lateral: float
+    wheelset_yaw: float
+    wheelset_spin: float
+
+
 class Mode(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    frequency_hz: float = Field(description="damped natural frequency, Hz")
-    damping_ratio: float = Field(description="damping ratio, -")
-    label: str
+    frequency_hz: float = Field(description="damped natural frequency |Im lambda| / 2 pi, Hz (0: real eigenvalue)")
+    natural_frequency_hz: float = Field(description="undamped natural frequency |lambda| / 2 pi, Hz")
+    damping_ratio: float = Field(description="damping ratio -Re lambda / |lambda|, - (negative: unstable)")
+    eigenvalue_re: float = Field(description="Re lambda, 1/s")
+    eigenvalue_im: float = Field(description="Im lambda, 1/s")
+    label: str = Field(description="name of the mode from its energy participation (carbody yaw, bogie hunting, ...)")
+    participation: Participation
+    front_share: float = Field(description="front bogie and its wheelsets' part of the running-gear energy, -")
+    roll_centre_below_cg_m: float | None = Field(default=None, description="carbody sway modes: roll centre "
+                                                 "height below the carbody centre of gravity, m")
 
 
 class ModesPublic(BaseModel):
-    model_config = ConfigDict(extra="allow")
     speed_kmh: float = Field(description="speed of the analysis, km/h")
-    modes: list[Mode]
+    stable: bool = Field(description="every eigenvalue has a negative real part")
+    modes: list[Mode] = Field(description="sorted by frequency; real (overdamped) eigenvalues have frequency 0")
+
+
+class LeastDamped(BaseModel):
+    """The least-damped oscillatory mode on one side of the critical speed."""
+
+    speed_kmh: float
+    eigenvalue_re: float = Field(description="Re lambda, 1/s")
+    eigenvalue_im: float = Field(description="Im lambda, 1/s")
+    frequency_hz: float
+    damping_ratio: float
+    label: str
+    max_real_part_real_modes: float | None = Field(default=None, description="largest Re of the real modes, 1/s")
 
 
 class CriticalSpeedPublic(BaseModel):
     model_config = ConfigDict(extra="allow")
     critical_speed_kmh: float | None = Field(description="lowest speed of an unstable linear mode, km/h")
+    frequency_hz: float | None = Field(default=None, description="frequency of the mode going unstable, Hz")
+    label: str | None = Field(default=None, description="name of the mode going unstable")
+    bracket_kmh: list[float] | None = Field(default=None, description="[below, above] speeds of the sign change")
+    v_min_kmh: float | None = Field(default=None, description="lower end of the searched speed range, km/h")
+    v_max_kmh: float | None = Field(default=None, description="upper end of the searched speed range, km/h")
+    real_instability_kmh: float | None = Field(default=None, description="speed where a real mode goes unstable")
+    sign_change_verified: bool | None = None
+    note: str | None = None
+    eigenvalue_im: float | None = Field(default=None, description="Im lambda at the critical speed, 1/s")
+    below: LeastDamped | None = None
+    above: LeastDamped | None = None
+
+
+class DomainRow(BaseModel):
+    """One speed and frequency (harmonic), one speed (isolated) or one speed and quality (random)."""
+
+    model_config = ConfigDict(extra="allow")
+    speed_kmh: float
+    frequency_hz: float | None = Field(default=None, description="harmonic: excitation frequency, Hz")
+    wavelength_m: float | None = Field(default=None, description="harmonic: wavelength V / f, m")
+    quality: str | None = Field(default=None, description="random: QN1 or QN2")
+    max_valid_amplitude_mm: float | None = Field(
+        default=None, description="harmonic, isolated: largest amplitude keeping the linear model valid, mm")
+    limited_by: str | None = Field(default=None, description="creepage, flange, failure, max_amplitude or "
+                                                             "instability")
+    linear_estimate_mm: float | None = Field(default=None, description="the linear model's own estimate, mm")
+    converged: bool | None = None
+    runs: int | None = Field(default=None, description="simulations made for this row")
+    linear_model_valid: bool | None = Field(default=None, description="random: the verdict of the run")
+    max_creepage: float | None = Field(default=None, description="random: largest creepage, -")
+    note: str | None = None
+
+
+class DomainResult(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    rows: list[DomainRow]
+    creepage_limit: float
+    half_clearance_mm: float = Field(description="sigma / 2, mm")
+    wall_time_s: float
+    method: str
 
 
 class DomainPublic(BaseModel):
     id: str
     status: Status
     progress: float = Field(ge=0, le=1)
-    request: dict[str, Any] = Field(description="the normalised request")
-    result: dict[str, Any] | None = Field(
-        default=None, description='{"rows": [{"speed_kmh", "frequency_hz", "max_valid_amplitude_mm"}, ...]}')
+    request: DomainRequest = Field(description="the normalised request")
+    result: DomainResult | None = Field(default=None, description="the rows, when finished")
     error: str | None = None
     created_at: datetime
     finished_at: datetime | None = None

@@ -47,8 +47,9 @@ def validity(models: dict[str, ModelResult], limit: float) -> Validity:
                     linear_model_valid=bool(max_c < limit and not flange))
 
 
-def pct(lin: float, non: float) -> float:
-    return float((lin - non) / non * 100.0) if non != 0 else float("nan")
+def pct(lin: float, non: float) -> float | None:
+    """Percent difference; None (JSON null) when the non-linear value is 0 and it is undefined."""
+    return float((lin - non) / non * 100.0) if non != 0 else None
 
 
 def compare(models: dict[str, ModelResult]) -> Compare | None:

@@ -132,6 +132,7 @@ class MeasuredTrack(_Request):
 
 
 Track = Annotated[HarmonicTrack | IsolatedTrack | RandomTrack | MeasuredTrack, Field(discriminator="type")]
+TRACK_TYPES = ("harmonic", "isolated", "random", "measured")
 
 
 class Scenario(_Request):
@@ -154,6 +155,16 @@ class Scenario(_Request):
     evaluation_start_s: float | None = Field(
         default=None, ge=0, description="start of the window for maxima and RMS, s "
         "(default: harmonic, the last half of the run; otherwise the whole run)")
+
+    @field_validator("track", mode="before")
+    @classmethod
+    def _track_type(cls, v: object) -> object:
+        # pydantic's own message for a missing tag names neither the field nor the choices
+        if isinstance(v, dict) and v.get("type") not in TRACK_TYPES:
+            given = "is missing" if "type" not in v else f"is {v['type']!r}"
+            raise PydanticCustomError("track_type", "track.type {given}: give one of {choices}",
+                                      {"given": given, "choices": ", ".join(TRACK_TYPES)})
+        return v
 
     @field_validator("models")
     @classmethod
@@ -242,6 +253,43 @@ class CreepageSummary(BaseModel):
     per_contact_max: list[float] = Field(description="wheel 1 and 2 of wheelsets 1..4 (8 values)")
 
 
+class _Block(BaseModel):
+    """A typed result block that still reads like the dict it was (``block["sperling_wz"]``), for the
+    code written against the untyped form."""
+
+    def __getitem__(self, key: str) -> object:
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+    def get(self, key: str, default: object = None) -> object:
+        return getattr(self, key, default)
+
+
+class PointComfort(_Block):
+    """Lateral ride comfort at one reference point (``raildyn_core.comfort.comfort``)."""
+
+    en12299_cc_y_ms2: list[float] = Field(description="C_Cy of each consecutive 5 s window, m/s^2")
+    en12299_cc_y_p95_ms2: float | None = Field(description="95th percentile of C_Cy, m/s^2 (null: run < 5 s)")
+    en12299_cc_y_max_ms2: float | None = Field(description="largest C_Cy, m/s^2")
+    en12299_n_windows: int = Field(description="number of 5 s windows")
+    en12299_n_mv_y: float | None = Field(description="lateral part of the mean comfort N_MV, -")
+    sperling_wz: float | None = Field(description="Sperling ride index W_z, lateral, -")
+
+
+class Psd(_Block):
+    """Welch PSD of the carbody lateral accelerations (``raildyn_core.spectra.psd``)."""
+
+    resolution_hz: float
+    nperseg_s: float = Field(description="segment length, s")
+    window: str
+    frequency_hz: list[float]
+    psd: dict[str, list[float]] = Field(description="per point, (m/s^2)^2/Hz at frequency_hz")
+    dominant_hz: dict[str, list[float]] = Field(description="per point, the dominant frequencies, Hz")
+    evaluation_window_s: list[float] = Field(description="[start, end] of the analysed samples, s")
+
+
 class YQSummary(BaseModel):
     max: float = Field(description="largest |Y| / Q of any wheel, raw samples, -")
     limit: float = Field(description="EN 14363 derailment quotient limit, -")
@@ -291,6 +339,7 @@ class Fidelity(BaseModel):
 
 
 class ModelResult(BaseModel):
+    model_config = ConfigDict(validate_assignment=True)  # simulate() sets comfort and psd from plain dicts
     acceleration: dict[str, PointStats] = Field(description="centre, front, rear")
     critical_point: str = Field(description="reference point with the highest max acceleration")
     creepage: CreepageSummary
@@ -299,8 +348,9 @@ class ModelResult(BaseModel):
     max_lateral_displacement_mm: list[float] = Field(description="|y_w - zeta| per wheelset, mm")
     step_s: float = Field(description="integration step used, s")
     wall_time_s: float = 0.0
-    comfort: dict | None = Field(default=None, description="EN 12299 lateral comfort and Sperling Wz per point")
-    psd: dict | None = Field(default=None, description="Welch PSD of the accelerations, (m/s^2)^2/Hz")
+    comfort: dict[str, PointComfort] | None = Field(
+        default=None, description="EN 12299 lateral comfort and Sperling Wz per point (centre, front, rear)")
+    psd: Psd | None = Field(default=None, description="Welch PSD of the accelerations")
     safety: Safety | None = Field(default=None, description="wheel-rail forces against EN 14363 (safety.py)")
 
 
@@ -311,13 +361,25 @@ class Validity(BaseModel):
     linear_model_valid: bool
 
 
+class ComfortDiff(_Block):
+    sperling_wz_diff_pct: dict[str, float | None]
+    en12299_cc_y_p95_diff_pct: dict[str, float | None]
+
+
 class Compare(BaseModel):
-    max_diff_pct: dict[str, float]
-    rms_diff_pct: dict[str, float]
-    comfort_diff_pct: dict | None = None
+    """(linear - nonlinear) / nonlinear x 100 per point, %; null where the non-linear value is 0."""
+
+    model_config = ConfigDict(validate_assignment=True)
+
+    max_diff_pct: dict[str, float | None]
+    rms_diff_pct: dict[str, float | None]
+    comfort_diff_pct: ComfortDiff | None = None
 
 
 class Result(BaseModel):
+    # echoed from the scenario so that a result read alone says what it is (null in results stored earlier)
+    speed_kmh: float | None = Field(default=None, description="the scenario's speed, km/h")
+    track: Track | None = Field(default=None, description="the scenario's track")
     models: dict[str, ModelResult]
     validity: Validity
     compare: Compare | None = None

@@ -234,7 +234,8 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
     cmp = compare(summaries)
     if cmp is not None:
         cmp.comfort_diff_pct = comfort_compare({m: r.comfort for m, r in summaries.items()})
-    result = Result(models=summaries, validity=validity(summaries, scenario.creepage_limit),
+    result = Result(speed_kmh=scenario.speed_kmh, track=scenario.track,  # echoed: a result says what it is
+                    models=summaries, validity=validity(summaries, scenario.creepage_limit),
                     compare=cmp, evaluation_window_s=[start, float(series[models[0]].t_s[-1])],
                     duration_s=float(series[models[0]].t_s[-1]), derived=setup.derived)
     return Simulation(result=result, timeseries=series)
