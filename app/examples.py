@@ -1,4 +1,9 @@
-"""Swagger UI examples, taken from the paper's cases (Tables 3 and 4, the isolated defect, QN1 track)."""
+"""Swagger UI examples, taken from the paper's cases (Tables 3 and 4, the isolated defect, QN1 track).
+
+Wavelengths are the printed ones of Tables 3 and 4 (``raildyn_core.paper_tables``); the mode names are
+the labels of ``raildyn_core.analysis.modes`` (0.46 Hz lower sway, 0.78 Hz carbody yaw, 1.21 Hz upper
+sway; the paper calls the sway modes "yaw-roll"). ``tests/service/test_examples.py`` checks both.
+"""
 
 from __future__ import annotations
 
@@ -9,19 +14,24 @@ def _ex(summary: str, value: dict[str, Any], description: str = "") -> dict[str,
     return {"summary": summary, "description": description, "value": value}
 
 
+def _harmonic(speed_kmh: float, amplitude_mm: float, wavelength_m: float) -> dict[str, Any]:
+    return {"speed_kmh": speed_kmh,
+            "track": {"type": "harmonic", "amplitude_mm": amplitude_mm, "wavelength_m": wavelength_m}}
+
+
 SCENARIOS = {
     "table4_078hz": _ex(
-        "Table 4: 200 km/h, 0.78 Hz, 0.5 mm", {
-            "speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22}},
-        "Harmonic alignment at the carbody hunting frequency; the paper prints 0.0068 / 0.0502 / 0.0376 "
-        "m/s^2 (centre / front / rear) for the linear model."),
+        "Table 4: 200 km/h, 0.78 Hz, 0.5 mm", _harmonic(200, 0.5, 71.22),
+        "Harmonic alignment at the frequency of the carbody yaw mode (the paper's 'carbody hunting'); the "
+        "paper prints 0.0068 / 0.0502 / 0.0376 m/s^2 (centre / front / rear) for the linear model."),
     "table3_046hz": _ex(
-        "Table 3: 100 km/h, 0.46 Hz, 1 mm", {
-            "speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 1, "wavelength_m": 60.98}},
-        "Harmonic alignment at the lower yaw-roll frequency; rear bogie is the critical point."),
+        "Table 3: 100 km/h, 0.46 Hz, 1 mm", _harmonic(100, 1, 60.98),
+        "Harmonic alignment at the carbody lower sway (yaw-roll) frequency; the rear bogie is the critical "
+        "point (paper: 0.0205 / 0.0100 / 0.0317 m/s^2, linear model)."),
     "table4_121hz": _ex(
-        "Table 4: 200 km/h, 1.21 Hz, 0.5 mm", {
-            "speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 45.01}}),
+        "Table 4: 200 km/h, 1.21 Hz, 0.5 mm", _harmonic(200, 0.5, 45.91),
+        "Harmonic alignment at the carbody upper sway (yaw-roll) frequency; the front bogie is the critical "
+        "point (paper: 0.0196 / 0.0433 m/s^2 centre / front, linear model)."),
     "isolated_6mm": _ex(
         "Isolated 6 mm defect at 100 km/h", {
             "speed_kmh": 100, "track": {"type": "isolated", "amplitude_mm": 6, "length_m": 10}},
@@ -31,24 +41,25 @@ SCENARIOS = {
             "speed_kmh": 200, "track": {"type": "random", "quality": "QN1", "seed": 1, "length_m": 2000}},
         "ORE B176 spectrum scaled to the UIC 518 QN1 limit, Fig. 16."),
     "quick": _ex(
-        "Quick try: 5 s, linear model only", {
-            "speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},
-            "models": ["linear"], "duration_s": 5}),
+        "Quick try: 5 s, linear model only", {**_harmonic(200, 0.5, 71.22), "models": ["linear"], "duration_s": 5},
+        "Finishes in well under a second."),
 }
 
 BATCHES = {
     "table4": _ex(
         "Table 4 rows at 0.5 mm", {
             "title": "Table 4, 0.5 mm",
-            "scenarios": [{"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5,
-                                                       "wavelength_m": w}} for w in (120.77, 71.22, 45.01)]}),
+            "scenarios": [_harmonic(200, 0.5, w) for w in (120.77, 71.22, 45.91)]},
+        "200 km/h at 0.46, 0.78 and 1.21 Hz (the printed wavelengths)."),
     "sweep": _ex(
-        "Sweep: 3 speeds x 3 amplitudes at 71.22 m", {
+        "Sweep: 3 speeds x 3 amplitudes at 0.78 Hz", {
             "title": "0.78 Hz sweep",
             "sweep": {"base": {"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5,
-                                                           "wavelength_m": 71.22}},
+                                                           "frequency_hz": 0.78}},
                       "speeds_kmh": [100, 150, 200], "amplitudes_mm": [0.1, 0.5, 1.0]}},
-        "The product of the lists, each applied to the base scenario."),
+        "The product of the lists, each applied to the base scenario. The track gives frequency_hz, so every "
+        "speed is excited at 0.78 Hz (the wavelength follows as V / f); a wavelength_m would stay fixed "
+        "and move the frequency with the speed."),
 }
 
 MODES = {"default_200": _ex("Default vehicle at 200 km/h", {"speed_kmh": 200})}
