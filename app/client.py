@@ -12,9 +12,10 @@ FILE (``-`` for standard input) holds one of:
   difference, the exact spectral RMS beside them) are printed on standard error and, with
   ``--ensemble-out FILE``, written there as JSON.
 
-Without ``--wait`` it prints the service's answer (ids). With ``--wait`` it shows a progress bar on
-standard error until every scenario has finished or failed, then writes the results table, one row per
-scenario, to ``--out`` (CSV or JSON by the file's extension) or as JSON to standard output.
+Without ``--wait`` it prints the service's answer (ids). With ``--wait`` it names the batch (its id and
+the URL of its HTML report) and shows a progress bar on standard error until every scenario has finished
+or failed, then writes the results table, one row per scenario, to ``--out`` (CSV or JSON by the file's
+extension) or as JSON to standard output.
 
 Exit status: 0 all finished, 1 some failed, 2 request refused or file unreadable, 3 service unreachable
 or the wait timed out.
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -113,6 +115,17 @@ def _write(rows: list[dict], out: str | None) -> None:
         Path(out).write_text(json.dumps(rows, indent=2) + "\n")
 
 
+def _announce(kind: str, accepted: dict, base_url: str, err: TextIO) -> None:
+    """Name what was accepted (standard error), so the batch and its report can be found later."""
+    if kind == "batch":
+        err.write(f"batch {accepted['id']}: {accepted['total']} scenarios, {accepted['new']} new; "
+                  f"report: {base_url}/batches/{accepted['id']}/report\n")
+    else:
+        dedup = " (already stored)" if accepted.get("deduplicated") else ""
+        err.write(f"scenario {accepted['id']}{dedup}: {base_url}/scenarios/{accepted['id']}\n")
+    err.flush()
+
+
 def _print_ensembles(doc: dict, err: TextIO) -> None:
     """The ensemble statistics of a batch, a few lines per ensemble (RMS accelerations)."""
     for g in doc.get("ensembles", []):
@@ -133,7 +146,8 @@ def _print_ensembles(doc: dict, err: TextIO) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="raildyn submit", description=__doc__.split("\n\n")[0],
+    # the module docstring without its reStructuredText literals (``...``)
+    p = argparse.ArgumentParser(prog="raildyn submit", description=re.sub(r"``(.+?)``", r"\1", __doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("file", help="scenario, batch or sweep JSON file ('-' for standard input)")
     p.add_argument("--url", default=DEFAULT_URL, help=f"service base URL (default {DEFAULT_URL})")
@@ -167,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                 json.dump(accepted, sys.stdout, indent=2)
                 sys.stdout.write("\n")
                 return 0
+            _announce(kind, accepted, args.url.rstrip("/"), sys.stderr)
             path = (f"/batches/{accepted['id']}?include_results=false" if kind == "batch"
                     else f"/scenarios/{accepted['id']}")
             state = _wait(http, path, args.poll, args.timeout, sys.stderr)

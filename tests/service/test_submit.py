@@ -1,0 +1,52 @@
+"""``raildyn submit`` names what it submitted, and a batch of stored results is not called queued."""
+
+from __future__ import annotations
+
+import json
+
+import httpx
+
+from app import client as submit
+
+from .utils import short_scenario
+
+
+def _sweep_file(tmp_path):
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps({"title": "named", "base": short_scenario(models=["linear"]),
+                                "speeds_kmh": [100, 200], "amplitudes_mm": [0.1, 0.2]}))
+    return path
+
+
+def test_wait_with_out_names_the_batch_and_its_report(live_server, workers, tmp_path, capsys):
+    workers.start(1)
+    out = tmp_path / "results.csv"
+    assert submit.main([str(_sweep_file(tmp_path)), "--url", live_server, "--wait", "--poll", "0.1",
+                        "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    line = next(s for s in err.splitlines() if s.startswith("batch "))
+    batch_id = line.split()[1].rstrip(":")
+    assert len(batch_id) == 32 and "4 scenarios" in line
+    report = f"{live_server}/batches/{batch_id}/report"
+    assert report in line
+    page = httpx.get(report, timeout=30)
+    assert page.status_code == 200 and "named" in page.text
+
+
+def test_resubmitted_finished_sweep_is_not_queued(live_server, workers, tmp_path, capsys):
+    workers.start(1)
+    path = _sweep_file(tmp_path)
+    assert submit.main([str(path), "--url", live_server, "--wait", "--poll", "0.1"]) == 0
+    capsys.readouterr()
+    # every scenario is stored and finished: the second submission reuses all of them
+    assert submit.main([str(path), "--url", live_server]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["new"] == 0 and again["total"] == 4
+    assert again["status"] == "finished"
+
+
+def test_a_new_batch_is_queued(live_server, tmp_path, capsys):
+    # no worker: nothing can have started
+    assert submit.main([str(_sweep_file(tmp_path)), "--url", live_server]) == 0
+    accepted = json.loads(capsys.readouterr().out)
+    assert accepted["new"] == 4 and accepted["status"] == "queued"
