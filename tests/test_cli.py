@@ -89,3 +89,65 @@ def test_core_runs_with_numba_disabled():
                        text=True, timeout=300, env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["models"]["linear"]["creepage"]["max"] > 0
+
+
+def _strict_json(text: str):
+    """json.loads that refuses NaN and Infinity, which Python's json accepts but JSON does not have."""
+    def refuse(name):
+        raise ValueError(f"invalid JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_run_prints_valid_json_and_echoes_the_scenario():
+    # zero amplitude: every acceleration is 0 and the percent differences are undefined, not NaN
+    sc = {"speed_kmh": 150, "track": {"type": "harmonic", "amplitude_mm": 0, "frequency_hz": 0.78},
+          "duration_s": 2}
+    p = _run(["run", "-"], json.dumps(sc))
+    assert p.returncode == 0, p.stderr
+    assert "NaN" not in p.stdout
+    doc = _strict_json(p.stdout)
+    assert doc["compare"]["max_diff_pct"] == {"centre": None, "front": None, "rear": None}
+    assert doc["speed_kmh"] == 150
+    assert doc["track"] == {"type": "harmonic", "amplitude_mm": 0, "wavelength_m": None, "frequency_hz": 0.78}
+
+
+def test_modes_lists_oscillatory_modes_first_then_overdamped(capsys):
+    assert main(["modes", "--speed-kmh", "200"]) == 0
+    modes = _strict_json(capsys.readouterr().out)["modes"]
+    freqs = [m["frequency_hz"] for m in modes]
+    n_osc = sum(1 for f in freqs if f > 0)
+    assert 0 < n_osc < len(freqs)
+    assert all(f > 0 for f in freqs[:n_osc]) and all(f == 0 for f in freqs[n_osc:])
+    assert freqs[:n_osc] == sorted(freqs[:n_osc])
+    # the paper's three carbody modes lead the list
+    assert [m["label"] for m in modes[:3]] == ["carbody lower sway (yaw-roll)", "carbody yaw",
+                                               "carbody upper sway (yaw-roll)"]
+
+
+@pytest.mark.parametrize("args", [["--help"], ["submit", "--help"], ["run", "--help"]])
+def test_help_is_plain_text(args):
+    p = _run(args)
+    assert p.returncode == 0, p.stderr
+    assert "``" not in p.stdout and ":func:" not in p.stdout
+    assert "raildyn" in p.stdout
+
+
+@pytest.mark.parametrize("track, given", [({"amplitude_mm": 1}, "is missing"), ({"type": "sine"}, "is 'sine'")])
+def test_missing_or_unknown_track_type_names_the_field_and_the_choices(track, given, tmp_path, capsys):
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps({"speed_kmh": 100, "track": track}))
+    assert main(["run", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert f"track.type {given}" in err and "harmonic, isolated, random, measured" in err
+    assert "discriminator" not in err
+
+
+def test_unstable_linear_run_is_refused_naming_the_mode(tmp_path, capsys):
+    # above the linear critical speed (about 254 km/h, bogie hunting): the linear run only grows
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps({"speed_kmh": 300, "models": ["linear"], "duration_s": 1,
+                             "track": {"type": "harmonic", "amplitude_mm": 0.5, "frequency_hz": 1.0}}))
+    assert main(["run", str(f)]) == 3
+    err = capsys.readouterr().err
+    assert "unstable" in err and "bogie hunting mode" in err and "Hz" in err
