@@ -25,8 +25,9 @@ whose sum is exactly the lateral force of ``models.linear.wheelset_linear_forces
 vertical balance (11) and the roll balance (12) (the linear model's c_j, no roll inertia):
 Q_1,2 = Q_w +- (c_j - r_w (Y_1 + Y_2)) / (2 e_w). (47) is this balance with the lateral force reduced
 to its load-transfer part; the full balance is what the non-linear loads satisfy, and at small
-amplitude the r_w sum Y term is as large as c_j. Both are affine in the state and the input: ``linear_force_rows`` gives
-them as output rows Y = C x + D u + y0, like the accelerations. The linear model has no flange force.
+amplitude the r_w sum Y term is as large as c_j. Both are affine in the state and the input:
+``linear_force_rows`` gives them as output rows Y = C x + D u + y0, like the accelerations. The linear
+model has no flange force.
 
 Summary (EN 14363:2016, Railway applications - Testing and simulation for the acceptance of running
 characteristics of railway vehicles): the derailment quotient Y/Q of every wheel, limit 0.8; the
@@ -204,15 +205,15 @@ def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz
     sum_y_m = np.abs(sliding_mean(sum_y_signed, n_win))
     q_kn, q_m = Q / 1e3, sliding_mean(Q / 1e3, n_win)
     yq_lim, sy_lim = Y_Q_LIMIT, sum_y_limit_kn(q0_n)
-    i_raw, i_m = np.unravel_index(np.argmax(yq), yq.shape)[0], np.unravel_index(np.argmax(yq_m), yq_m.shape)[0]
-    w_raw, w_m = np.unravel_index(np.argmax(sum_y), sum_y.shape)[0], np.unravel_index(np.argmax(sum_y_m),
-                                                                                       sum_y_m.shape)[0]
+    # the wheel (row) that holds each maximum
+    i_raw, i_m = int(np.argmax(yq.max(axis=1))), int(np.argmax(yq_m.max(axis=1)))
+    w_raw, w_m = int(np.argmax(sum_y.max(axis=1))), int(np.argmax(sum_y_m.max(axis=1)))
     out = {
-        "y_q": {"max": float(yq.max()), "limit": yq_lim, "wheel": wheel_label(int(i_raw)),
-                "max_sliding_mean": float(yq_m.max()), "wheel_sliding_mean": wheel_label(int(i_m)),
+        "y_q": {"max": float(yq.max()), "limit": yq_lim, "wheel": wheel_label(i_raw),
+                "max_sliding_mean": float(yq_m.max()), "wheel_sliding_mean": wheel_label(i_m),
                 "per_wheel_max": [float(v) for v in yq.max(axis=1)]},
-        "sum_y_kn": {"max": float(sum_y.max()), "limit": sy_lim, "wheelset": int(w_raw) + 1,
-                     "max_sliding_mean": float(sum_y_m.max()), "wheelset_sliding_mean": int(w_m) + 1,
+        "sum_y_kn": {"max": float(sum_y.max()), "limit": sy_lim, "wheelset": w_raw + 1,
+                     "max_sliding_mean": float(sum_y_m.max()), "wheelset_sliding_mean": w_m + 1,
                      "per_wheelset_max": [float(v) for v in sum_y.max(axis=1)]},
         "q_kn": {"min": float(q_kn.min()), "max": float(q_kn.max()),
                  "min_sliding_mean": float(q_m.min()), "max_sliding_mean": float(q_m.max()),
