@@ -198,3 +198,26 @@ def test_put_figure_after_delete_leaves_nothing(redis: Redis, tmp_path):
     storage.delete(t.kind, t.id)
     storage.put_figure(rec, "track.png", b"png rendered while it was deleted")
     wait_until(lambda: blobs.size() == 0, 2, what="no blob left")
+
+
+# ---------------------------------------------------------------- the per-process status cache
+
+
+def test_doc_cache_never_keeps_a_document_read_before_an_eviction():
+    from app.storage import DocCache
+
+    cache = DocCache(max_bytes=10)
+    cache.put("scenario:a", b"x", cache.token())
+    assert cache.get("scenario:a") is None  # not subscribed to invalidations: not used at all
+    cache.reset(live=True)
+    token = cache.token()  # a poll reads the document from Redis...
+    cache.evict("scenario:a")  # ...while another process deletes it
+    cache.put("scenario:a", b"stale", token)
+    assert cache.get("scenario:a") is None
+    cache.put("scenario:a", b"12345", cache.token())
+    cache.put("scenario:b", b"67890", cache.token())
+    cache.get("scenario:a")  # a is now the most recently used
+    cache.put("scenario:c", b"abc", cache.token())  # over 10 bytes: b goes first
+    assert (cache.get("scenario:a"), cache.get("scenario:b"), cache.get("scenario:c")) == (b"12345", None, b"abc")
+    cache.reset(live=False)  # the subscription dropped: invalidations may be missed from now on
+    assert len(cache) == 0 and cache.get("scenario:a") is None
