@@ -37,9 +37,10 @@ Scaling
 (eq. 61), which depends on the seed. The spectral method then uses K = zeta_adm sqrt(E[1/peak^2]),
 the root-mean-square of eq. (61)'s factor, because the ensemble mean of a squared RMS is linear in K^2.
 E[1/peak^2] is a Monte Carlo mean over ``K_SEEDS`` seeds of the very generator of ``track.random`` at
-unit level for the band, length and fade-in (cached per those; the level only scales it). The Gaussian
-extreme-value estimate E[max|zeta|] ~ sigma (sqrt(2 ln N) + 0.5772 / sqrt(2 ln N)), N = 2 L nu_0 the
-expected zero crossings, is reported beside it.
+unit level for the band, length and fade-in (cached per those; the level only scales it), for tracks up
+to ``K_MC_MAX_LENGTH_M``. The Gaussian extreme-value estimate E[max|zeta|] ~ sigma (sqrt(2 ln N) +
+0.5772 / sqrt(2 ln N)), N the expected zero crossings over the length, is reported beside it and used
+for longer tracks.
 
 Validity (Rice)
 ---------------
@@ -83,6 +84,11 @@ MODE_REFINE_DAMPING = 0.3
 N_PSD = 400
 #: seeds of the Monte Carlo mean of eq. (61)'s factor K for "paper" scaling
 K_SEEDS = 32
+#: longest track for that Monte Carlo (32 generator builds take about 0.2 s at 4.5 km on an idle core and
+#: grow with the length); beyond it the Gaussian extreme-value estimate is used. The two agree within 1 %
+#: at 2-4.5 km and 3 % at 1 km (the Monte Carlo's own standard error is 1.7 %; zeta_adm / E[max] is below
+#: sqrt(E[1 / max^2]) by Jensen's inequality, about 1 %)
+K_MC_MAX_LENGTH_M = 5000.0
 EULER_GAMMA = 0.5772156649015329  # Euler-Mascheroni constant (Gumbel mean)
 
 
@@ -181,20 +187,26 @@ def stochastic(scenario: Scenario | dict) -> dict[str, Any]:
         track_info["K_method"] = "1 (ORE B176 level unscaled)"
     else:
         zadm = rt.zeta_adm_mm(tr, sc.speed_kmh) * 1e-3
-        ks = unit_k_statistics((lam_min, lam_max), length_m, float(tr.fade_in_m), level)
-        K = zadm * ks["k_rms"]
         om = np.geomspace(omega_lo, omega_hi, 4001)
         sig2 = s_zeta(om, level)
         nu0 = math.sqrt(_integral(om * om * sig2, om) / _integral(sig2, om)) / math.pi  # zero crossings per m
         n_ext = max(length_m * nu0, 2.0)
         r = math.sqrt(2.0 * math.log(n_ext))
-        track_info.update({
-            "zeta_adm_mm": zadm * 1e3, "amplitude_table": tr.amplitude_table,
-            "K_method": f"zeta_adm sqrt(E[1/max|zeta|^2]), Monte Carlo over seeds 0-{ks['n_seeds'] - 1} of the "
-                        f"track generator (relative standard error {ks['k_rms_rel_se']:.1%})",
-            "K_seed_mean": zadm * ks["k_mean"], "K_seed_sd": zadm * ks["k_sd"],
-            "K_gaussian_extreme": zadm / (sigma_unit * (r + EULER_GAMMA / r)),
-        })
+        k_gauss = zadm / (sigma_unit * (r + EULER_GAMMA / r))
+        track_info.update({"zeta_adm_mm": zadm * 1e3, "amplitude_table": tr.amplitude_table,
+                           "K_gaussian_extreme": k_gauss})
+        if length_m <= K_MC_MAX_LENGTH_M:
+            ks = unit_k_statistics((lam_min, lam_max), length_m, float(tr.fade_in_m), level)
+            K = zadm * ks["k_rms"]
+            track_info.update({
+                "K_method": f"zeta_adm sqrt(E[1/max|zeta|^2]), Monte Carlo over seeds 0-{ks['n_seeds'] - 1} of the "
+                            f"track generator (relative standard error {ks['k_rms_rel_se']:.1%})",
+                "K_seed_mean": zadm * ks["k_mean"], "K_seed_sd": zadm * ks["k_sd"]})
+        else:
+            K = k_gauss
+            track_info["K_method"] = (f"Gaussian extreme value zeta_adm / (sigma (sqrt(2 ln N) + 0.5772 / "
+                                      f"sqrt(2 ln N))), N = {n_ext:.0f} zero crossings (track longer than "
+                                      f"{K_MC_MAX_LENGTH_M:g} m: no Monte Carlo)")
     track_info["K"] = K
     track_info["zeta_rms_mm"] = K * sigma_unit * 1e3
 
