@@ -32,6 +32,8 @@ from .timeseries import POINTS
 
 #: Largest ensemble accepted in one request (the batch limit of the service applies too).
 MAX_SEEDS = 1000
+#: Ensembles of one batch given the spectral expectation beside their statistics.
+MAX_SPECTRAL = 20
 #: Statistics taken from each model's result, as (name, path into the result's model block).
 STATISTICS: tuple[tuple[str, tuple], ...] = (
     *((f"acceleration_rms.{p}", ("acceleration", p, "rms")) for p in POINTS),
@@ -185,7 +187,10 @@ def ensembles(entries: list[tuple[dict | None, dict | None]], spectral: bool = T
         key = group_key(sc) if sc else None
         if key is not None:
             groups.setdefault(key, []).append((sc, res))
-    return [statistics(g, spectral) for g in groups.values() if len(g) >= 2]
+    found = [g for g in groups.values() if len(g) >= 2]
+    # the spectral expectation costs 0.1-0.5 s per ensemble: a batch of many small ensembles gets it for the
+    # first MAX_SPECTRAL ones only (the others say "spectral": null)
+    return [statistics(g, spectral and i < MAX_SPECTRAL) for i, g in enumerate(found)]
 
 
 __all__ = ["EnsembleSpec", "summary", "statistics", "ensembles", "group_key", "STATISTICS", "MAX_SEEDS"]
