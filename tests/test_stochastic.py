@@ -31,6 +31,11 @@ def _with(base: dict, **track) -> dict:
     return {**base, "track": {**base["track"], **track}}
 
 
+def _comfort(model_result, point: str, key: str):
+    c = model_result.comfort[point]
+    return c[key] if isinstance(c, dict) else getattr(c, key)
+
+
 @pytest.fixture(scope="module")
 def five_runs():
     """Five linear runs, seeds 0-4, of the issue's case; what each reports and its time series."""
@@ -51,11 +56,13 @@ def test_spectral_rms_matches_the_mean_of_five_time_domain_runs(five_runs):
     np.testing.assert_allclose(sp["creepage_rms"], creep, rtol=0.10)
     disp = np.mean([np.sqrt(np.mean(ts.y_rel_mm ** 2, axis=1)) for _, ts in five_runs], axis=0)
     np.testing.assert_allclose(sp["displacement_rms_mm"], disp, rtol=0.10)
-    # Sperling's "energy" rule is a mean square, so its expectation is the spectral one
+    # Sperling's "energy" rule is a mean square, so its expectation is the spectral one; so is the mean
+    # square of the EN 12299 5 s values (the digital Wd filter is within 1 % of the analog one below 10 Hz)
     for p in POINTS:
-        wz = np.mean([m.comfort[p]["sperling_wz"] if isinstance(m.comfort[p], dict) else m.comfort[p].sperling_wz
-                      for m, _ in five_runs])
+        wz = np.mean([_comfort(m, p, "sperling_wz") for m, _ in five_runs])
         assert abs(sp["comfort"][p]["sperling_wz"] / wz - 1) < 0.05
+        cc = np.concatenate([_comfort(m, p, "en12299_cc_y_ms2") for m, _ in five_runs])
+        assert abs(sp["comfort"][p]["en12299_weighted_rms_ms2"] / math.sqrt(np.mean(cc ** 2)) - 1) < 0.10
 
 
 def test_rice_estimate_is_conservative_against_counted_crossings(five_runs):
