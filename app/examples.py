@@ -60,6 +60,14 @@ BATCHES = {
         "The product of the lists, each applied to the base scenario. The track gives frequency_hz, so every "
         "speed is excited at 0.78 Hz (the wavelength follows as V / f); a wavelength_m would stay fixed "
         "and move the frequency with the speed."),
+    "ensemble": _ex(
+        "Ensemble: 20 seeds of QN1 at 200 km/h", {
+            "title": "QN1 200 km/h, 20 seeds",
+            "ensemble": {"scenario": {"speed_kmh": 200, "track": {"type": "random", "quality": "QN1"},
+                                      "duration_s": 60}, "n_seeds": 20}},
+        "20 realisations of one random-track scenario (seeds 0-19); GET /batches/{id}/ensemble gives every "
+        "statistic as mean, sd, 95 % interval of the mean and of the runs, for both models and their "
+        "difference, beside the linear model's exact spectral RMS."),
 }
 
 MODES = {"default_200": _ex("Default vehicle at 200 km/h", {"speed_kmh": 200})}
