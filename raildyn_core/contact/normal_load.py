@@ -47,9 +47,10 @@ from ..models.params import (
 )
 from .flange import flange_force
 from .geometry import contact_angles, creepages
-from .polach import creep_coefficient, creep_forces_prepared, spin_factor
+from .polach import FAST, creep_coefficient, creep_forces_prepared, spin_factor
 
 MAX_ITER = 50
+
 #: Relative change of the normal loads (N_1 and N_2, in units of Q_w) that ends the iteration. The loads
 #: left then are off by about the loop gain times that change (a few percent of it: the creep force
 #: varies as N^(2/3) at small creepage and the roll loop gain is 0.3 %), i.e. < 1e-8 Q_w: far below what the
@@ -60,7 +61,7 @@ TOL = 1e-7
 OK, WHEEL_LIFT, NO_CONVERGENCE = 0, 1, 2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FAST)
 def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P, out):
     """Non-linear contact of one wheelset.
 

@@ -19,6 +19,12 @@ import math
 
 from numba import njit
 
+#: numba fastmath flags for the contact kernels: approximate functions and reciprocals (10 % of the
+#: non-linear run). Not "contract"/"reassoc": they break the exact cancellation of the two wheels'
+#: forces at rest (a zero track must give exactly zero); never "nnan"/"ninf", which would let the
+#: compiler drop the checks for non-finite values and wheel lift.
+FAST = {"nsz", "arcp", "afn"}
+
 
 @njit(cache=True, nogil=True)
 def spin_factor(a_over_b):
@@ -36,7 +42,7 @@ def creep_coefficient(nu_x, nu_y, C11, C22):
     return C22
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FAST)
 def creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, c_ii, C23, k_spin):
     """``creep_forces`` with the load-independent factors given: c_ii (``creep_coefficient``) and
     k_spin (``spin_factor`` of a/b). The normal-load iteration changes N, a and b but not the
