@@ -125,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
                 log.warning("worker %s cannot register yet: %s", worker.name, e)
             finally:
                 conn.close()
-            if worker._stop_requested:  # SIGTERM/SIGINT: RQ finished (or abandoned) the job and quit
+            # SIGTERM/SIGINT: RQ finished (or abandoned) the job and quit; an idle worker's warm shutdown
+            # only sets the date (RQ raises StopRequested without _stop_requested)
+            if worker._stop_requested or worker._shutdown_requested_date is not None:
                 return 0
             if args.burst and _reachable(args.url, settings):
                 return 0  # the queues are empty
