@@ -113,7 +113,9 @@ print({span} / (time.perf_counter() - t0), sol.status)
 
 def nonlinear_limit_rtf() -> tuple[float, float]:
     """(real-time factor if the run cost only its right-hand sides, microseconds per evaluation): one
-    compiled evaluation timed along the states of a real run, times 4 per RK4 step."""
+    compiled evaluation timed along the states of a real run, each evaluated a second time so that the
+    normal-load iteration starts from its own converged loads (the fewest creep-force evaluations an
+    evaluation can need), times 4 per RK4 step."""
     from numba import njit
 
     from raildyn_core.integrate import choose_step, rk4_run
@@ -123,13 +125,14 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     from raildyn_core.simulate import excitation, prepare
 
     @njit
-    def evaluate_along(X, Z, Zd, Zdd, P, minv, stride):
+    def evaluate_along(X, Z, Zd, Zdd, P, minv, stride, reps):
         xdot = np.empty(X.shape[0])
         aux = np.zeros((4, N_AUX))
         acc = 0.0
         for s in range(X.shape[1]):
-            rhs(X[:, s], Z[:, stride * s], Zd[:, stride * s], Zdd[:, stride * s], P, minv, xdot, aux)
-            acc += xdot[0]
+            for _ in range(reps):
+                rhs(X[:, s], Z[:, stride * s], Zd[:, stride * s], Zdd[:, stride * s], P, minv, xdot, aux)
+                acc += xdot[0]
         return acc
 
     s = prepare(Scenario.model_validate(scenario_doc(["nonlinear"], SHORT_S)))
@@ -141,8 +144,10 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8)]
     rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, minv, *outs)
     X = np.ascontiguousarray(outs[4])
-    evaluate_along(X[:, :4], Z, Zd, Zdd, s.P, minv, 2 * n_sub)
-    per_eval = timed(lambda: evaluate_along(X, Z, Zd, Zdd, s.P, minv, 2 * n_sub))[1] / n  # CPU time
+    evaluate_along(X[:, :4], Z, Zd, Zdd, s.P, minv, 2 * n_sub, 1)
+    once = timed(lambda: evaluate_along(X, Z, Zd, Zdd, s.P, minv, 2 * n_sub, 1))[1]  # CPU time
+    twice = timed(lambda: evaluate_along(X, Z, Zd, Zdd, s.P, minv, 2 * n_sub, 2))[1]
+    per_eval = (twice - once) / n
     return 1.0 / (4 * n_sub * s.scenario.sample_rate_hz * per_eval), per_eval * 1e6
 
 
