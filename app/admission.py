@@ -19,10 +19,15 @@ from raildyn_core.scenario import Scenario
 
 
 @lru_cache(maxsize=64)
-def critical_speed_kmh(vehicle: tuple[tuple[str, float], ...]) -> float:
+def critical_speed_kmh(vehicle: tuple[tuple[str, float], ...]) -> float | None:
+    """The linear critical speed of a vehicle, km/h; None when the search finds none."""
     from raildyn_core.analysis import critical_speed
 
-    return float(critical_speed(dict(vehicle) or None)["critical_speed_kmh"])
+    try:
+        v = critical_speed(dict(vehicle) or None).get("critical_speed_kmh")
+    except (ValueError, ArithmeticError):
+        return None
+    return float(v) if v is not None else None
 
 
 def check_scenario(scenario: Scenario, settings: Settings) -> None:
@@ -31,16 +36,20 @@ def check_scenario(scenario: Scenario, settings: Settings) -> None:
 
     try:
         work = estimate_work(scenario)
+        unstable = "linear" in scenario.models and linear_unstable(scenario)
     except SimulationError as e:  # only the user's step can be refused before the run
         raise unprocessable("step_s", str(e)) from None
+    except (ValueError, ArithmeticError) as e:  # each parameter in range, the vehicle as a whole is not
+        raise unprocessable("vehicle", f"the vehicle has no meaningful linear model: {e}") from None
     if work.total_steps > settings.max_work_steps:
         field = "step_s" if scenario.step_s is not None else "duration_s"
         per_model = ", ".join(f"{m} {n}" for m, n in work.steps.items())
         raise unprocessable(field, f"work estimate {work.total_steps} integration steps ({per_model}) exceeds "
                                    f"the limit of {settings.max_work_steps} steps: shorten the run, lower "
                                    "sample_rate_hz or raise step_s", "work_budget")
-    if "linear" in scenario.models and linear_unstable(scenario):
+    if unstable:
         vcr = critical_speed_kmh(tuple(sorted(scenario.vehicle.items())))
-        raise unprocessable("models", f"the linear model is unstable at {scenario.speed_kmh:g} km/h, above its "
-                                      f"critical speed of {vcr:.1f} km/h: it has no steady state there; use "
-                                      '"models": ["nonlinear"]', "above_critical_speed")
+        where = (f"above its critical speed of {vcr:.1f} km/h" if vcr is not None
+                 else "with no stable speed found: this vehicle's linear model is unstable")
+        raise unprocessable("models", f"the linear model is unstable at {scenario.speed_kmh:g} km/h, {where}: it "
+                                      'has no steady state there; use "models": ["nonlinear"]', "above_critical_speed")

@@ -71,6 +71,27 @@ def scenario_task(scenario: Scenario, queue: str, settings: Settings) -> NewTask
                    timeout_s=scenario_timeout_s(scenario, settings))
 
 
+def batch_scenario_tasks(scenarios: list[Scenario], queue: str, settings: Settings,
+                         listed: bool = True) -> list[NewTask]:
+    """``scenario_task`` of each scenario of a batch; a refusal names the scenario: ``scenarios.3.step_s``
+    for a listed batch, the scenario's index in the expansion for a sweep or ensemble."""
+    from .problems import FieldError, ProblemError
+
+    out = []
+    for i, sc in enumerate(scenarios):
+        try:
+            out.append(scenario_task(sc, queue, settings))
+        except ProblemError as e:
+            if not e.errors:
+                raise
+            where = f"scenarios.{i}." if listed else ""
+            errors = [FieldError(field=where + f.field, message=(f.message if listed else
+                                 f"expanded scenario {i} (speed {sc.speed_kmh:g} km/h): {f.message}"), type=f.type)
+                      for f in e.errors]
+            raise ProblemError(e.status, "; ".join(f"{f.field}: {f.message}" for f in errors), errors) from None
+    return out
+
+
 class TaskQueue:
     """Creates task records with their RQ jobs and keeps the two consistent."""
 
@@ -162,6 +183,9 @@ class TaskQueue:
         status = job_status.decode() if job_status else None
         if status in (JobStatus.FAILED, JobStatus.STOPPED, JobStatus.CANCELED):
             reason = f"the job {status}: {self._failure_reason(rec.job_id)}"
+            if status == JobStatus.FAILED and rec.started_at and now - rec.started_at >= rec.timeout_s:
+                # RQ's worker killed a work horse that overran its time-out (it never does so earlier)
+                reason = f"exceeded the job time-out of {rec.timeout_s} s"
             return self.store.fail(rec.kind, rec.id, reason, job_id=rec.job_id)
         if status is None:
             lost = "its job disappeared from Redis"

@@ -140,7 +140,18 @@ def validate_overrides(overrides: dict[str, float]) -> None:
     unknown = sorted(set(overrides) - set(PARAMETER_NAMES))
     if unknown:
         raise ValueError(f"unknown vehicle parameter(s) {unknown}; known: {', '.join(PARAMETER_NAMES)}")
-    replace(DEFAULT_VEHICLE, **{k: float(v) for k, v in overrides.items()}).check()
+    v = replace(DEFAULT_VEHICLE, **{k: float(v) for k, v in overrides.items()})
+    v.check()
+    if overrides:  # each value in range, yet together they may leave no wheel-rail contact to compute
+        try:
+            with np.errstate(all="ignore"):
+                c = contact_constants(v)
+        except (ValueError, ArithmeticError) as e:
+            raise ValueError(f"vehicle: these parameters give no Hertz contact: {e}") from None
+        bad = next((f.name for f in fields(c) if not np.isfinite(getattr(c, f.name)) or getattr(c, f.name) == 0
+                    and f.name in ("Q_w", "a", "b", "f11", "f22")), None)
+        if bad is not None:
+            raise ValueError(f"vehicle: these parameters give a contact constant {bad} = {getattr(c, bad)}")
 
 
 @dataclass(frozen=True)

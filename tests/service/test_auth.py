@@ -107,3 +107,13 @@ class _Authed:
 
     def get(self, path: str):
         return self.client.get(path, headers=bearer(self.key))
+
+
+def test_compose_passes_the_keys_through():
+    import yaml
+
+    from .utils import ROOT
+
+    services = yaml.safe_load((ROOT / "docker-compose.yml").read_text())["services"]
+    for name in ("api", "worker"):
+        assert services[name]["environment"]["RAILDYN_API_KEYS"] == "${RAILDYN_API_KEYS:-}", name

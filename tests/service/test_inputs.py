@@ -79,3 +79,9 @@ def test_linear_run_above_the_critical_speed_is_refused_at_submission(client, re
     # the non-linear model alone is what can run there, and just below it the linear one is accepted
     assert client.post("/scenarios", json=short_scenario(above, models=["nonlinear"])).status_code == 202
     assert client.post("/scenarios", json=short_scenario(vcr - 5, models=["linear"])).status_code == 202
+
+
+def test_a_refusal_at_submission_names_the_batch_scenario(client):
+    bad = short_scenario(duration_s=60, step_s=1e-6)
+    p = problem(client.post("/batches", json={"scenarios": [short_scenario(), bad]}), 422)
+    assert fields(p) == ["scenarios.1.step_s"], p

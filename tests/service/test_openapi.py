@@ -27,8 +27,10 @@ def test_openapi_json_is_up_to_date():
 
 
 # collected at import, so it cannot take fixtures: the app points at the test Redis itself and the
-# module fixture below flushes it around the run
-APP = create_app(Settings(redis_url=TEST_REDIS_URL, **FAST))
+# module fixture below flushes it around the run. API keys are set, as in a deployment, so that the
+# authentication checks (ignored_auth, missing_required_header) test the real thing.
+KEY = "schemathesis-key"
+APP = create_app(Settings(redis_url=TEST_REDIS_URL, api_keys=KEY, **FAST))
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 
@@ -41,9 +43,10 @@ def _flushed(redis_url: str) -> Iterator[None]:
     conn.close()
 
 
-#: Checks left out, with the reason:
+#: Every default check of schemathesis runs but one, with the reason (docs/service.md, "Schemathesis"):
 #: - positive_data_acceptance: the API has rules JSON Schema cannot state (exactly one of wavelength_m or
-#:   frequency_hz, the sample budget duration_s x sample_rate_hz, a physically meaningful vehicle), so
+#:   frequency_hz, the sample budget duration_s x sample_rate_hz, V / Lambda <= 100 Hz at the speed, the
+#:   work budget, the linear model below its critical speed, relations between vehicle parameters), so
 #:   some schema-valid requests are rightly refused with 422/413.
 EXCLUDED = [positive_data_acceptance]
 
@@ -52,4 +55,4 @@ EXCLUDED = [positive_data_acceptance]
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
 def test_no_server_errors_and_responses_match_the_schema(case):
-    case.call_and_validate(excluded_checks=EXCLUDED)
+    case.call_and_validate(headers={"Authorization": f"Bearer {KEY}"}, excluded_checks=EXCLUDED)
