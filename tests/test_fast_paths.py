@@ -131,3 +131,25 @@ def test_output_rows_are_the_functions_they_stand_for():
         ref = linear.linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1], x[2 * N_Q + j], u[4 + j],
                                       s.P)
         np.testing.assert_allclose(y[3 * j:3 * j + 3], ref, rtol=1e-12, atol=1e-18)
+
+
+def test_numba_cache_directory_follows_every_kernel_source(tmp_path, monkeypatch):
+    """An edit of any kernel file (not only the calling function's own) must start a fresh cache; a
+    process started from this one must land in the same directory, not one nested below it."""
+    import os
+
+    import numba.core.config
+
+    from raildyn_core import _kernel_cache as kc
+
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", numba.core.config.CACHE_DIR)  # restored after
+    src = tmp_path / "kernel.py"
+    src.write_text("x = 1\n")
+    monkeypatch.setattr(kc, "KERNEL_SOURCES", kc.KERNEL_SOURCES + (str(src),))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv(kc._BASE_ENV, raising=False)
+    first = kc.configure()
+    assert kc.configure() == first == os.environ["NUMBA_CACHE_DIR"]  # a child process sees the same
+    assert os.path.dirname(first) == str(tmp_path / "cache")
+    src.write_text("x = 2\n")
+    assert kc.configure() != first
