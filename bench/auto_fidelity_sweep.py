@@ -8,8 +8,8 @@ valid: a cost, not an error) and misses (auto keeps the linear result and the no
 invalid: must be none). It also prints the largest ratios non-linear / linear of the two indicators
 among the cases near the thresholds, which is what the margins in fidelity.py were calibrated on.
 
-Run: ``.venv/bin/python bench/auto_fidelity_sweep.py`` (about 5 min on one core; ``--quick`` for a
-subset; ``--json FILE`` also writes every case).
+Run: ``.venv/bin/python bench/auto_fidelity_sweep.py`` (about 2 min on one core; ``--quick`` for a
+subset; ``--holdout`` for 57 cases outside the calibration sweep; ``--json FILE`` also writes every case).
 """
 
 from __future__ import annotations
@@ -53,6 +53,23 @@ def cases(quick: bool = False) -> list[dict]:
             out.append({"speed_kmh": v, "duration_s": 30.0,
                         "track": {"type": "random", "quality": "QN1", "seed": 3, "amplitude_limit_mm": a}})
         for a in pick(MEASURED_PEAKS_MM):
+            out.append({"speed_kmh": v, "track": measured_track(a)})
+    return out
+
+
+def holdout_cases() -> list[dict]:
+    """57 cases the margins were not calibrated on: other speeds, frequencies, defect length, seed, QN2."""
+    out = []
+    for v in (80.0, 160.0, 200.0):
+        for f in (0.6, 2.0):
+            for a in (1.5, 2.5, 3.5, 5.0, 7.0):
+                out.append({"speed_kmh": v, "track": {"type": "harmonic", "amplitude_mm": a, "frequency_hz": f}})
+        for a in (3.0, 5.0, 7.0):
+            out.append({"speed_kmh": v, "track": {"type": "isolated", "amplitude_mm": a, "length_m": 20.0}})
+        for q, lim in (("QN2", 5.0), ("QN2", 7.0), ("QN1", 5.0)):
+            out.append({"speed_kmh": v, "duration_s": 30.0,
+                        "track": {"type": "random", "quality": q, "seed": 9, "amplitude_limit_mm": lim}})
+        for a in (3.0, 5.0, 7.0):
             out.append({"speed_kmh": v, "track": measured_track(a)})
     return out
 
@@ -128,10 +145,11 @@ def calibration(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="every other speed and amplitude, one frequency")
+    ap.add_argument("--holdout", action="store_true", help="the 57 cases outside the calibration sweep instead")
     ap.add_argument("--json", help="write every case to this file")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    rows = [evaluate(c) for c in cases(args.quick)]
+    rows = [evaluate(c) for c in (holdout_cases() if args.holdout else cases(args.quick))]
     wall = time.perf_counter() - t0
     if args.json:
         with open(args.json, "w") as f:
