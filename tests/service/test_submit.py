@@ -50,3 +50,12 @@ def test_a_new_batch_is_queued(live_server, tmp_path, capsys):
     assert submit.main([str(_sweep_file(tmp_path)), "--url", live_server]) == 0
     accepted = json.loads(capsys.readouterr().out)
     assert accepted["new"] == 4 and accepted["status"] == "queued"
+
+
+def test_missing_track_type_is_refused_naming_the_field_and_the_choices(live_server, tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({"speed_kmh": 100, "track": {"amplitude_mm": 1, "wavelength_m": 50}}))
+    assert submit.main([str(path), "--url", live_server]) == 2
+    err = capsys.readouterr().err
+    assert "422" in err and "track.type is missing" in err and "harmonic, isolated, random, measured" in err
+    assert "discriminator" not in err
