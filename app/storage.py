@@ -372,6 +372,7 @@ class Storage:
         cancelled."""
         from redis.asyncio import Redis as AsyncRedis
 
+        warned = False
         while True:
             conn = AsyncRedis.from_url(url, socket_connect_timeout=2, socket_timeout=None, health_check_interval=5)
             try:
@@ -383,12 +384,15 @@ class Storage:
                             continue
                         if msg["type"] == "subscribe":
                             self.doc_cache.reset(live=True)  # nothing missed from here on
+                            warned = False
                         elif msg["type"] == "message":
                             self.doc_cache.evict(msg["data"].decode())
             except asyncio.CancelledError:
                 raise
             except Exception as e:  # Redis unreachable or restarted: invalidations may have been missed
-                log.warning("status cache off until Redis answers again: %s", e)
+                if not warned:
+                    log.warning("status cache off until Redis answers again: %s", e)
+                    warned = True
             finally:
                 self.doc_cache.reset(live=False)
                 await conn.aclose()

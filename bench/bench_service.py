@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -245,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         redis.flushdb()
         if server is not None:
             server.stop()
+        shutil.rmtree(blob_dir, ignore_errors=True)
     return 0
 
 
