@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -203,15 +204,18 @@ def sweep() -> dict:
     return {"warm_s": warm, "cold_s": cold, "separate_s": separate}
 
 
-def startup_s() -> float:
-    code = ("import time; t = time.perf_counter(); import raildyn_core; raildyn_core.warmup(); "
-            "print(time.perf_counter() - t)")
-    times = []
+def startup_s() -> tuple[float, float]:
+    """(wall, CPU) seconds of a fresh process that imports the core, loads the compiled kernels and makes
+    a tiny run; medians of 3."""
+    code = "import raildyn_core; raildyn_core.warmup()"
+    walls, cpus = [], []
     for _ in range(3):
-        t0 = time.perf_counter()
+        r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
         subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+    return float(np.median(walls)), float(np.median(cpus))
 
 
 def main() -> None:
@@ -238,8 +242,9 @@ def main() -> None:
           f"({sw['warm_s']:.2f} s); {SWEEP_N / sw['cold_s']:.1f}/s with it rebuilt each time "
           f"({sw['cold_s']:.2f} s); {SWEEP_N / sw['separate_s']:.2f}/s as separate raildyn run processes "
           f"({sw['separate_s']:.0f} s, {SEPARATE_RUNS} timed)")
-    print(f"    fresh process start-up (import + load compiled kernels + tiny run), median of 3: {startup_s():.2f} s "
-          "(goal < 2 s)")
+    wall, cpu = startup_s()
+    print(f"    fresh process start-up (import + load compiled kernels + tiny run), median of 3: {wall:.2f} s, "
+          f"CPU {cpu:.2f} s (goal < 2 s)")
     load1 = os.getloadavg()
     print(f"    load average {load1[0]:.2f} {load1[1]:.2f} at the end")
 
