@@ -38,6 +38,7 @@ Sources
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import scipy.fft
@@ -162,6 +163,12 @@ def wd_sos(fs: float) -> np.ndarray:
     """
     if fs <= 4 * WD_F4_HZ:
         raise ValueError(f"sample rate {fs} Hz is too low for the Wd weighting (needs > {4 * WD_F4_HZ} Hz)")
+    return _wd_sos_designed(float(fs)).copy()
+
+
+@lru_cache(maxsize=32)
+def _wd_sos_designed(fs: float) -> np.ndarray:
+    # designed once per sample rate: the design (9 ms) was a third of a short sweep scenario's time
     sos = []
     for b, a, f_warp in _wd_sections():
         if f_warp >= _LOWPASS_MAX_NYQUIST_FRACTION * fs / 2:
