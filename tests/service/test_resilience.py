@@ -217,3 +217,28 @@ def test_health_counts_live_workers_only(client, settings: Settings):
         wait_until(lambda: client.get("/health").json()["workers"] == 1, 20, what="the dead worker to drop out")
     finally:
         workers.stop_all()
+
+
+@pytest.mark.slow
+def test_redis_hung_under_a_job_longer_than_the_socket_timeout(own_redis: RedisServer):
+    """SIGSTOP for longer than RQ's socket timeout (worker_ttl - 5 = 11 s here) while a job runs: RQ's
+    loop ends on the time-out, the worker reconnects once Redis answers again, and the job finishes."""
+    settings = Settings(redis_url=own_redis.url, worker_ttl_s=16, **FAST)
+    workers = Workers(settings)
+    try:
+        with TestClient(create_app(settings)) as client:
+            (worker,) = workers.start(1)
+            sid = client.post("/scenarios", json=long_scenario()).json()["id"]
+            wait_until(lambda: _started(client, sid), 60, what="the job to run")
+            os.kill(own_redis.proc.pid, signal.SIGSTOP)
+            try:
+                time.sleep(15)
+            finally:
+                os.kill(own_redis.proc.pid, signal.SIGCONT)
+            state = poll_status(client, f"/scenarios/{sid}", 120)
+            assert state["status"] == "finished", state
+            assert worker.poll() is None
+            nxt = client.post("/scenarios", json=short_scenario()).json()["id"]
+            assert poll_status(client, f"/scenarios/{nxt}", 60)["status"] == "finished"
+    finally:
+        workers.stop_all()
