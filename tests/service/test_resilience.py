@@ -242,3 +242,29 @@ def test_redis_hung_under_a_job_longer_than_the_socket_timeout(own_redis: RedisS
             assert poll_status(client, f"/scenarios/{nxt}", 60)["status"] == "finished"
     finally:
         workers.stop_all()
+
+
+def test_serve_starts_again_a_worker_that_dies(redis: Redis, redis_url: str):
+    from rq import Worker
+
+    from .utils import free_port
+
+    env = dict(service_env(Settings(redis_url=redis_url)), PY=sys.executable, RAILDYN_PORT=str(free_port()),
+               RAILDYN_WORKERS="1", RAILDYN_API_WORKERS="1")
+    proc = subprocess.Popen(["bash", "scripts/serve"], cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        def pids() -> set[int]:
+            return {w.pid for w in Worker.all(connection=redis) if w.pid}
+
+        first = wait_until(pids, 90, what="serve's worker to register")
+        os.kill(next(iter(first)), signal.SIGKILL)  # as the OOM killer would
+        wait_until(lambda: pids() - first, 90, what="serve to start another worker")
+        assert proc.poll() is None, "serve should keep running"
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
