@@ -67,9 +67,8 @@ class Backoff:
     def __init__(self, cap_s: float) -> None:
         self.cap_s, self.delay = cap_s, 0.5
 
-    def wait(self) -> float:
+    def next_delay(self) -> float:
         d = min(self.cap_s, self.delay) * random.uniform(0.8, 1.2)
-        time.sleep(d)
         self.delay = min(self.cap_s, self.delay * 2)
         return d
 
@@ -110,8 +109,10 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 conn.ping()
             except RedisError as e:
-                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", args.url, e, backoff.wait())
                 conn.close()
+                delay = backoff.next_delay()
+                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", args.url, e, delay)
+                time.sleep(delay)
                 continue
             backoff.reset()
             worker = Worker([make_queue(conn, q) for q in args.queues], connection=conn,
@@ -132,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.burst and _reachable(args.url, settings):
                 return 0  # the queues are empty
             # RQ's loop quit on an error (Redis gone or hung): start over as a new worker
-            log.warning("worker %s stopped serving; reconnecting in %.1f s", worker.name, backoff.wait())
+            delay = backoff.next_delay()
+            log.warning("worker %s stopped serving; reconnecting in %.1f s", worker.name, delay)
+            time.sleep(delay)
     except (_Stop, KeyboardInterrupt):
         return 0
 
