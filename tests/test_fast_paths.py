@@ -153,3 +153,30 @@ def test_numba_cache_directory_follows_every_kernel_source(tmp_path, monkeypatch
     assert os.path.dirname(first) == str(tmp_path / "cache")
     src.write_text("x = 2\n")
     assert kc.configure() != first
+
+
+@pytest.mark.parametrize("track,speed", [({"type": "random", "quality": "QN2", "seed": 4}, 200),
+                                         ({"type": "isolated", "amplitude_mm": 6.0}, 200),
+                                         ({"type": "random", "quality": "QN1", "seed": 1}, 60)],
+                         ids=["random-200", "isolated-flange", "random-60-substeps"])
+def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, speed):
+    """The k2/k4 stages start the normal-load iteration from extrapolated loads: the iteration ends at
+    the same loads to its tolerance, so every output agrees with the run started from the last stage's."""
+    from raildyn_core.integrate import choose_step, rk4_run
+    from raildyn_core.models.params import N_STATE, mass_diagonal
+
+    s = prepare(Scenario(speed_kmh=speed, track=track, models=["nonlinear"], duration_s=8))
+    h, n_sub = choose_step(s.A, s.P, s.dt_out, None)
+    n = s.n_out
+    t = np.arange(2 * n * n_sub + 1) / (2 * n_sub) * s.dt_out
+    Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(s, t))
+    runs = []
+    for predict in (True, False):
+        outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8)]
+        st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, 1.0 / mass_diagonal(s.P), *outs,
+                        predict=predict)
+        assert st == 0
+        runs.append(outs)
+    for fast, ref in zip(*runs, strict=True):
+        peak = np.abs(ref).max(axis=1, keepdims=True)
+        assert np.all(np.abs(fast - ref) <= 1e-6 * peak + 1e-300)
