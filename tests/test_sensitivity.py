@@ -122,6 +122,9 @@ def test_comfort_is_null_above_the_critical_speed_and_bad_speed_is_refused():
         sensitivity(None, -5.0)
     with pytest.raises(ValueError, match="no_such"):
         sensitivity({"no_such": 1.0})
+    # a denormal value passes the vehicle's checks but no relative step survives rounding: refused by name
+    with pytest.raises(ValueError, match="vehicle.sigma"):
+        sensitivity({"sigma": 5e-324})
 
 
 def test_tornado_figure_is_an_image_of_the_promised_size(sens):
@@ -170,3 +173,15 @@ def test_cli_domain_figure(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["rows"][0]["uic518_qn1_limit_mm"] == 8.0
     assert fig.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_lowest_speed_has_no_sperling_band_and_says_so():
+    # at 5 km/h the shortest wave, 3 m, passes at 0.46 Hz: nothing in Sperling's 0.5-30 Hz, so Wz = 0 and its
+    # elasticity is undefined (null), while the Wd comfort still has one
+    import json
+
+    s = sensitivity(None, 5.0)
+    assert s["comfort"]["sperling_wz"] == 0.0 and "Sperling" in s["note"]
+    assert all(r["sperling_wz_elasticity"] is None for r in s["rows"])
+    assert any(r["comfort_elasticity"] for r in s["rows"])
+    json.dumps(s, allow_nan=False)

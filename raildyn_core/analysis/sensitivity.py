@@ -115,6 +115,9 @@ def _steps(v: Vehicle, name: str, p0: float, rel: float) -> tuple[list[float], f
     """Perturbed values and the divisor of the difference: central around p0, forward from zero."""
     if p0 != 0:
         h = rel * abs(p0)
+        if h == 0 or p0 + h == p0 or p0 - h == p0:  # denormal values: the step vanishes in rounding
+            raise ValueError(f"vehicle.{name} = {p0:g} is too small for a relative step of {rel:g}: give a "
+                             "physical value or 0")
         return [p0 + h, p0 - h], 2 * h
     scale = abs(getattr(DEFAULT_VEHICLE, name)) or 1.0
     h = ZERO_REL_STEP * scale
@@ -264,6 +267,9 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
         base = spectral_comfort(v, speed_kmh, K, level)
         ip = int(np.argmax(base["rms"]))
         c0, w0 = float(base["rms"][ip]), float(base["wz"][ip])
+        if w0 == 0:  # below 5.4 km/h even 3 m waves pass under 0.5 Hz, where Sperling's band starts
+            notes.append(f"no track wave reaches Sperling's band ({SPERLING_BAND_HZ[0]:g}-{SPERLING_BAND_HZ[1]:g} "
+                         f"Hz) at {speed_kmh:g} km/h: Wz = 0 and its elasticities are null")
         comfort_doc = {"point": POINTS[ip], "a_wd_rms_ms2": c0, "sperling_wz": w0,
                        "a_wd_rms_ms2_by_point": dict(zip(POINTS, map(float, base["rms"]), strict=True)),
                        "track": {"type": "random", "quality": "QN1", "seed": seed, "K": K}}
@@ -288,13 +294,20 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
         if name in c_der:
             dc, dw = c_der[name]
             row["comfort_derivative"] = dc
-            if p0 != 0:
+            if p0 != 0 and comfort_doc["a_wd_rms_ms2"] > 0:
                 row["comfort_elasticity"] = dc * p0 / comfort_doc["a_wd_rms_ms2"]
+            if p0 != 0 and comfort_doc["sperling_wz"] > 0:
                 row["sperling_wz_elasticity"] = dw * p0 / comfort_doc["sperling_wz"]
         if p0 == 0:
             row["note"] = ("zero nominal value: no elasticity; derivatives per unit by a forward difference "
                            f"of step {ZERO_REL_STEP:g} x the paper vehicle's value")
         rows.append(row)
+
+    for row in rows:
+        for key, val in row.items():
+            if isinstance(val, float) and not math.isfinite(val):
+                raise ValueError(f"vehicle: the {key} of {row['parameter']} is not finite ({val}): the linear "
+                                 "model cannot be differentiated for these parameters")
 
     def rank(key: str):
         return lambda r: (r[key] is None, -abs(r[key] or 0.0))

@@ -24,7 +24,8 @@ DEFAULT_SPEED_KMH = 200.0
 
 
 class SensitivityRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    # strict like the scenario: a JSON true is not a seed and "200" is not a speed
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
     vehicle: VehicleOverrides
     speed_kmh: SpeedKmh = Field(default=DEFAULT_SPEED_KMH, description="speed of the ride-comfort evaluation "
                                                                         "on a QN1 track, km/h")
@@ -67,8 +68,8 @@ def _sensitivity(store: Storage, req: SensitivityRequest) -> dict[str, Any]:
         try:
             found = sensitivity(req.vehicle or None, req.speed_kmh, seed=req.seed)
         except ValueError as e:  # a vehicle the linear model cannot use (no critical mode crossing ...)
-            raise ProblemError(422, f"vehicle: {e}", [FieldError(field="vehicle", message=str(e),
-                                                                 type="value_error")]) from None
+            msg = str(e) if str(e).startswith("vehicle") else f"vehicle: {e}"
+            raise ProblemError(422, msg, [FieldError(field="vehicle", message=str(e), type="value_error")]) from None
         found.pop("wall_time_s", None)  # the cached answer is not timed again
         store.put_cached(CACHE, key, found)
     return found
