@@ -110,6 +110,8 @@ def cmd_critical_speed(args) -> int:
 def cmd_domain(args) -> int:
     from .analysis import domain
 
+    if args.figure:
+        _figure_format(args.figure)  # refuse a bad name before minutes of runs
     doc = domain(_read_json(args.file))
     if args.figure:
         from .figures_analysis import render_domain_map

@@ -173,6 +173,8 @@ def test_cli_domain_figure(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["rows"][0]["uic518_qn1_limit_mm"] == 8.0
     assert fig.read_bytes()[:4] == b"\x89PNG"
+    assert main(["domain", str(req), "--figure", str(tmp_path / "d.jpg")]) == 2  # refused before any run
+    assert "png or .svg" in capsys.readouterr().err
 
 
 def test_lowest_speed_has_no_sperling_band_and_says_so():
