@@ -11,11 +11,18 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     MPLCONFIGDIR=/tmp/matplotlib
 
 WORKDIR /srv/raildyn
+# Dependencies first, in a layer of their own: it depends on pyproject.toml only, so a source change
+# reuses it from the build cache instead of reinstalling numba, scipy and matplotlib.
 COPY pyproject.toml ./
+RUN python -c "import tomllib; print('\\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+        > /tmp/requirements.txt \
+    && pip install --no-cache-dir -r /tmp/requirements.txt \
+    && rm /tmp/requirements.txt
 COPY raildyn_core ./raildyn_core
 COPY app ./app
 COPY worker ./worker
-RUN pip install --no-cache-dir . \
+# the package itself, without touching the dependencies installed above
+RUN pip install --no-cache-dir --no-deps . \
     && useradd --system --uid 10001 raildyn \
     && mkdir -p "$NUMBA_CACHE_DIR" "$RAILDYN_BLOB_URL" \
     && chown raildyn "$NUMBA_CACHE_DIR" "$RAILDYN_BLOB_URL"
