@@ -79,12 +79,10 @@ def test_generator_output_is_clean(generated):
 def test_generated_client_runs_a_scenario_and_a_sweep(generated, live_server, workers):
     workers.start(1)
     client_mod = importlib.import_module("raildyn_client")
-    api = importlib.import_module("raildyn_client.api.scenarios")
     models = importlib.import_module("raildyn_client.models")
     from raildyn_client.api.batches import batch_results, get_batch, submit_batch
     from raildyn_client.api.scenarios import figure, get_result, get_scenario, submit_scenario
 
-    assert api is not None
     c = client_mod.Client(base_url=live_server, raise_on_unexpected_status=True)
 
     # one scenario
