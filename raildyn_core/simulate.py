@@ -28,7 +28,7 @@ from .models.params import (
     pack,
 )
 from .results import compare, model_summary, validity
-from .scenario import HarmonicTrack, Result, Scenario
+from .scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
 from .spectra import psd
 from .timeseries import TimeSeries
 from .vehicle import DEFAULT_VEHICLE, contact_constants, derived_dict
@@ -216,7 +216,9 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
         return simulate_auto(scenario, progress)
     setup = prepare(scenario)
     start = evaluation_start(scenario)
-    series, summaries = {}, {}
+    series: dict[str, TimeSeries] = {}
+    summaries: dict[str, ModelResult] = {}
+    comforts: dict[str, dict] = {}  # the plain comfort dicts, for comfort_compare
     models = list(scenario.models)
     for i, name in enumerate(models):
         def sub(frac, i=i):
@@ -227,13 +229,15 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
         wall = time.perf_counter() - t0
         series[name] = ts
         summary = model_summary(ts, start, setup.P[SIGMA], h, wall)
-        summary.comfort = comfort(ts, start_s=start)
-        summary.psd = psd(ts, start_s=start)
+        comforts[name] = comfort(ts, start_s=start)
+        summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
+        summary.psd = Psd.model_validate(psd(ts, start_s=start))
         summary.safety = safety.safety_of(ts, start, setup.P)
         summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:
-        cmp.comfort_diff_pct = comfort_compare({m: r.comfort for m, r in summaries.items()})
+        diff = comfort_compare(comforts)
+        cmp.comfort_diff_pct = ComfortDiff.model_validate(diff) if diff is not None else None
     result = Result(speed_kmh=scenario.speed_kmh, track=scenario.track,  # echoed: a result says what it is
                     models=summaries, validity=validity(summaries, scenario.creepage_limit),
                     compare=cmp, evaluation_window_s=[start, float(series[models[0]].t_s[-1])],
