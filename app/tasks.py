@@ -167,7 +167,7 @@ class TaskQueue:
             by_kind[kind].append(task_id)
         stale, repaired = [], 0
         for kind, ids in by_kind.items():
-            records = self.store.get_many(kind, ids)
+            records = self.store.get_many(kind, ids, light=True)  # reconciling needs no requests
             stale += [f"{kind}:{i}" for i, r in zip(ids, records, strict=True) if r is None or r.terminal]
             after = self.reconcile(records)
             repaired += sum(a is not b for a, b in zip(records, after, strict=True))
