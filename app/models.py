@@ -39,7 +39,8 @@ def timestamp(t: float | None) -> datetime | None:
 
 def iso(t: float | None) -> str | None:
     """A Unix time as pydantic writes a UTC datetime (``2026-01-31T12:00:00.123456Z``)."""
-    return timestamp(t).isoformat().replace("+00:00", "Z") if t is not None else None
+    ts = timestamp(t)
+    return ts.isoformat().replace("+00:00", "Z") if ts is not None else None
 
 
 # ---------------------------------------------------------------- health
@@ -173,10 +174,14 @@ class BatchCreate(_Request):
     by the service and answered with a 422)."""
 
     title: str = Field(default="", max_length=200, description="shown in the report")
-    # absent means None; an explicit null is refused like any other non-list
-    scenarios: list[Scenario] = Field(default=None, min_length=1, description="the scenarios, in order")
-    sweep: Sweep = Field(default=None, description="a base scenario and the values to sweep")
-    ensemble: EnsembleSpec = Field(default=None, description="N seeds of one random-track scenario; "
+    # absent means None; an explicit null is refused like any other non-list (hence the non-optional
+    # annotations with a None default, which mypy cannot know pydantic does not validate)
+    scenarios: list[Scenario] = Field(default=None, min_length=1,  # type: ignore[arg-type]
+                                      description="the scenarios, in order")
+    sweep: Sweep = Field(default=None,  # type: ignore[assignment]
+                         description="a base scenario and the values to sweep")
+    ensemble: EnsembleSpec = Field(default=None,  # type: ignore[assignment]
+                                   description="N seeds of one random-track scenario; "
                                    "statistics at GET /batches/{id}/ensemble")
 
     @model_validator(mode="after")
@@ -203,10 +208,9 @@ def _column_type(t: type) -> Any:
     return t | None
 
 
+_ROW_FIELDS: dict[str, Any] = {name: (_column_type(t), Field(default=None, description=d)) for name, t, d in COLUMNS}
 ResultRow = create_model(
-    "ResultRow",
-    __doc__="One scenario of a batch as a flat row; empty where a value does not apply.",
-    **{name: (_column_type(t), Field(default=None, description=d)) for name, t, d in COLUMNS},
+    "ResultRow", __doc__="One scenario of a batch as a flat row; empty where a value does not apply.", **_ROW_FIELDS,
 )
 
 
@@ -225,7 +229,7 @@ class BatchPublic(BaseModel):
     created_at: datetime
     offset: int = Field(default=0, description="index of the first row in results")
     limit: int = Field(default=0, description="most rows in results; the page is offset to offset + limit - 1")
-    results: list[ResultRow] | None = Field(  # type: ignore[valid-type]
+    results: list[ResultRow] | None = Field(
         default=None, description="one row per scenario of the page, in submission order (omitted with "
                                   "include_results=false); /batches/{id}/results streams the whole table")
 

@@ -43,7 +43,7 @@ from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from redis import Redis
 
@@ -51,6 +51,7 @@ from .blobs import BlobStore, open_blob_store
 
 if TYPE_CHECKING:
     from redis.asyncio import Redis as AsyncRedis
+    from redis.commands.core import AsyncScript
 
 log = logging.getLogger(__name__)
 
@@ -207,9 +208,9 @@ class Record:
         return f"{self.kind}/{self.id}/{self.blobs}" if self.blobs else None
 
     @classmethod
-    def from_hash(cls, h: dict[bytes, bytes]) -> Record:
+    def from_hash(cls, h: dict[bytes, bytes] | dict[bytes | str, bytes | str]) -> Record:
         """From HGETALL, or from HMGET of ``LIGHT_FIELDS`` (then ``request`` is empty)."""
-        s = {k.decode(): v.decode() for k, v in h.items()}
+        s = {_text(k): _text(v) for k, v in h.items()}
 
         def opt(name: str) -> float | None:
             return float(s[name]) if s.get(name) else None
@@ -223,6 +224,11 @@ class Record:
             error=s.get("error") or None, requeue_reason=s.get("requeue_reason") or None,
             blobs=s.get("blobs") or None, timeseries_dropped_at=opt("timeseries_dropped_at"),
         )
+
+
+def _text(v: bytes | str) -> str:
+    """A Redis reply as text (the clients here do not decode, so it is bytes; str is passed through)."""
+    return v.decode() if isinstance(v, bytes) else v
 
 
 #: Every record field but the request: what a batch poll needs of each of its thousands of records.
@@ -346,7 +352,7 @@ class Storage:
         self.blobs = blobs
         self.doc_cache = DocCache()
         self.aredis: AsyncRedis | None = None
-        self._put_doc = None
+        self._put_doc: AsyncScript | None = None
         self._create = redis.register_script(_CREATE)
         self._claim = redis.register_script(_CLAIM)
         self._beat = redis.register_script(_BEAT)
@@ -469,7 +475,7 @@ class Storage:
         """(kind, id) of every record not finished or failed."""
         out = []
         for m in self.redis.smembers(self.pending_key):
-            kind, _, task_id = m.decode().partition(":")
+            kind, _, task_id = _text(m).partition(":")
             out.append((kind, task_id))
         return out
 
@@ -496,12 +502,17 @@ class Storage:
 
     # ------------------------------------------------------------ status documents (async, hot path)
 
+    def _async(self) -> AsyncRedis:
+        if self.aredis is None:
+            raise RuntimeError("Storage.attach_async() was not called")
+        return self.aredis
+
     async def doc(self, kind: str, task_id: str) -> bytes | None:
         """The cached status document of a finished or failed record (None: build it)."""
-        return await self.aredis.get(self.key(kind, task_id, "doc"))
+        return cast("bytes | None", await self._async().get(self.key(kind, task_id, "doc")))
 
     async def get_with_result_async(self, kind: str, task_id: str) -> tuple[Record | None, bytes | None]:
-        async with self.aredis.pipeline(transaction=False) as pipe:
+        async with self._async().pipeline(transaction=False) as pipe:
             pipe.hgetall(self.key(kind, task_id))
             pipe.get(self.key(kind, task_id, "result"))
             h, raw = await pipe.execute()
@@ -511,6 +522,8 @@ class Storage:
         """Cache the status document of a terminal record, unless the record changed meanwhile."""
         if not rec.terminal or rec.finished_at is None:
             return False
+        if self._put_doc is None:
+            raise RuntimeError("Storage.attach_async() was not called")
         return bool(await self._put_doc(keys=[self.key(rec.kind, rec.id), self.key(rec.kind, rec.id, "doc")],
                                         args=[rec.status.value, repr(rec.finished_at), doc]))
 
@@ -607,7 +620,7 @@ class Storage:
             return
         key = f"{rec.blob_folder}/figures/{name}"
         self.blobs.put(key, data)
-        if self.redis.hget(self.key(rec.kind, rec.id), "blobs") != rec.blobs.encode():
+        if self.redis.hget(self.key(rec.kind, rec.id), "blobs") != (rec.blobs or "").encode():
             self.blobs.delete(key)  # deleted or re-run meanwhile: leave no orphan
 
     # ------------------------------------------------------------ retention and orphans
@@ -616,11 +629,13 @@ class Storage:
         """Remove the time series and figures of runs finished more than ``older_than_s`` ago, keeping
         their results, verdicts and PSDs; returns how many runs lost them."""
         now = time.time() if now is None else now
-        members = self.redis.zrangebyscore(self.timeseries_key, "-inf", now - older_than_s, start=0, num=limit)
+        # without withscores: a list of members (bytes, the client does not decode)
+        members = cast("list[bytes]", self.redis.zrangebyscore(self.timeseries_key, "-inf", now - older_than_s,
+                                                               start=0, num=limit))
         dropped = 0
         for m in members:
             kind, _, task_id = m.decode().partition(":")
-            token = self.redis.hget(self.key(kind, task_id), "blobs")
+            token = cast("bytes | None", self.redis.hget(self.key(kind, task_id), "blobs"))
             if token:
                 folder = f"{kind}/{task_id}/{token.decode()}"
                 self.blobs.delete(f"{folder}/timeseries")

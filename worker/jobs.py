@@ -21,6 +21,7 @@ from types import TracebackType
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from rq import get_current_job
+from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
 from app.core.config import get_settings
@@ -40,9 +41,10 @@ class TaskRun:
     def __init__(self, kind: str, task_id: str) -> None:
         self.kind, self.task_id = kind, task_id
         self.settings = get_settings()
-        self.job = get_current_job()
-        if self.job is None:
+        job = get_current_job()
+        if job is None:
             raise RuntimeError("TaskRun runs inside an RQ job")
+        self.job: Job = job
         self.store = Storage(self.job.connection, self.settings.key_prefix)
         self.request: str | None = None
         self.outcome = "started"
@@ -89,7 +91,7 @@ def _expected(exc: BaseException) -> bool:
     return isinstance(exc, SimulationError | JobTimeoutException)
 
 
-def failure_reason(exc: BaseException, timeout_s: int | None) -> str:
+def failure_reason(exc: BaseException, timeout_s: float | None) -> str:
     """The readable reason stored for a failed task."""
     from raildyn_core.errors import SimulationError
 
@@ -100,7 +102,7 @@ def failure_reason(exc: BaseException, timeout_s: int | None) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def timeout_reason(timeout_s: int | None) -> str:
+def timeout_reason(timeout_s: float | None) -> str:
     return f"exceeded the job time-out of {timeout_s} s"
 
 

@@ -14,7 +14,7 @@ from app import examples, table
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, timestamp
 from app.problems import ProblemError, responses
-from app.storage import Batch, Status, Storage
+from app.storage import Batch, Record, Status, Storage
 from app.tasks import TaskQueue, batch_scenario_tasks
 
 router = APIRouter(prefix="/batches", tags=["batches"])
@@ -85,7 +85,7 @@ def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool, o
     about 1 MB from Redis, not 5+. Unfinished records are reconciled with their jobs as on any read.
     """
     unique = list(dict.fromkeys(batch.scenario_ids))
-    records = {}
+    records: dict[str, Record | None] = {}
     for ids in _chunks(unique, 5 * CHUNK):
         records.update(zip(ids, tasks.reconcile(store.get_many("scenario", ids, light=True)), strict=True))
     counts = dict.fromkeys(["queued", "started", "finished", "failed", "deleted"], 0)
@@ -113,7 +113,7 @@ def _entries(store: Storage, batch: Batch, start: int, end: int) -> list[Entry]:
     ids = batch.scenario_ids[start:end]
     unique = list(dict.fromkeys(ids))
     records = dict(zip(unique, store.get_many("scenario", unique), strict=True))
-    done = [i for i in unique if records[i] is not None and records[i].status == Status.FINISHED]
+    done = [i for i, rec in records.items() if rec is not None and rec.status == Status.FINISHED]
     results = dict(zip(done, store.results("scenario", done), strict=True))
     out = []
     for index, sid in enumerate(ids, start):
@@ -152,7 +152,7 @@ def get_batch(
     return JSONResponse(body)
 
 
-@router.get("/{batch_id}/results", response_model=list[ResultRow],  # type: ignore[valid-type]
+@router.get("/{batch_id}/results", response_model=list[ResultRow],
             responses={**responses(404, 503), 200: {"content": {"text/csv": {}},
                                                     "description": "the table as JSON rows or CSV"}})
 def batch_results(
@@ -193,8 +193,8 @@ def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLRespons
     batch = _load(store, batch_id)
     state, _ = _state(store, tasks, batch, False)
     digest = f"{state.finished}-{state.failed}-{state.deleted}"
-    if state.status == Status.FINISHED and (html := store.report(batch_id, digest)) is not None:
-        return HTMLResponse(html)
+    if state.status == Status.FINISHED and (cached := store.report(batch_id, digest)) is not None:
+        return HTMLResponse(cached)
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
              "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
     html = batch_report_html(rows, batch.title or f"batch {batch_id}")

@@ -16,7 +16,7 @@ from app.problems import ProblemError, responses
 from app.storage import Record, Status, Storage
 from app.table import POINTS
 from app.tasks import TaskQueue, scenario_task
-from raildyn_core.scenario import Result, Scenario
+from raildyn_core.scenario import HarmonicTrack, IsolatedTrack, RandomTrack, Result, Scenario
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
@@ -183,13 +183,13 @@ def timeseries(
 def figure_title(scenario: Scenario) -> str:
     t = scenario.track
     desc = f"{scenario.speed_kmh:g} km/h, {t.type}"
-    if hasattr(t, "amplitude_mm"):
+    if isinstance(t, HarmonicTrack | IsolatedTrack):
         desc += f" {t.amplitude_mm:g} mm"
-    if getattr(t, "wavelength_m", None):
+    if isinstance(t, HarmonicTrack) and t.wavelength_m:
         desc += f", {t.wavelength_m:g} m"
-    if getattr(t, "frequency_hz", None):
+    if isinstance(t, HarmonicTrack) and t.frequency_hz:
         desc += f", {t.frequency_hz:g} Hz"
-    if t.type == "random":
+    if isinstance(t, RandomTrack):
         desc += f" {t.quality}"
     return desc
 
