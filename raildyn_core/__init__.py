@@ -15,9 +15,9 @@ def warmup() -> float:
     """Compile (or load from numba's cache) every kernel by a tiny run of both models; returns seconds."""
     import time
 
-    from .scenario import Scenario
+    from .scenario import IsolatedTrack, Scenario
     from .simulate import simulate
 
     t0 = time.perf_counter()
-    simulate(Scenario(speed_kmh=100, track={"type": "isolated", "amplitude_mm": 1.0}, duration_s=0.05))
+    simulate(Scenario(speed_kmh=100, track=IsolatedTrack(type="isolated", amplitude_mm=1.0), duration_s=0.05))
     return time.perf_counter() - t0

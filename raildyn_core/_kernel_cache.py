@@ -18,6 +18,7 @@ import hashlib
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 #: Files holding @njit kernels or the constants they compile in, relative to the package.
 KERNEL_SOURCES = (
@@ -56,5 +57,6 @@ def configure() -> str:
     os.environ[_BASE_ENV] = base
     os.environ["NUMBA_CACHE_DIR"] = path
     if "numba.core.config" in sys.modules:  # numba already imported: its config read the old value
-        sys.modules["numba.core.config"].CACHE_DIR = path
+        config: Any = sys.modules["numba.core.config"]
+        config.CACHE_DIR = path
     return path

@@ -11,13 +11,14 @@ import math
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
 from .errors import SimulationError
 
 
-def _read_json(path: str) -> object:
+def _read_json(path: str) -> Any:
     text = sys.stdin.read() if path == "-" else Path(path).read_text()
     return json.loads(text)
 

@@ -72,8 +72,10 @@ class EnsembleSpec(BaseModel):
         return self
 
     def seed_list(self) -> list[int]:
-        return list(self.seeds) if self.seeds is not None else list(range(self.first_seed,
-                                                                           self.first_seed + self.n_seeds))
+        if self.seeds is not None:
+            return list(self.seeds)
+        assert self.n_seeds is not None  # the validator asks for exactly one of the two
+        return list(range(self.first_seed, self.first_seed + self.n_seeds))
 
     def scenarios(self) -> list[Scenario]:
         base = self.scenario.model_dump(mode="json")
@@ -185,7 +187,7 @@ def ensembles(entries: list[tuple[dict | None, dict | None]], spectral: bool = T
     groups: dict[str, list[tuple[dict, dict | None]]] = {}
     for sc, res in entries:
         key = group_key(sc) if sc else None
-        if key is not None:
+        if sc and key is not None:
             groups.setdefault(key, []).append((sc, res))
     found = [g for g in groups.values() if len(g) >= 2]
     # the spectral expectation costs 0.1-0.5 s per ensemble: a batch of many small ensembles gets it for the

@@ -90,12 +90,12 @@ def _thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS_PER_LINE) -
         return t, y
     n_buckets = max_points // 2
     edges = np.linspace(0, n, n_buckets + 1).astype(int)
-    idx = []
+    picks: list[int] = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         seg = y[a:b]
         i_min, i_max = a + int(np.argmin(seg)), a + int(np.argmax(seg))
-        idx.extend(sorted((i_min, i_max)))
-    idx = np.asarray(idx)
+        picks.extend(sorted((i_min, i_max)))
+    idx = np.asarray(picks)
     return t[idx], y[idx]
 
 

@@ -102,11 +102,11 @@ def render_domain_map(result: dict, fmt: str = "png", *, title: str = "applicabi
     rnd = [r for r in rows if r.get("quality") is not None and r.get("amplitude_limit_mm") is not None]
     for ok, marker, color, text in ((True, "o", "tab:green", "random track: linear model valid"),
                                     (False, "x", "tab:red", "random track: not valid")):
-        pts = [(float(r["speed_kmh"]), float(r["amplitude_limit_mm"])) for r in rnd
-               if bool(r.get("linear_model_valid")) is ok]
-        if pts:
-            ax.plot(*zip(*pts, strict=True), ls="none", marker=marker, ms=8, color=color, label=text)
-            top = max(top, max(p[1] for p in pts))
+        rnd_pts = [(float(r["speed_kmh"]), float(r["amplitude_limit_mm"])) for r in rnd
+                   if bool(r.get("linear_model_valid")) is ok]
+        if rnd_pts:
+            ax.plot(*zip(*rnd_pts, strict=True), ls="none", marker=marker, ms=8, color=color, label=text)
+            top = max(top, max(p[1] for p in rnd_pts))
     for q, ls in (("QN1", "--"), ("QN2", ":")):
         xs, ys = _uic518_steps(v_max, q)
         ax.plot(xs, ys, color="black", ls=ls, lw=1.3, label=f"UIC 518 alignment limit {q}")

@@ -168,7 +168,7 @@ def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
     y0 = np.concatenate([b[3] for b in blocks])
     basis = _real_modal_basis(A)
     modal = basis is not None
-    if modal:
+    if basis is not None:
         lam, T, T_inv, partner = basis
         Phi_m = T_inv @ Phi @ T
         idx = np.arange(N_STATE)

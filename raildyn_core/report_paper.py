@@ -9,7 +9,7 @@ from . import figures
 from .paper_tables import POINTS, TABLE_ROWS
 from .report import write_report
 from .reproduce import table_scenario
-from .scenario import Scenario
+from .scenario import HarmonicTrack, Scenario
 from .simulate import Simulation, simulate
 
 #: Figures of the paper reproduced in the study report: (figure label, speed, wavelength, amplitude).
@@ -65,7 +65,7 @@ def creepage_sweep_figure(speed_kmh: float) -> bytes:
     for f in (0.46, 0.78, 1.21):
         for amp in SWEEP_AMPLITUDES_MM:
             sc = Scenario(speed_kmh=speed_kmh, models=["nonlinear"],
-                          track={"type": "harmonic", "amplitude_mm": amp, "frequency_hz": f})
+                          track=HarmonicTrack(type="harmonic", amplitude_mm=amp, frequency_hz=f))
             per_ws = simulate(sc).result.models["nonlinear"].creepage.per_wheelset_max
             rows += [{"amplitude_mm": amp, "max_creepage": c, "label": f"{f} Hz, wheelset {j + 1}"}
                      for j, c in enumerate(per_ws)]

@@ -11,16 +11,22 @@ yaw) by about 20 %.
 from __future__ import annotations
 
 from .paper_tables import LAST_DIGIT, MISPRINTS, POINTS, TABLE_ROWS
-from .scenario import Result, Scenario
+from .scenario import Compare, HarmonicTrack, Result, Scenario
 from .simulate import simulate
 
 TOLERANCE = 0.10  # acceptance: within 10 % of the printed value (issue 2)
 WAVELENGTH_MISMATCH = 0.005  # relative difference of printed wavelength and V / f that triggers a V / f run
 
 
+def _compare(res: Result) -> Compare:
+    if res.compare is None:  # both models run by default: a missing comparison is a defect, not data
+        raise RuntimeError("the paper's table needs both models' results")
+    return res.compare
+
+
 def table_scenario(speed_kmh: float, wavelength_m: float, amplitude_mm: float) -> Scenario:
     return Scenario(speed_kmh=speed_kmh,
-                    track={"type": "harmonic", "amplitude_mm": amplitude_mm, "wavelength_m": wavelength_m})
+                    track=HarmonicTrack(type="harmonic", amplitude_mm=amplitude_mm, wavelength_m=wavelength_m))
 
 
 def wavelength_from_frequency(speed_kmh: float, frequency_hz: float) -> float:
@@ -81,7 +87,8 @@ def reproduce(progress=None, keep: dict | None = None) -> dict:
             row["cells_v_over_f"] = compare_cells(res_f, (v, f, amp), lin, non)
         paper_diff = {p: (lin[i] - non[i]) / non[i] * 100 for i, p in enumerate(POINTS)}
         row["diff_pct"] = {"paper": {p: round(x, 2) for p, x in paper_diff.items()},
-                           "ours": {p: round(x, 2) for p, x in res.compare.max_diff_pct.items()}}
+                           "ours": {p: None if x is None else round(x, 2)
+                                    for p, x in _compare(res).max_diff_pct.items()}}
         row["critical_point"] = {"ours": res.models["linear"].critical_point,
                                  "paper": POINTS[max(range(3), key=lambda i: lin[i])]}
         rows.append(row)

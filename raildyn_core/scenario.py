@@ -66,7 +66,10 @@ class HarmonicTrack(_Request):
         return self
 
     def wavelength_at(self, speed_ms: float) -> float:
-        return self.wavelength_m if self.wavelength_m is not None else speed_ms / self.frequency_hz
+        if self.wavelength_m is not None:
+            return self.wavelength_m
+        assert self.frequency_hz is not None  # the validator asks for exactly one of the two
+        return speed_ms / self.frequency_hz
 
 
 class IsolatedTrack(_Request):
@@ -141,7 +144,7 @@ class Scenario(_Request):
     speed_kmh: float = Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="vehicle speed V, km/h")
     track: Track
     models: list[RequestedModel] = Field(
-        default_factory=lambda: ["linear", "nonlinear"], min_length=1,
+        default_factory=lambda: list[RequestedModel](["linear", "nonlinear"]), min_length=1,
         description='models to run: "linear", "nonlinear", or ["auto"] (linear, and non-linear only where '
         'the linear result may be invalid; the result\'s fidelity block says which)')
     vehicle: dict[str, float] = Field(default_factory=dict,

@@ -62,7 +62,7 @@ class Setup:
     P: np.ndarray
     A: np.ndarray
     B: np.ndarray
-    irregularity: object
+    irregularity: trackmod.Irregularity
     s0: float
     n_out: int
     dt_out: float

@@ -102,10 +102,10 @@ def critical_speed(vehicle: Vehicle | dict | None = None, v_min_kmh: float = 20.
     """
     v = resolve_vehicle(vehicle)
     if include_nonlinear:
-        out = critical_speed(v, v_min_kmh, v_max_kmh, scan_step_kmh=scan_step_kmh, xtol_kmh=xtol_kmh,
-                             check_offset_kmh=check_offset_kmh)
-        out["nonlinear"] = nonlinear_critical_speed(v)
-        return out
+        both = critical_speed(v, v_min_kmh, v_max_kmh, scan_step_kmh=scan_step_kmh, xtol_kmh=xtol_kmh,
+                              check_offset_kmh=check_offset_kmh)
+        both["nonlinear"] = nonlinear_critical_speed(v)
+        return both
     if not (0 < v_min_kmh < v_max_kmh):
         raise ValueError(f"need 0 < v_min_kmh < v_max_kmh, got {v_min_kmh}, {v_max_kmh}")
     n = max(2, int(math.ceil((v_max_kmh - v_min_kmh) / scan_step_kmh)) + 1)

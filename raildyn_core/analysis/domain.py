@@ -106,7 +106,8 @@ class RandomDomainTrack(_Request):
     """Pseudo-random alignment (eq. 60-63) scaled to each quality's UIC 518 limit."""
 
     type: Literal["random"]
-    qualities: list[Literal["QN1", "QN2"]] = Field(default_factory=lambda: ["QN1", "QN2"], min_length=1)
+    qualities: list[Literal["QN1", "QN2"]] = Field(default_factory=lambda: list[Literal["QN1", "QN2"]](["QN1", "QN2"]),
+                                                   min_length=1)
     seed: int = Field(default=0, ge=0, le=2**32 - 1)
     length_m: float | None = Field(default=None, gt=0, le=200_000, description="track length, m")
     fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
@@ -172,8 +173,8 @@ class DomainRequest(_Request):
 def _run(req: DomainRequest, speed_kmh: float, track: dict, duration_s: float | None,
          models: list[str]) -> dict[str, Any]:
     """Run one scenario; summary of the judged model: creepage, displacement, flange, failure."""
-    sc = Scenario(speed_kmh=speed_kmh, track=track, models=models, vehicle=req.vehicle,
-                  duration_s=duration_s, creepage_limit=req.creepage_limit)
+    sc = Scenario.model_validate({"speed_kmh": speed_kmh, "track": track, "models": models, "vehicle": req.vehicle,
+                                  "duration_s": duration_s, "creepage_limit": req.creepage_limit})
     try:
         res = simulate(sc).result
     except SimulationError as exc:
@@ -360,7 +361,8 @@ def _harmonic_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     tr = req.track
     assert isinstance(tr, HarmonicDomainTrack)
     by_freq = tr.frequencies_hz is not None
-    cases = tr.frequencies_hz if by_freq else tr.wavelengths_m
+    cases = tr.frequencies_hz if tr.frequencies_hz is not None else tr.wavelengths_m
+    assert cases is not None  # the request's validator asks for exactly one of the two
     rows, n, k = [], len(req.speeds_kmh) * len(cases), 0
     for v in req.speeds_kmh:
         V = v / 3.6
@@ -379,8 +381,10 @@ def _harmonic_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
                 y1 = float(fr["displacement_m"].max() * 1e3)
                 spec = {"type": "harmonic", **({"frequency_hz": f} if by_freq else {"wavelength_m": c})}
                 dur = req.duration_s or harmonic_duration_s(f)
-                row.update(_search_row(req, v, lambda a, spec=spec: {**spec, "amplitude_mm": a}, dur, c1, y1,
-                                       row))
+                def track_at(a: float, spec: dict[str, Any] = spec) -> dict[str, Any]:
+                    return {**spec, "amplitude_mm": a}
+
+                row.update(_search_row(req, v, track_at, dur, c1, y1, row))
             rows.append(row)
             k += 1
             if progress:

@@ -163,7 +163,7 @@ def uic518_comparison(row: dict[str, Any]) -> dict[str, Any]:
             "uic518_verdict": verdict}
 
 
-def random_context(scenario: Scenario, result: Any | None, row: dict[str, Any]) -> dict[str, Any]:
+def random_context(scenario: Scenario | None, result: Any | None, row: dict[str, Any]) -> dict[str, Any]:
     """The same quantities for a random-track row, on its non-linear run at the row's amplitude."""
     lim = uic518_limits(row["speed_kmh"])[row["quality"]]
     covers = bool(row["amplitude_limit_mm"] >= lim - 1e-12)
@@ -179,7 +179,7 @@ def random_context(scenario: Scenario, result: Any | None, row: dict[str, Any]) 
     out: dict[str, Any] = {"carbody_acceleration_ms2": None, "carbody_acceleration_point": None,
                            "secondary_stroke_mm": None, "uic518_limit_mm": lim, "covers_uic518_limit": covers,
                            "uic518_verdict": verdict}
-    if result is not None:
+    if result is not None and scenario is not None:
         s = run_summary(result, "nonlinear")
         out.update(carbody_acceleration_ms2=s["carbody_acceleration_max_ms2"],
                    carbody_acceleration_point=s["carbody_acceleration_point"])

@@ -69,7 +69,12 @@ from ..models.params import N_STATE, SPEED, pack
 from ..scenario import MAX_SPEED_KMH, RandomTrack
 from ..timeseries import POINTS
 from ..track import build_irregularity
-from ..track.random import DEFAULT_WAVELENGTH_BAND_M, QUALITY_SPECTRUM_LEVEL, ore_b176_alignment_psd
+from ..track.random import (
+    DEFAULT_WAVELENGTH_BAND_M,
+    QUALITY_SPECTRUM_LEVEL,
+    RandomIrregularity,
+    ore_b176_alignment_psd,
+)
 from ..vehicle import DEFAULT_VEHICLE, UNITS, Vehicle
 from .critical_speed import critical_speed
 from .frequency_response import wheelset_positions
@@ -207,7 +212,9 @@ def spectral_comfort(vehicle: Vehicle, speed_kmh: float, K: float, level: str = 
 def qn1_scale(speed_kmh: float, seed: int) -> float:
     """K of eq. (61) of the QN1 track a default random scenario at this speed runs on."""
     spec = RandomTrack(type="random", quality="QN1", seed=seed)
-    return float(build_irregularity(spec, speed_kmh / 3.6, RANDOM_DURATION_S).K)
+    irr = build_irregularity(spec, speed_kmh / 3.6, RANDOM_DURATION_S)
+    assert isinstance(irr, RandomIrregularity)
+    return float(irr.K)
 
 
 # ---------------------------------------------------------------- public
@@ -291,7 +298,7 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
             row["critical_speed_derivative"] = cs_der[name]
             if p0 != 0:
                 row["critical_speed_elasticity"] = cs_der[name] * p0 / v_cr
-        if name in c_der:
+        if name in c_der and comfort_doc is not None:  # c_der is filled with comfort_doc
             dc, dw = c_der[name]
             row["comfort_derivative"] = dc
             if p0 != 0 and comfort_doc["a_wd_rms_ms2"] > 0:

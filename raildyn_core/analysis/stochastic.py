@@ -162,6 +162,7 @@ def stochastic(scenario: Scenario | dict) -> dict[str, Any]:
     t0 = time.perf_counter()
     sc = _spec(scenario)
     tr = sc.track
+    assert isinstance(tr, RandomTrack)  # _spec refused any other
     P, A, B = linear_system(sc.speed_kmh, sc.vehicle or None)
     V = P[SPEED]
     ms = vehicle_modes(P, A)

@@ -142,7 +142,8 @@ def ore_b176_alignment_psd(omega: np.ndarray, level: str = "low") -> np.ndarray:
     return a * wc * wc / ((w2 + wr * wr) * (w2 + wc * wc))
 
 
-def ore_b176_alignment_integral(omega_a: np.ndarray, omega_b: np.ndarray, level: str = "low") -> np.ndarray:
+def ore_b176_alignment_integral(omega_a: float | np.ndarray, omega_b: float | np.ndarray,
+                                level: str = "low") -> np.ndarray:
     """Integral of :func:`ore_b176_alignment_psd` from omega_a to omega_b (rad/m), m^2, in closed form.
 
     By partial fractions, S = A Omega_c^2 / (Omega_c^2 - Omega_r^2) [1 / (Omega^2 + Omega_r^2) -
