@@ -27,8 +27,14 @@ informative) and ``fidelity.used`` names the non-linear one. A speed above the l
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 from .errors import SimulationError
 from .scenario import Fidelity, ModelResult, Scenario
+
+if TYPE_CHECKING:
+    from .simulate import Simulation
 
 #: Calibrated on bench/auto_fidelity_sweep.py (228 cases): the non-linear max creepage reached at most
 #: 1.30 times the linear one in the runs without flange contact; 1.35 leaves room.
@@ -59,12 +65,13 @@ def predict(linear: ModelResult, creepage_limit: float, sigma_m: float) -> tuple
                   f"(x {DISPLACEMENT_MARGIN:g} < {half_mm:.1f} mm)"), ind
 
 
-def simulate_auto(scenario: Scenario, progress=None):
-    """``simulate`` for ``"models": ["auto"]``: see the module docstring."""
-    from .simulate import simulate
+def simulate_auto(scenario: Scenario, simulate: Callable[..., Simulation],
+                  progress: Callable[[float], None] | None = None) -> Simulation:
+    """``simulate`` for ``"models": ["auto"]``: see the module docstring. ``simulate`` is
+    ``raildyn_core.simulate.simulate``, passed in so that this module does not import it back."""
     from .vehicle import DEFAULT_VEHICLE
 
-    def part(lo, hi):
+    def part(lo: float, hi: float) -> Callable[[float], None] | None:
         return (lambda f: progress(lo + (hi - lo) * f)) if progress else None
 
     sigma = DEFAULT_VEHICLE.with_overrides(scenario.vehicle).sigma

@@ -17,6 +17,7 @@ from . import linear_response, safety
 from . import track as trackmod
 from .comfort import comfort, comfort_compare
 from .errors import SimulationError
+from .fidelity import simulate_auto
 from .integrate import choose_step, failure_message, rk4_run
 from .models import linear
 from .models.params import (
@@ -211,9 +212,7 @@ def evaluation_start(scenario: Scenario) -> float:
 def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation:
     """Run every model of the scenario; raise SimulationError on a numerical failure."""
     if scenario.models == ["auto"]:
-        from .fidelity import simulate_auto
-
-        return simulate_auto(scenario, progress)
+        return simulate_auto(scenario, simulate, progress)
     setup = prepare(scenario)
     start = evaluation_start(scenario)
     series: dict[str, TimeSeries] = {}

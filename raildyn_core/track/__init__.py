@@ -20,6 +20,11 @@ import math
 import numpy as np
 
 from .. import scenario
+from .base import Irregularity
+from .harmonic import HarmonicIrregularity
+from .isolated import IsolatedIrregularity
+from .measured import MeasuredIrregularity
+from .random import RandomIrregularity, from_spec
 
 __all__ = [
     "Irregularity",
@@ -32,55 +37,6 @@ __all__ = [
     "wheelset_offsets",
     "wheelset_excitation",
 ]
-
-
-class Irregularity:
-    """Lateral alignment zeta(s) of one track, with dzeta/ds and d2zeta/ds2.
-
-    Rules for a subclass: implement ``_evaluate(s)`` for a 1-D float array ``s`` (m) and return the
-    three arrays ``zeta`` (m), ``dzeta/ds`` (-), ``d2zeta/ds2`` (1/m) of the same shape, zero where the
-    track is ideal. It must not change the object: the same instance serves every wheelset and both
-    vehicle models. :meth:`evaluate` handles shapes and splits long inputs into blocks, so
-    ``_evaluate`` may allocate temporaries proportional to its input.
-    """
-
-    #: points handed to ``_evaluate`` at a time: bounds its temporaries to a few tens of MB even for
-    #: the 4 x 1.2 million abscissae of a 300 s run at 0.25 ms.
-    block_size = 1 << 17
-
-    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """zeta (m), dzeta/ds (-), d2zeta/ds2 (1/m) at track abscissae s (m); zero where the track is ideal.
-
-        Parameters
-        ----------
-        s : array_like, any shape
-            Track abscissae, m.
-
-        Returns
-        -------
-        zeta, dzeta_ds, d2zeta_ds2 : ndarray, same shape as ``s``
-            Alignment (m) and its first (-) and second (1/m) derivatives along the track.
-        """
-        s = np.asarray(s, dtype=float)
-        flat = s.reshape(-1)
-        out = np.empty((3, flat.size))
-        for start in range(0, flat.size, self.block_size):
-            stop = min(start + self.block_size, flat.size)
-            z, dz, ddz = self._evaluate(flat[start:stop])
-            out[0, start:stop] = z
-            out[1, start:stop] = dz
-            out[2, start:stop] = ddz
-        return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
-
-    def _evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
-
-
-# The subclasses import Irregularity from this package, so they come after it.
-from .harmonic import HarmonicIrregularity  # noqa: E402
-from .isolated import IsolatedIrregularity  # noqa: E402
-from .measured import MeasuredIrregularity  # noqa: E402
-from .random import RandomIrregularity, from_spec  # noqa: E402
 
 
 def _finite_positive(name: str, value: float) -> float:

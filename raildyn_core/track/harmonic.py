@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from . import Irregularity
+from .base import Irregularity
 
 
 class HarmonicIrregularity(Irregularity):

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from . import Irregularity
+from .base import Irregularity
 
 
 class IsolatedIrregularity(Irregularity):

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from . import Irregularity
+from .base import Irregularity
 from .random import quintic_fade
 
 #: Longest fade-in at the start of a measured record, m (see the module docstring).

@@ -51,7 +51,7 @@ import numpy as np
 import scipy.fft
 from numba import njit
 
-from . import Irregularity
+from .base import Irregularity
 
 # ------------------------------------------------------------------ published constants
 
