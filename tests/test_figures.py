@@ -34,45 +34,54 @@ def _png_size(data: bytes) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
-def _expected_px(kind: str, n_models: int) -> tuple[int, int]:
-    w, h = figures.SIZE_IN[kind](n_models)
-    return round(w * figures.DPI), round(h * figures.DPI)
+#: The sizes users get, stated here on their own (not read from figures.SIZE_IN): PNG pixels (width,
+#: height) at 100 dpi with both models side by side, and with one model. A change of the table, of the
+#: DPI or of the layout (a tight bounding box) fails here.
+PX_TWO_MODELS = {"acceleration": (1100, 800), "creepage": (1100, 450), "track": (800, 450), "psd": (1100, 450),
+                 "forces": (1100, 700)}
+PX_ONE_MODEL = {"acceleration": (600, 800), "creepage": (600, 450), "track": (800, 450), "psd": (600, 450),
+                "forces": (600, 700)}
+PX_DOMAIN_SWEEP, PX_ROOT_LOCUS = (800, 500), (1100, 450)
 
 
-def _check_svg(data: bytes, kind: str, n_models: int) -> ET.Element:
+def _check_svg(data: bytes, px: tuple[int, int]) -> ET.Element:
     root = ET.fromstring(data)
     assert root.tag == "{http://www.w3.org/2000/svg}svg"
-    w, h = figures.SIZE_IN[kind](n_models)
-    # matplotlib writes SVG sizes in points (72 per inch)
+    # matplotlib writes SVG sizes in points (72 per inch), the PNG is at 100 dots per inch
     vb = [float(v) for v in root.attrib["viewBox"].split()]
-    assert vb[2:] == pytest.approx([w * 72, h * 72])
+    assert vb[2:] == pytest.approx([px[0] * 0.72, px[1] * 0.72])
     return root
+
+
+def test_every_figure_name_has_a_stated_size():
+    assert set(figures.FIGURE_NAMES) == set(PX_TWO_MODELS) == set(PX_ONE_MODEL)
 
 
 @pytest.mark.parametrize("name", figures.FIGURE_NAMES)
 def test_every_figure_name_renders_png_of_the_stated_size(name):
     data = figures.render(name, SERIES, "100 km/h, harmonic 1 mm, 0.46 Hz", "png")
-    assert _png_size(data) == _expected_px(name, len(SERIES))
+    assert _png_size(data) == PX_TWO_MODELS[name]
 
 
 @pytest.mark.parametrize("name", figures.FIGURE_NAMES)
 def test_every_figure_name_renders_well_formed_svg(name):
     data = figures.render(name, SERIES, "100 km/h, harmonic 1 mm", "svg")
-    _check_svg(data, name, len(SERIES))
+    _check_svg(data, PX_TWO_MODELS[name])
 
 
-def test_single_model_figure_is_narrower():
-    data = figures.render("acceleration", {"nonlinear": SERIES["nonlinear"]}, "one model")
-    assert _png_size(data) == _expected_px("acceleration", 1)
+@pytest.mark.parametrize("name", figures.FIGURE_NAMES)
+def test_single_model_figure_has_its_own_stated_size(name):
+    data = figures.render(name, {"nonlinear": SERIES["nonlinear"]}, "one model")
+    assert _png_size(data) == PX_ONE_MODEL[name]
 
 
 def test_domain_sweep_and_root_locus_render_png_and_svg():
     png = figures.render_domain_sweep(SWEEP, "png", title="100 km/h harmonic 0.46 Hz")
-    assert _png_size(png) == _expected_px("domain_sweep", 1)
-    _check_svg(figures.render_domain_sweep(SWEEP, "svg"), "domain_sweep", 1)
+    assert _png_size(png) == PX_DOMAIN_SWEEP
+    _check_svg(figures.render_domain_sweep(SWEEP, "svg"), PX_DOMAIN_SWEEP)
     png = figures.render_root_locus(LOCUS, "png", title="linear model")
-    assert _png_size(png) == _expected_px("root_locus", 1)
-    _check_svg(figures.render_root_locus(LOCUS, "svg"), "root_locus", 1)
+    assert _png_size(png) == PX_ROOT_LOCUS
+    _check_svg(figures.render_root_locus(LOCUS, "svg"), PX_ROOT_LOCUS)
 
 
 def test_titles_labels_and_limit_appear_in_the_figure():
