@@ -63,11 +63,6 @@ def test_report_writes_a_page_with_its_figures(tmp_path):
         assert (out / "figures" / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_submit_help_reaches_the_client():
-    p = _run(["submit", "--help"])
-    assert p.returncode == 0 and "--url" in p.stdout
-
-
 def test_reproduce_report_writes_the_papers_study(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["reproduce", "--report", str(out)]) == 0

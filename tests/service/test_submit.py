@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import httpx
 
@@ -50,6 +52,20 @@ def test_a_new_batch_is_queued(live_server, tmp_path, capsys):
     assert submit.main([str(_sweep_file(tmp_path)), "--url", live_server]) == 0
     accepted = json.loads(capsys.readouterr().out)
     assert accepted["new"] == 4 and accepted["status"] == "queued"
+
+
+def test_raildyn_submit_command_posts_the_batch(live_server, tmp_path):
+    # the installed command, not app.client called directly: "raildyn submit" must hand its arguments on
+    path = tmp_path / "cli_sweep.json"
+    path.write_text(json.dumps({"title": "from the command", "base": short_scenario(models=["linear"]),
+                                "speeds_kmh": [110, 210], "amplitudes_mm": [0.15]}))
+    p = subprocess.run([sys.executable, "-m", "raildyn_core", "submit", str(path), "--url", live_server],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    accepted = json.loads(p.stdout)
+    assert accepted["total"] == 2
+    batch = httpx.get(f"{live_server}/batches/{accepted['id']}", timeout=30).json()
+    assert batch["title"] == "from the command" and batch["total"] == 2
 
 
 def test_missing_track_type_is_refused_naming_the_field_and_the_choices(live_server, tmp_path, capsys):
