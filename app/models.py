@@ -23,14 +23,10 @@ from pydantic import (
 
 from raildyn_core.analysis import DomainRequest
 from raildyn_core.ensemble import EnsembleSpec
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Result, Safety, Scenario
+from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
 
 from .storage import Record, Status
 from .table import COLUMNS
-
-
-class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
 
 
 def timestamp(t: float | None) -> datetime | None:
@@ -138,7 +134,7 @@ SpeedKmh = Annotated[float, Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, descriptio
 AmplitudeMm = Annotated[float, Field(ge=0, le=100, description="amplitude zeta_0, mm")]
 
 
-class Sweep(_Request):
+class Sweep(Request):
     """A base scenario and lists of values; the batch is their product (speeds outer, amplitudes inner)."""
 
     base: Scenario
@@ -167,7 +163,7 @@ class Sweep(_Request):
         return self._scenarios
 
 
-class BatchCreate(_Request):
+class BatchCreate(Request):
     """Exactly one of ``scenarios`` (a list) or ``sweep`` (a product of values around a base scenario).
 
     Two optional fields, not a ``oneOf``: a client generator types both (the rule "exactly one" is checked
@@ -247,7 +243,7 @@ VehicleOverrides = Annotated[dict[str, float], AfterValidator(_valid_overrides),
     default_factory=dict, description="parameter overrides by the paper's symbols, SI units")]
 
 
-class VehicleRequest(_Request):
+class VehicleRequest(Request):
     vehicle: VehicleOverrides
 
 
@@ -261,7 +257,7 @@ class VehicleReport(BaseModel):
     derived: dict[str, float] = Field(description="derived contact quantities; units in the names")
 
 
-class ModesRequest(_Request):
+class ModesRequest(Request):
     speed_kmh: SpeedKmh
     vehicle: VehicleOverrides
 

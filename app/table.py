@@ -10,8 +10,9 @@ import csv
 import io
 from typing import Any
 
+from raildyn_core.timeseries import POINTS
+
 MODELS = ("linear", "nonlinear")
-POINTS = ("centre", "front", "rear")
 
 #: (name, type, description) of every column, in order.
 COLUMNS: list[tuple[str, type, str]] = [

@@ -44,6 +44,7 @@ import numpy as np
 import scipy.fft
 from scipy.signal import bilinear, sosfilt, sosfreqz, tf2sos
 
+from .results import pct
 from .spectra import sample_rate_hz, window_indices
 from .timeseries import POINTS, TimeSeries
 
@@ -339,13 +340,6 @@ def comfort(ts: TimeSeries, start_s: float | None = None, sperling_method: str =
     return out
 
 
-def _pct(lin: float | None, non: float | None) -> float | None:
-    # the project's convention, (linear - nonlinear) / nonlinear x 100 (docs/physics.md#outputs-and-verdict)
-    if lin is None or non is None or non == 0:
-        return None
-    return (lin - non) / non * 100.0
-
-
 def comfort_compare(by_model: dict[str, dict]) -> dict | None:
     """Percent differences of the comfort values, (linear - nonlinear) / nonlinear x 100.
 
@@ -364,8 +358,8 @@ def comfort_compare(by_model: dict[str, dict]) -> dict | None:
         return None
     lin, non = by_model["linear"], by_model["nonlinear"]
     return {
-        "sperling_wz_diff_pct": {p: _pct(lin[p]["sperling_wz"], non[p]["sperling_wz"]) for p in POINTS},
+        "sperling_wz_diff_pct": {p: pct(lin[p]["sperling_wz"], non[p]["sperling_wz"]) for p in POINTS},
         "en12299_cc_y_p95_diff_pct": {
-            p: _pct(lin[p]["en12299_cc_y_p95_ms2"], non[p]["en12299_cc_y_p95_ms2"]) for p in POINTS
+            p: pct(lin[p]["en12299_cc_y_p95_ms2"], non[p]["en12299_cc_y_p95_ms2"]) for p in POINTS
         },
     }

@@ -24,10 +24,10 @@ import math
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 from scipy import stats as sps
 
-from .scenario import RandomTrack, Scenario
+from .scenario import RandomTrack, Request, Scenario
 from .timeseries import POINTS
 
 #: Largest ensemble accepted in one request (the batch limit of the service applies too).
@@ -45,11 +45,9 @@ STATISTICS: tuple[tuple[str, tuple], ...] = (
 )
 
 
-class EnsembleSpec(BaseModel):
+class EnsembleSpec(Request):
     """N realisations of one random-track scenario: ``seeds`` listed, or ``n_seeds`` counted from
     ``first_seed``. The scenario's own ``track.seed`` is replaced."""
-
-    model_config = ConfigDict(extra="forbid", strict=True)
 
     scenario: Scenario
     seeds: list[int] | None = Field(default=None, min_length=2, max_length=MAX_SEEDS,

@@ -31,7 +31,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import spectra
-from .timeseries import POINTS, TimeSeries
+from .timeseries import MODEL_LABELS, POINTS, TimeSeries
 
 FIGURE_NAMES = ("acceleration", "creepage", "track", "psd", "forces")
 FORMATS = ("png", "svg")
@@ -55,7 +55,6 @@ DEFAULT_CREEPAGE_LIMIT = 0.0015
 MAX_POINTS_PER_LINE = 4000
 
 POINT_LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
-MODEL_LABELS = {"linear": "linear (Kalker)", "nonlinear": "non-linear (Polach)"}
 
 
 def _model_label(name: str) -> str:

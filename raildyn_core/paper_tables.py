@@ -5,6 +5,10 @@ linear (centre, front, rear), non-linear (centre, front, rear)). Misprints
 (docs/readings.md#tables-3-and-4-misprints) are marked in MISPRINTS and not used as acceptance values.
 """
 
+from .timeseries import POINTS  # the tables' three columns, in this order
+
+__all__ = ["LAST_DIGIT", "MISPRINTS", "POINTS", "TABLE_ROWS"]
+
 TABLE_ROWS = (
     (100, 0.46, 60.98, 1.0, (0.0205, 0.0100, 0.0317), (0.0207, 0.0101, 0.0319)),
     (100, 0.46, 60.98, 0.5, (0.0103, 0.0050, 0.0159), (0.0104, 0.0050, 0.0160)),
@@ -22,7 +26,6 @@ TABLE_ROWS = (
     (200, 1.21, 45.91, 0.5, (0.0196, 0.0433, 0.0168), (0.0199, 0.0438, 0.0168)),
     (200, 1.21, 45.91, 0.1, (0.0039, 0.0087, 0.0014), (0.0040, 0.0088, 0.0014)),
 )
-POINTS = ("centre", "front", "rear")
 
 #: (speed, frequency, amplitude, point) of printed cells that contradict the table's own linearity:
 #: Table 3 0.78 Hz 1 mm centre (0.0222 where 0.5 and 0.1 mm give 0.0022) in both model columns, and

@@ -30,10 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .timeseries import POINTS
+from .timeseries import MODEL_NAMES, POINTS
 
 MODELS = ("linear", "nonlinear")
-MODEL_LABELS = {"linear": "linear", "nonlinear": "non-linear"}
 POINT_HEADERS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -300,14 +299,14 @@ def _row_lines(r: _Row) -> list[tuple[str, str]]:
     ref_label = (r.reference or {}).get("label", "reference")
     for m in [m for m in MODELS if m in r.models] + [m for m in r.models if m not in MODELS]:
         mr = r.models[m]
-        cells = [f'<td class="text">{_esc(MODEL_LABELS.get(m, m))}</td>']
+        cells = [f'<td class="text">{_esc(MODEL_NAMES.get(m, m))}</td>']
         for p in POINTS:
             mx, rms = mr.acc.get(p, (None, None))
             cells += [f"<td>{_num(mx)}</td>", f"<td>{_num(rms)}</td>"]
         cells += [f'<td class="text">{_esc(mr.critical_point)}</td>', f"<td>{_creep(mr.creepage_max)}</td>"]
         lines.append(("", "".join(cells)))
         if m in ref_models:
-            lines.append(("reference", _reference_cells(f"{ref_label} ({MODEL_LABELS.get(m, m)})",
+            lines.append(("reference", _reference_cells(f"{ref_label} ({MODEL_NAMES.get(m, m)})",
                                                         ref_models[m])))
     if any(v is not None for v in list(r.max_diff_pct.values()) + list(r.rms_diff_pct.values())):
         cells = ['<td class="text">&Delta; %</td>']
@@ -345,7 +344,7 @@ def _comfort_table(rows: list[_Row]) -> str:
                 continue
             c = mr.comfort
             cells = [f"<td>{i + 1}</td>", f'<td class="text label">{_esc(r.label)}</td>',
-                     f'<td class="text">{_esc(MODEL_LABELS.get(m, m))}</td>']
+                     f'<td class="text">{_esc(MODEL_NAMES.get(m, m))}</td>']
             for key, digits in (("sperling_wz", 2), ("en12299_cc_y_p95_ms2", 4), ("en12299_cc_y_max_ms2", 4)):
                 cells += [f"<td>{_num((c.get(p) or {}).get(key), digits)}</td>" for p in POINTS]
             cells.append(f"<td>{_num((c.get('centre') or {}).get('en12299_n_windows'))}</td>")
@@ -383,7 +382,7 @@ def _safety_table(rows: list[_Row]) -> str:
             yq, sy, q = s.get("y_q") or {}, s.get("sum_y_kn") or {}, s.get("q_kn") or {}
             ok = s.get("within_limits")
             cells = [f"<td>{i + 1}</td>", f'<td class="text label">{_esc(r.label)}</td>',
-                     f'<td class="text">{_esc(MODEL_LABELS.get(m, m))}</td>',
+                     f'<td class="text">{_esc(MODEL_NAMES.get(m, m))}</td>',
                      f"<td>{_num(yq.get('max'), 3)}</td>", f"<td>{_num(yq.get('max_sliding_mean'), 3)}</td>",
                      f"<td>{_num(sy.get('max'), 2)}</td>", f"<td>{_num(sy.get('max_sliding_mean'), 2)}</td>",
                      f"<td>{_num(sy.get('limit'), 1)}</td>", f"<td>{_num(q.get('min'), 1)}</td>",
@@ -436,7 +435,7 @@ def _ensemble_section(rows: list[dict]) -> str:
                    + (f" ({g['n_missing']} not finished)" if g["n_missing"] else "") + "</h3>")
         models = [m for m in MODELS if m in g["models"]]
         head = ["<th rowspan=2>statistic</th>", "<th rowspan=2>spectral (linear, exact)</th>"]
-        head += [f"<th colspan=3>{MODEL_LABELS[m]}</th>" for m in models]
+        head += [f"<th colspan=3>{MODEL_NAMES[m]}</th>" for m in models]
         if g["difference_pct"]:
             head.append("<th colspan=3>&Delta; % per seed</th>")
         sub = "<th>mean &plusmn; sd</th><th>95 % CI of mean</th><th>2.5&ndash;97.5 % of runs</th>"

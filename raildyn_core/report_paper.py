@@ -20,24 +20,12 @@ PAPER_FIGURES = (
 )
 
 
-def describe(s: Scenario) -> str:
-    t = s.track
-    if t.type == "harmonic":
-        lam = t.wavelength_at(s.speed_ms)
-        return f"{s.speed_kmh:g} km/h, harmonic {t.amplitude_mm:g} mm, {lam:.2f} m ({s.speed_ms / lam:.2f} Hz)"
-    if t.type == "isolated":
-        return f"{s.speed_kmh:g} km/h, isolated defect {t.amplitude_mm:g} mm over {t.length_m:g} m"
-    if t.type == "random":
-        return f"{s.speed_kmh:g} km/h, random track {t.quality} (seed {t.seed})"
-    return f"{s.speed_kmh:g} km/h, measured track ({len(t.x_m)} samples)"
-
-
 def _row(s: Scenario, with_figures: bool, sim: Simulation | None = None) -> dict:
     sim = sim or simulate(s)
     row = {"scenario": s.model_dump(mode="json"), "result": sim.result.model_dump(mode="json"),
-           "label": describe(s)}
+           "label": s.title()}
     if with_figures:
-        row["figures"] = {name: figures.render(name, sim.timeseries, describe(s), "png",
+        row["figures"] = {name: figures.render(name, sim.timeseries, s.title(), "png",
                                                creepage_limit=s.creepage_limit)
                           for name in ("acceleration", "creepage")}
     return row

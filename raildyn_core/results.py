@@ -5,16 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from .scenario import Compare, CreepageSummary, ModelResult, PointStats, Validity
+from .spectra import window_indices
 from .timeseries import POINTS, TimeSeries
 
 
-def window_mask(ts: TimeSeries, start_s: float) -> np.ndarray:
-    return ts.t_s >= start_s - 1e-9
-
-
 def model_summary(ts: TimeSeries, start_s: float, sigma_m: float, step_s: float, wall_s: float) -> ModelResult:
-    # t_s increases: the window is a tail, taken as a slice (a boolean mask copied every array)
-    w = slice(int(np.searchsorted(ts.t_s, start_s - 1e-9)), None)
+    # t_s increases: the window is a tail, taken as a slice (a boolean mask copied every array); the
+    # same window as the comfort values and the PSD
+    w = window_indices(ts.t_s, start_s)
     acc = ts.acc[:, w]
     stats = {p: PointStats(max=float(np.max(np.abs(acc[i]))), rms=float(np.sqrt(np.mean(acc[i] ** 2))))
              for i, p in enumerate(POINTS)}
@@ -47,9 +45,13 @@ def validity(models: dict[str, ModelResult], limit: float) -> Validity:
                     linear_model_valid=bool(max_c < limit and not flange))
 
 
-def pct(lin: float, non: float) -> float | None:
-    """Percent difference; None (JSON null) when the non-linear value is 0 and it is undefined."""
-    return float((lin - non) / non * 100.0) if non != 0 else None
+def pct(lin: float | None, non: float | None) -> float | None:
+    """Percent difference, the project's convention (linear - nonlinear) / nonlinear x 100
+    (docs/physics.md#outputs-and-verdict); None (JSON null) where it is undefined: a value missing, or
+    the non-linear value 0. The one home of it (acceleration and comfort comparisons)."""
+    if lin is None or non is None or non == 0:
+        return None
+    return float((lin - non) / non * 100.0)
 
 
 def compare(models: dict[str, ModelResult]) -> Compare | None:

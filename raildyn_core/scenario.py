@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
@@ -45,13 +45,37 @@ def limit_error(message: str) -> PydanticCustomError:
     return PydanticCustomError(LIMIT_EXCEEDED, message)
 
 
-class _Request(BaseModel):
-    # strict: a JSON true is not 1.0 and "100" is not a speed; integers still count as floats.
-    # allow_inf_nan=False: NaN and infinities are refused at the field instead of failing a run later
+def canonical_json(data: Any) -> str:
+    """JSON with sorted keys and no spaces: equal documents give equal strings."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def fingerprint(data: Any) -> str:
+    """The one content fingerprint of the project (scenario ids, analysis and cache keys, batch ids):
+    the first 32 hex digits of the SHA-256 of :func:`canonical_json`."""
+    return hashlib.sha256(canonical_json(data).encode()).hexdigest()[:32]
+
+
+def isolated_duration_s(start_m: float, length_m: float, speed_ms: float) -> float:
+    """Default run length over an isolated defect, s: the defect passes the last wheelset (2 a_c + 2 a_b
+    = 21.56 m behind the first; 25 m) and 8 s of decay follow."""
+    return (start_m + length_m + 25.0) / speed_ms + 8.0
+
+
+class Request(BaseModel):
+    """The base of every request model (scenario, analyses, batches, the service's bodies): one strictness.
+
+    extra="forbid": a misspelt field is refused, not ignored. strict: a JSON true is not 1.0 and "100" is
+    not a speed; integers still count as floats. allow_inf_nan=False: NaN and infinities are refused at
+    the field instead of failing a run later.
+    """
+
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
-class HarmonicTrack(_Request):
+
+
+class HarmonicTrack(Request):
     """Harmonic alignment, eq. (56)-(58): zeta = zeta_0 cos(2 pi x / Lambda) at the vehicle centre."""
 
     type: Literal["harmonic"]
@@ -72,7 +96,7 @@ class HarmonicTrack(_Request):
         return speed_ms / self.frequency_hz
 
 
-class IsolatedTrack(_Request):
+class IsolatedTrack(Request):
     """Isolated sin^2 defect, eq. (59), met by the first wheelset at x = start_m."""
 
     type: Literal["isolated"]
@@ -82,7 +106,7 @@ class IsolatedTrack(_Request):
                            description="distance run by the first wheelset before the defect, m")
 
 
-class RandomTrack(_Request):
+class RandomTrack(Request):
     """Pseudo-random alignment, eq. (60)-(63): ORE B176 spectrum scaled to the UIC 518 limit."""
 
     type: Literal["random"]
@@ -113,7 +137,7 @@ class RandomTrack(_Request):
         return v
 
 
-class MeasuredTrack(_Request):
+class MeasuredTrack(Request):
     """Measured alignment samples, interpolated (cubic spline) between the given abscissae."""
 
     type: Literal["measured"]
@@ -138,7 +162,7 @@ Track = Annotated[HarmonicTrack | IsolatedTrack | RandomTrack | MeasuredTrack, F
 TRACK_TYPES = ("harmonic", "isolated", "random", "measured")
 
 
-class Scenario(_Request):
+class Scenario(Request):
     """One simulation request (docs/service.md#use-it; the physics: docs/physics.md)."""
 
     speed_kmh: float = Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="vehicle speed V, km/h")
@@ -228,18 +252,30 @@ class Scenario(_Request):
         if isinstance(t, HarmonicTrack):
             return 30.0
         if isinstance(t, IsolatedTrack):
-            # defect passes the last wheelset (2 a_c + 2 a_b = 21.56 m behind) then 8 s of decay
-            return (t.start_m + t.length_m + 25.0) / v + 8.0
+            return isolated_duration_s(t.start_m, t.length_m, v)
         if isinstance(t, RandomTrack):
             return (t.length_m / v) if t.length_m is not None else 60.0
         return (t.x_m[-1] - t.x_m[0]) / v
 
     def canonical_json(self) -> str:
         """Normalised JSON: defaults filled, keys sorted; equal scenarios give equal strings."""
-        return json.dumps(self.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+        return canonical_json(self.model_dump(mode="json"))
 
     def fingerprint(self) -> str:
-        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:32]
+        return fingerprint(self.model_dump(mode="json"))
+
+    def title(self) -> str:
+        """One line naming the run (figure titles, report labels): speed and track."""
+        t = self.track
+        if isinstance(t, HarmonicTrack):
+            lam = t.wavelength_at(self.speed_ms)
+            return (f"{self.speed_kmh:g} km/h, harmonic {t.amplitude_mm:g} mm, {lam:.2f} m "
+                    f"({self.speed_ms / lam:.2f} Hz)")
+        if isinstance(t, IsolatedTrack):
+            return f"{self.speed_kmh:g} km/h, isolated defect {t.amplitude_mm:g} mm over {t.length_m:g} m"
+        if isinstance(t, RandomTrack):
+            return f"{self.speed_kmh:g} km/h, random track {t.quality} (seed {t.seed})"
+        return f"{self.speed_kmh:g} km/h, measured track ({len(t.x_m)} samples)"
 
 
 # ---------------------------------------------------------------- results

@@ -9,7 +9,12 @@ import numpy as np
 
 #: Contact order used in every per-contact array: wheel 1 and 2 of wheelset 1, then wheelset 2, ...
 CONTACT_LABELS = tuple(f"w{j}_{k}" for j in range(1, 5) for k in (1, 2))
+#: The three carbody points every acceleration is given at: the one home of this tuple.
 POINTS = ("centre", "front", "rear")
+#: The models by name in tables; MODEL_LABELS adds the contact law, for figure legends.
+MODEL_NAMES = {"linear": "linear", "nonlinear": "non-linear"}
+CONTACT_LAWS = {"linear": "Kalker", "nonlinear": "Polach"}
+MODEL_LABELS = {m: f"{name} ({CONTACT_LAWS[m]})" for m, name in MODEL_NAMES.items()}
 #: wheel 1 of each wheelset is on the +y side, the right one looking in the running direction
 WHEEL_SIDES = ("right", "left")
 

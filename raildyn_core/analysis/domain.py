@@ -57,12 +57,20 @@ from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 from pydantic_core import PydanticCustomError
 
 from ..errors import SimulationError
 from ..models.params import SIGMA
-from ..scenario import MAX_HARMONIC_FREQUENCY_HZ, MAX_SPEED_KMH, MAX_WAVELENGTH_M, MIN_SPEED_KMH, Scenario
+from ..scenario import (
+    MAX_HARMONIC_FREQUENCY_HZ,
+    MAX_SPEED_KMH,
+    MAX_WAVELENGTH_M,
+    MIN_SPEED_KMH,
+    Request,
+    Scenario,
+    isolated_duration_s,
+)
 from ..simulate import simulate
 from .domain_context import limit_context, random_context, run_summary, uic518_table
 from .frequency_response import harmonic_response
@@ -74,11 +82,7 @@ MAX_ROWS = 400
 Progress = Callable[[float], None]
 
 
-class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class HarmonicDomainTrack(_Request):
+class HarmonicDomainTrack(Request):
     """Harmonic alignment (eq. 56-58) at several frequencies f = V / Lambda or wavelengths Lambda."""
 
     type: Literal["harmonic"]
@@ -94,7 +98,7 @@ class HarmonicDomainTrack(_Request):
         return self
 
 
-class IsolatedDomainTrack(_Request):
+class IsolatedDomainTrack(Request):
     """Isolated sin^2 defect of length L (eq. 59)."""
 
     type: Literal["isolated"]
@@ -102,7 +106,7 @@ class IsolatedDomainTrack(_Request):
     start_m: float = Field(default=5.0, ge=0, le=10_000, description="distance to the defect start, m")
 
 
-class RandomDomainTrack(_Request):
+class RandomDomainTrack(Request):
     """Pseudo-random alignment (eq. 60-63) scaled to each quality's UIC 518 limit."""
 
     type: Literal["random"]
@@ -135,7 +139,7 @@ def _harmonic_in_range(track: HarmonicDomainTrack, speeds_kmh: list[float]) -> N
 DomainTrack = Annotated[HarmonicDomainTrack | IsolatedDomainTrack | RandomDomainTrack, Field(discriminator="type")]
 
 
-class DomainRequest(_Request):
+class DomainRequest(Request):
     """An applicability-domain request (docs/physics.md#linear-model-analysis)."""
 
     # the scenario's speed bounds: every row runs scenarios at these speeds
@@ -517,7 +521,7 @@ def estimate_wall_time_s(request: dict | DomainRequest) -> float:
                 # + 1: the limit amplitude runs again for its states (domain_context)
                 total += (req.max_runs + 1) * (per_run + d / 50.0 * factor)
         elif isinstance(req.track, IsolatedDomainTrack):
-            d = req.duration_s or (req.track.start_m + req.track.length_m + 25.0) / (v / 3.6) + 8.0
+            d = req.duration_s or isolated_duration_s(req.track.start_m, req.track.length_m, v / 3.6)
             total += (req.max_runs + 2) * (per_run + d / 50.0 * factor)  # the linear run, the states run
         else:
             d = req.duration_s or 60.0

@@ -3,7 +3,6 @@ vehicle) are direct calls; the applicability domain (minutes) is a job like a sc
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Callable
 from typing import Annotated, Any
@@ -26,15 +25,11 @@ from app.problems import FieldError, ProblemError, responses
 from app.storage import NewTask, Status, Storage
 from app.tasks import domain_timeout_s
 from raildyn_core.analysis import DomainRequest
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH
+from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 
 KIND = "domain"
-
-
-def _fingerprint(data: Any) -> str:
-    return hashlib.sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:32]
 
 
 def _call(field: str, fn: Callable[..., dict], *args: Any) -> dict:
@@ -71,7 +66,7 @@ def modes(body: Annotated[ModesRequest, Body(openapi_examples=examples.MODES)]) 
 def _critical_speed(store: Storage, vehicle: dict[str, float]) -> CriticalSpeedPublic:
     from raildyn_core.analysis import critical_speed
 
-    key = _fingerprint(vehicle)
+    key = fingerprint(vehicle)
     found = store.cached("critical-speed", key)
     if found is None:
         found = _call("vehicle", critical_speed, vehicle or None)
@@ -100,7 +95,7 @@ def submit_domain(
     """Queue an applicability-domain sweep (largest amplitude keeping the linear model valid, per speed
     and frequency). Identical requests share one job."""
     data = body.model_dump(mode="json")
-    task = NewTask(kind=KIND, id=_fingerprint(data), request=json.dumps(data, sort_keys=True),
+    task = NewTask(kind=KIND, id=fingerprint(data), request=json.dumps(data, sort_keys=True),
                    queue=settings.queue, timeout_s=domain_timeout_s(body, settings))
     return accept(tasks, task, response, str(request.url_for("get_domain", analysis_id=task.id)))
 

@@ -1,6 +1,5 @@
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Iterator
@@ -16,13 +15,14 @@ from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, times
 from app.problems import ProblemError, responses
 from app.storage import Batch, Record, Status, Storage
 from app.tasks import TaskQueue, batch_scenario_tasks
+from raildyn_core.scenario import fingerprint
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 
 
 def batch_id_for(scenario_ids: list[str], title: str) -> str:
     """Batches are identified, like scenarios, by their content: the same list twice is one batch."""
-    return hashlib.sha256(json.dumps([title, scenario_ids]).encode()).hexdigest()[:32]
+    return fingerprint([title, scenario_ids])
 
 
 @router.post("", status_code=202, response_model=BatchAccepted, responses=responses(413, 422, 503))

@@ -16,7 +16,7 @@ from app.problems import ProblemError, responses
 from app.storage import Record, Status, Storage
 from app.table import POINTS
 from app.tasks import TaskQueue, scenario_task
-from raildyn_core.scenario import HarmonicTrack, IsolatedTrack, RandomTrack, Result, Scenario
+from raildyn_core.scenario import Result, Scenario
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
@@ -180,20 +180,6 @@ def timeseries(
                          "columns": {k: v.tolist() for k, v in cols.items()}})
 
 
-def figure_title(scenario: Scenario) -> str:
-    t = scenario.track
-    desc = f"{scenario.speed_kmh:g} km/h, {t.type}"
-    if isinstance(t, HarmonicTrack | IsolatedTrack):
-        desc += f" {t.amplitude_mm:g} mm"
-    if isinstance(t, HarmonicTrack) and t.wavelength_m:
-        desc += f", {t.wavelength_m:g} m"
-    if isinstance(t, HarmonicTrack) and t.frequency_hz:
-        desc += f", {t.frequency_hz:g} Hz"
-    if isinstance(t, RandomTrack):
-        desc += f" {t.quality}"
-    return desc
-
-
 @router.get("/{scenario_id}/figures/{name}.{fmt}", response_class=Response,
             responses={**responses(404, 409, 410, 503), 200: {"content": {
                 media: {"schema": {"type": "string", "format": "binary"}} for media in FIGURE_MEDIA.values()},
@@ -210,7 +196,7 @@ def figure(scenario_id: str, name: str, fmt: FigureFormat, store: StoreDep, task
     data = store.figure(rec, key)
     if data is None:
         scenario = Scenario.model_validate_json(rec.request)
-        data = render(name, _series(store, scenario_id, rec, list(result.models)), figure_title(scenario),
+        data = render(name, _series(store, scenario_id, rec, list(result.models)), scenario.title(),
                       fmt, creepage_limit=scenario.creepage_limit, start_s=result.evaluation_window_s[0],
                       speed_kmh=scenario.speed_kmh)
         store.put_figure(rec, key, data)

@@ -3,8 +3,6 @@ vehicle, speed and seed like the critical speed) and their tornado figure."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query, Response
@@ -14,7 +12,7 @@ from app.api.deps import StoreDep
 from app.models import SpeedKmh, VehicleOverrides
 from app.problems import FieldError, ProblemError, responses
 from app.storage import Storage
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH
+from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 
@@ -23,9 +21,8 @@ CACHE = "sensitivity"
 DEFAULT_SPEED_KMH = 200.0
 
 
-class SensitivityRequest(BaseModel):
+class SensitivityRequest(Request):
     # strict like the scenario: a JSON true is not a seed and "200" is not a speed
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
     vehicle: VehicleOverrides
     speed_kmh: SpeedKmh = Field(default=DEFAULT_SPEED_KMH, description="speed of the ride-comfort evaluation "
                                                                         "on a QN1 track, km/h")
@@ -62,7 +59,7 @@ def _sensitivity(store: Storage, req: SensitivityRequest) -> dict[str, Any]:
     from raildyn_core.analysis.sensitivity import sensitivity
 
     data = req.model_dump(mode="json")
-    key = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:32]
+    key = fingerprint(data)
     found = store.cached(CACHE, key)
     if found is None:
         try:
