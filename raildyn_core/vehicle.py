@@ -152,6 +152,11 @@ def validate_overrides(overrides: dict[str, float]) -> None:
                     and f.name in ("Q_w", "a", "b", "f11", "f22")), None)
         if bad is not None:
             raise ValueError(f"vehicle: these parameters give a contact constant {bad} = {getattr(c, bad)}")
+        with np.errstate(all="ignore"):
+            derived = derived_dict(v, c)
+        bad = next((k for k, x in derived.items() if isinstance(x, float) and not np.isfinite(x)), None)
+        if bad is not None:  # e.g. gamma_e -> 0: an infinite kinematic wavelength
+            raise ValueError(f"vehicle: these parameters give a derived {bad} = {derived[bad]}")
 
 
 @dataclass(frozen=True)
