@@ -46,7 +46,8 @@ class HealthPublic(BaseModel):
     status: Literal["ok", "unavailable"] = Field(description="ok when the job store answers")
     redis: Literal["ok", "unreachable"] = Field(description="reachability of Redis")
     detail: str | None = Field(default=None, description="why Redis is unreachable")
-    workers: int | None = Field(default=None, description="RQ workers registered on the service's queues")
+    workers: int | None = Field(default=None, description="live RQ workers on the service's queues (an RQ "
+                                                          "heartbeat within the last 20 s by default)")
     queued_jobs: dict[str, int] | None = Field(default=None, description="jobs waiting, per queue")
     version: str
 
