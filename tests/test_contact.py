@@ -9,7 +9,7 @@ from raildyn_core.contact import hertz, kalker
 from raildyn_core.contact.flange import flange_force
 from raildyn_core.contact.normal_load import OK, wheelset_forces
 from raildyn_core.contact.polach import creep_forces
-from raildyn_core.models.params import pack
+from raildyn_core.models.params import K_YR, pack
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 V0 = DEFAULT_VEHICLE
@@ -145,3 +145,31 @@ def test_load_transfer_balances_bogie_roll_moment():
     assert out[6] - out[5] == pytest.approx(expected, rel=0.01)
     paper_47 = 2 * V0.b_b**2 * V0.k_zb * phib / (V0.e_w - V0.r_w * V0.gamma_w)
     assert out[6] - out[5] == pytest.approx(paper_47, rel=0.03)
+
+
+def test_flange_force_rolls_the_wheelset_like_a_lateral_force_at_rail_level():
+    # Free body of the wheelset: the flange reaction acts as -Y_sigma (7) at rail level, r_w below the
+    # axle, where the creep forces give the roll moment +r_w (Y_1 + Y_2) in (12); its moment is then
+    # -r_w Y_sigma, and the roll balance puts r_w Y_sigma / e_w of extra load difference on the wheels,
+    # the flanging wheel (on the side the wheelset moved to) taking it, as an overturning moment would.
+    # The printed +r_w Y_sigma would take it off that wheel instead.
+    penetration = 1e-5  # 1.4 kN of flange force: small beside Q_w, so the load shift stays linear
+    d = V0.sigma / 2 + penetration
+    P = pack(V0, 200 / 3.6)
+    P_no_flange = P.copy()
+    P_no_flange[K_YR] = 0.0
+    loads = {}
+    # the primary suspension holds the wheelset against the flange (a force at axle height, no roll
+    # moment), so the lateral acceleration and with it the roll inertia of phi_w = lambda y_w / r_w are
+    # the same in both cases
+    for name, p, f_susp in (("flange", P, V0.k_yr * penetration), ("none", P_no_flange, 0.0)):
+        out = np.zeros(9)
+        assert wheelset_forces(d, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f_susp, p, out) == OK
+        gr1 = V0.gamma_w + C0.eps_r * d / V0.e_w  # contact angles (16) at this displacement
+        gr2 = V0.gamma_w - C0.eps_r * d / V0.e_w
+        loads[name] = (out[5] * math.cos(gr1), out[6] * math.cos(gr2), out[7])
+    y_sigma = loads["flange"][2]
+    assert y_sigma == pytest.approx(V0.k_yr * penetration)
+    shift = (loads["flange"][0] - loads["flange"][1]) - (loads["none"][0] - loads["none"][1])
+    # 2 %: the vertical components of the creep forces and the roll-inertia loop (0.3 %) move it a little
+    assert shift == pytest.approx(V0.r_w * y_sigma / V0.e_w, rel=0.02)

@@ -73,7 +73,7 @@ def test_large_defect_makes_the_models_part_and_the_flange_act():
 
 def test_wheel_lift_ends_the_run_with_a_reason():
     with pytest.raises(SimulationError, match="wheel unloaded"):
-        simulate(Scenario(speed_kmh=200, track={"type": "isolated", "amplitude_mm": 15.0}, models=["nonlinear"]))
+        simulate(Scenario(speed_kmh=200, track={"type": "isolated", "amplitude_mm": 25.0}, models=["nonlinear"]))
 
 
 @pytest.mark.parametrize("row", TABLE_ROWS, ids=lambda r: f"{r[0]}kmh-{r[1]}Hz-{r[3]}mm")

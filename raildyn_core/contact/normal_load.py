@@ -10,6 +10,11 @@ The roll balance contains the wheelset roll acceleration, phi_w'' = lambda (y_w'
 and y_w'' depends on the contact forces: that algebraic loop is closed in the same iteration, the
 lateral equation (7) being re-solved for y_w'' with each new pair of loads. The loop gain is about
 gamma_w J_xw lambda / (r_w (e_w - r_w gamma_w) m_w) = 0.3 %, so it converges with the loads.
+
+The flange force acts on the wheelset as -Y_sigma (7) at rail level, r_w below the axle, where the creep
+forces' lateral components give the roll moment +r_w (Y_1 + Y_2) in (12): the same lever gives it
+-r_w Y_sigma, not the printed +r_w Y_sigma, so c_j of (34) carries +r_w Y_sigma
+(docs/readings.md#flange-roll-moment-sign; tests/test_contact.py).
 """
 
 from __future__ import annotations
@@ -73,7 +78,7 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     gr1, gr2, gw1, gw2 = contact_angles(d, P[GAMMA_W], P[EPS_R], P[EPS_W], e)
     nx1, nx2, ny, ns1, ns2 = creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r, e, P[GAMMA_E], P[LAM])
     y_sig = flange_force(d, P[SIGMA], P[K_YR])
-    c_fixed = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * dphib + P[K_ZB] * phib) - r * y_sig
+    c_fixed = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * dphib + P[K_ZB] * phib) + r * y_sig
     c1, s1_, c2, s2_ = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
     # warm start from the loads left in ``out`` by the previous call (the last stage or step)
     N1 = out[5] if 0.0 < out[5] < 4.0 * Q else Q
