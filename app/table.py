@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from typing import Any
+
+import numpy as np
 
 from raildyn_core.timeseries import POINTS
 
@@ -100,9 +103,24 @@ def to_csv(rows: list[dict[str, Any]]) -> str:
     return csv_header() + csv_rows(rows)
 
 
-def csv_header() -> str:
-    """The header line of the CSV table (what a streamed table sends first)."""
-    return ",".join(COLUMN_NAMES) + "\n"
+def csv_header(names: Sequence[str] = COLUMN_NAMES) -> str:
+    """The header line of a CSV table (what a streamed table sends first)."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(names)
+    return buf.getvalue()
+
+
+def columns_csv(columns: dict[str, np.ndarray]) -> str:
+    """Numeric columns of equal length (a time series) as CSV with a header row, 9 significant digits.
+
+    The one other CSV of the service besides the results table; numpy writes the body, since a
+    300 s run has over a million rows."""
+    body = csv_header(list(columns))
+    if len(next(iter(columns.values()), [])):
+        buf = io.StringIO()
+        np.savetxt(buf, np.column_stack(list(columns.values())), fmt="%.9g", delimiter=",")
+        body += buf.getvalue()
+    return body
 
 
 def csv_rows(rows: list[dict[str, Any]]) -> str:

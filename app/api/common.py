@@ -2,11 +2,30 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import Response
 
 from app.models import TaskAccepted
-from app.storage import NewTask, Status
+from app.problems import ProblemError
+from app.storage import NewTask, Record, Status, Storage
 from app.tasks import TaskQueue
+
+
+def finished_result(store: Storage, tasks: TaskQueue, kind: str, task_id: str, noun: str
+                    ) -> tuple[Record, dict[str, Any]]:
+    """The record and result document of a finished task; 404 when there is none, 409 while it is not
+    finished or when it failed (``noun`` names the task in the message: "scenario", "domain analysis")."""
+    rec = tasks.load(kind, task_id)
+    if rec is None:
+        raise ProblemError(404, f"no {noun} with id {task_id!r}")
+    if rec.status == Status.FAILED:
+        raise ProblemError(409, f"{noun} {task_id} failed: {rec.error}")
+    result = store.result(kind, task_id) if rec.status == Status.FINISHED else None
+    if result is None:
+        raise ProblemError(409, f"{noun} {task_id} is {rec.status.value}, not finished yet "
+                                f"(progress {rec.progress:.0%})")
+    return rec, result
 
 
 def accept(tasks: TaskQueue, task: NewTask, response: Response, location: str) -> TaskAccepted:

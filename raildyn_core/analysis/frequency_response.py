@@ -77,6 +77,7 @@ def creepage_components(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np
     ny = np.empty_like(nx)
     for j in range(4):
         w = 9 + 2 * j
+        # (19)-(20) are linear in the states, so the model's own creepage code maps phasors to phasors
         nx[2 * j], nx[2 * j + 1], ny[2 * j] = linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1],
                                                                x[2 * N_Q + j], u[4 + j], P)
         ny[2 * j + 1] = ny[2 * j]
@@ -84,16 +85,9 @@ def creepage_components(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np
 
 
 def creepage_phasors(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(nu_x (8,), nu_y (8,)) phasors per contact in ``CONTACT_LABELS`` order (wheel 1, 2 of wheelset 1, ...)."""
-    nx = np.empty(8, dtype=complex)
-    ny = np.empty(8, dtype=complex)
-    for j in range(4):
-        w = 9 + 2 * j
-        # (19)-(20) are linear in the states, so the model's own creepage code maps phasors to phasors
-        nx[2 * j], nx[2 * j + 1], ny[2 * j] = linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1],
-                                                               x[2 * N_Q + j], u[4 + j], P)
-        ny[2 * j + 1] = ny[2 * j]
-    return nx, ny
+    """(nu_x (8,), nu_y (8,)) phasors per contact in ``CONTACT_LABELS`` order (wheel 1, 2 of wheelset 1, ...):
+    :func:`creepage_components` of one state phasor (38,) and input phasor (8,)."""
+    return creepage_components(P, x, u)
 
 
 def ellipse_max(X: np.ndarray, Y: np.ndarray) -> np.ndarray:

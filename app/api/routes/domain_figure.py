@@ -6,9 +6,9 @@ from typing import Literal
 
 from fastapi import APIRouter, Response
 
+from app.api.common import finished_result
 from app.api.deps import StoreDep, TasksDep
-from app.problems import ProblemError, responses
-from app.storage import Status
+from app.problems import responses
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 
@@ -26,15 +26,7 @@ def domain_figure(analysis_id: str, fmt: Literal["png", "svg"], store: StoreDep,
     limits per speed band drawn in."""
     from raildyn_core.figures_analysis import render_domain_map
 
-    rec = tasks.load(KIND, analysis_id)
-    if rec is None:
-        raise ProblemError(404, f"no domain analysis with id {analysis_id!r}")
-    if rec.status == Status.FAILED:
-        raise ProblemError(409, f"domain analysis {analysis_id} failed: {rec.error}")
-    result = store.result(KIND, analysis_id) if rec.status == Status.FINISHED else None
-    if result is None:
-        raise ProblemError(409, f"domain analysis {analysis_id} is {rec.status.value}, not finished yet "
-                                f"(progress {rec.progress:.0%})")
+    _, result = finished_result(store, tasks, KIND, analysis_id, "domain analysis")
     track = result.get("request", {}).get("track", {}).get("type", "")
     model = result.get("request", {}).get("model", "nonlinear")
     return Response(render_domain_map(result, fmt, title=f"{track} track, judged on the {model} model"),

@@ -1,20 +1,18 @@
 from __future__ import annotations
 
-import io
 from typing import Annotated, Literal
 
-import numpy as np
 from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app import examples
-from app.api.common import accept
+from app.api.common import accept, finished_result
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
 from app.problems import ProblemError, responses
-from app.storage import Record, Status, Storage
-from app.table import POINTS
+from app.storage import Record, Storage
+from app.table import POINTS, columns_csv
 from app.tasks import TaskQueue, scenario_task
 from raildyn_core.scenario import Result, Scenario
 
@@ -35,13 +33,7 @@ def load(tasks: TaskQueue, scenario_id: str) -> Record:
 
 def load_finished(store: Storage, tasks: TaskQueue, scenario_id: str) -> tuple[Record, Result]:
     """The record and result of a finished scenario; 409 while it is not finished."""
-    rec = load(tasks, scenario_id)
-    if rec.status == Status.FAILED:
-        raise ProblemError(409, f"scenario {scenario_id} failed: {rec.error}")
-    result = store.result(KIND, scenario_id) if rec.status == Status.FINISHED else None
-    if result is None:
-        raise ProblemError(409, f"scenario {scenario_id} is {rec.status.value}, not finished yet "
-                                f"(progress {rec.progress:.0%})")
+    rec, result = finished_result(store, tasks, KIND, scenario_id, "scenario")
     return rec, Result.model_validate(result)
 
 
@@ -169,12 +161,7 @@ def timeseries(
     rec, _ = load_finished(store, tasks, scenario_id)
     cols = {k: v[::stride] for k, v in _series(store, scenario_id, rec, [model])[model].columns().items()}
     if format == "csv":
-        body = ",".join(cols) + "\n"
-        if len(cols["t_s"]):
-            buf = io.StringIO()
-            np.savetxt(buf, np.column_stack(list(cols.values())), fmt="%.9g", delimiter=",")
-            body += buf.getvalue()
-        return Response(body, media_type="text/csv", headers={
+        return Response(columns_csv(cols), media_type="text/csv", headers={
             "Content-Disposition": f'attachment; filename="{scenario_id}-{model}.csv"'})
     return JSONResponse({"id": scenario_id, "model": model, "samples": len(cols["t_s"]),
                          "columns": {k: v.tolist() for k, v in cols.items()}})
