@@ -63,6 +63,7 @@ def test_report_writes_a_page_with_its_figures(tmp_path):
         assert (out / "figures" / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow  # every table run and figure of the paper: about 11 s
 def test_reproduce_report_writes_the_papers_study(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["reproduce", "--report", str(out)]) == 0
@@ -74,6 +75,7 @@ def test_reproduce_report_writes_the_papers_study(tmp_path, capsys):
     assert {"creepage_sweep_100kmh.png", "creepage_sweep_200kmh.png", "root_locus.png"} <= names
 
 
+@pytest.mark.slow  # the core interpreted, without numba: about 1.5 s
 def test_core_runs_with_numba_disabled():
     """The benchmark's plain-Python baseline runs the same code with NUMBA_DISABLE_JIT=1."""
     import os
@@ -94,6 +96,7 @@ def _strict_json(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
+@pytest.mark.slow  # a second CLI process: about 1.5 s
 def test_run_prints_valid_json_and_echoes_the_scenario():
     # zero amplitude: every acceleration is 0 and the percent differences are undefined, not NaN
     sc = {"speed_kmh": 150, "track": {"type": "harmonic", "amplitude_mm": 0, "frequency_hz": 0.78},

@@ -164,6 +164,7 @@ def test_console_check_catches_a_script_error(tmp_path):
     assert _console_problems(proc.stderr)
 
 
+@pytest.mark.slow  # headless Chromium
 @needs_chromium
 def test_report_loads_in_headless_chromium_without_console_errors(tmp_path):
     rows = _rows()
@@ -222,6 +223,7 @@ def test_small_creepage_keeps_its_digits():
     assert "0.00000" not in text
 
 
+@pytest.mark.slow  # headless Chromium at two widths
 @needs_browser
 @pytest.mark.parametrize("width", [1280, 1920])
 def test_long_scenario_id_stays_inside_its_cell(width):

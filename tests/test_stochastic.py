@@ -186,6 +186,7 @@ def test_ensemble_spec_expands_seeds_and_refuses_bad_requests():
             "type": "isolated", "amplitude_mm": 1}}, "n_seeds": 3})
 
 
+@pytest.mark.slow  # about 2 s
 def test_cli_stochastic_and_ensemble_report(tmp_path, capsys):
     import json
 

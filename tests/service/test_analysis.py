@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from redis import Redis
 
 from .utils import poll_status
@@ -49,6 +50,7 @@ def test_critical_speed_is_cached_per_vehicle(client, redis: Redis):
     assert len(redis.keys("raildyn:cache:critical-speed:*")) == 2
 
 
+@pytest.mark.slow  # about 2 s
 def test_domain_runs_as_a_job(client, workers):
     request = {"speeds_kmh": [200], "track": {"type": "harmonic", "frequencies_hz": [0.78]}}
     r = client.post("/analysis/domain", json=request)

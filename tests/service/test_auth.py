@@ -16,6 +16,9 @@ from app.main import create_app
 from .test_errors import problem
 from .utils import poll_status, short_scenario
 
+# the fast loop (-m "not slow") leaves these out: per-key caps over real runs: about 12 s
+pytestmark = pytest.mark.slow
+
 KEYS = ("key-one-0123456789", "key-two-9876543210")
 ID = "0123456789abcdef0123456789abcdef"
 PUBLIC = {"/health", "/docs", "/redoc", "/openapi.json"}

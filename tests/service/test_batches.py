@@ -6,9 +6,14 @@ import csv
 import io
 import itertools
 
+import pytest
+
 from app.table import COLUMN_NAMES
 
 from .utils import poll_status, short_scenario
+
+# the fast loop (-m "not slow") leaves these out: batches of up to 50 real runs: about 50 s
+pytestmark = pytest.mark.slow
 
 # all below the linear critical speed (254 km/h), above which a linear run is refused
 SPEEDS = [60, 80, 100, 120, 140, 160, 180, 200, 220, 240]

@@ -73,6 +73,7 @@ while True:  # each blob: one byte value repeated, so a torn file shows as mixed
 """
 
 
+@pytest.mark.slow  # a writer process killed mid-write, repeatedly: about 5 s
 def test_a_reader_never_sees_a_partial_blob_when_the_writer_is_killed(tmp_path):
     root = tmp_path / "blobs"
     store = LocalBlobStore(root)

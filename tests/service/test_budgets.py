@@ -14,6 +14,9 @@ from app.main import create_app
 from .test_errors import problem
 from .utils import Workers, poll_status, short_scenario, wait_until
 
+# the fast loop (-m "not slow") leaves these out: job time-outs that must expire: about 15 s
+pytestmark = pytest.mark.slow
+
 
 def long_run(duration_s: float, speed_kmh: float = 100.0) -> dict:
     return {"speed_kmh": speed_kmh, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},

@@ -5,10 +5,15 @@ from __future__ import annotations
 import csv
 import json
 
+import pytest
+
 from app import client as submit
 from app.table import COLUMN_NAMES
 
 from .utils import short_scenario
+
+# the fast loop (-m "not slow") leaves these out: the client against a live server and workers: about 20 s
+pytestmark = pytest.mark.slow
 
 
 def test_sweep_file_waits_and_writes_csv(live_server, workers, tmp_path, capsys):

@@ -11,6 +11,9 @@ from browser import browser, needs_browser
 
 from app.docs import ASSETS, ASSETS_URL
 
+# the fast loop (-m "not slow") leaves these out: headless Chromium: about 20 s
+pytestmark = pytest.mark.slow
+
 
 def test_pages_load_their_assets_from_the_service(live_server):
     for page in ("/docs", "/redoc"):

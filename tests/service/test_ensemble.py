@@ -7,8 +7,12 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from .utils import poll_status
+
+# the fast loop (-m "not slow") leaves these out: ensembles of real runs: about 15 s
+pytestmark = pytest.mark.slow
 
 # short runs: 15 s at 100 km/h, both models, a few hundred milliseconds each
 BASE = {"speed_kmh": 100, "track": {"type": "random", "quality": "QN1", "scaling": "spectrum"},

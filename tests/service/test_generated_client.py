@@ -21,8 +21,10 @@ GENERATOR = Path(sys.executable).parent / "openapi-python-client"
 #: the generator's own configuration for this API (shipped beside the spec for users)
 CONFIG = ROOT / "openapi" / "client-config.yaml"
 
-pytestmark = pytest.mark.skipif(not GENERATOR.exists(), reason="openapi-python-client not installed "
-                                                                "(pip install -e '.[dev]')")
+# slow: the generator runs and the generated client drives a live service (about 11 s)
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not GENERATOR.exists(), reason="openapi-python-client not installed "
+                                                                "(pip install -e '.[dev]')")]
 
 
 def _generate(spec: Path, out: Path) -> tuple[Path, str]:

@@ -18,6 +18,9 @@ from app.main import create_app
 from .conftest import TEST_REDIS_URL
 from .utils import FAST, ROOT
 
+# the fast loop (-m "not slow") leaves these out: schemathesis over every operation: about 80 s
+pytestmark = pytest.mark.slow
+
 
 def test_openapi_json_is_up_to_date():
     spec = importlib.util.spec_from_file_location("export_openapi", ROOT / "scripts" / "export_openapi.py")

@@ -31,6 +31,9 @@ from .utils import (
     wait_until,
 )
 
+# the fast loop (-m "not slow") leaves these out: kills and restarts workers and Redis: about 90 s together
+pytestmark = pytest.mark.slow
+
 
 def _started(client, sid: str) -> bool:
     s = client.get(f"/scenarios/{sid}").json()

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from .utils import poll_status, short_scenario
 
 
+@pytest.mark.slow  # about 2 s
 def test_auto_scenario_and_safety_in_compare_timeseries_and_batch_table(client, workers):
     workers.start(1)
     auto = client.post("/scenarios", json=short_scenario(models=["auto"]))

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 
+import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
@@ -18,6 +19,9 @@ from app.main import create_app
 from app.storage import Storage, job_id_for
 
 from .utils import ROOT, poll_status, service_env, short_scenario, wait_until
+
+# the fast loop (-m "not slow") leaves these out: restarts and retention over real runs: about 15 s
+pytestmark = pytest.mark.slow
 
 #: Redis bytes a finished default scenario may keep (issue 8); measured, not estimated.
 MAX_REDIS_BYTES_PER_SCENARIO = 100_000

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
+import pytest
 from redis import Redis
 from rq.job import Job
 
@@ -66,6 +67,7 @@ def test_submit_poll_result_compare_timeseries(client, workers, redis: Redis):
     assert client.get(f"/scenarios/{accepted['id']}/figures/creepage.svg").text.lstrip().startswith("<")
 
 
+@pytest.mark.slow  # about 2 s
 def test_delete_removes_scenario_and_data(client, workers, redis: Redis):
     workers.start(1)
     sid = client.post("/scenarios", json=short_scenario()).json()["id"]
@@ -87,6 +89,7 @@ def test_delete_queued_scenario_drops_its_job(client, redis: Redis, settings: Se
     assert make_queue(redis, settings.queue).count == 0
 
 
+@pytest.mark.slow  # about 2 s
 def test_same_scenario_twice_runs_once(client, workers, redis: Redis, settings: Settings):
     first = client.post("/scenarios", json=short_scenario()).json()
     # the same scenario, with defaults spelt out and keys in another order: the same normalised JSON
@@ -120,6 +123,7 @@ def test_models_run_alone_and_compare_needs_both(client, workers):
     assert r.status_code == 409 and "nonlinear" in r.json()["detail"]
 
 
+@pytest.mark.slow  # every figure rendered by a worker: about 6 s
 def test_every_figure_endpoint_returns_a_valid_image_of_the_expected_size(client, workers):
     import struct
     import xml.etree.ElementTree as ET

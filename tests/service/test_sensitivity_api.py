@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from redis import Redis
 
 from .utils import poll_status
@@ -32,6 +33,7 @@ def test_sensitivity_refuses_bad_input_naming_the_field(client):
     assert client.post("/analysis/sensitivity", json={"colour": "red"}).status_code == 422
 
 
+@pytest.mark.slow  # about 2 s
 def test_tornado_figure(client):
     r = client.get("/analysis/sensitivity/tornado.png")
     assert r.status_code == 200 and r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
@@ -40,6 +42,7 @@ def test_tornado_figure(client):
     assert client.get("/analysis/sensitivity/tornado.gif").status_code == 422
 
 
+@pytest.mark.slow  # a domain analysis run by a worker: about 2 s
 def test_domain_figure_of_a_finished_analysis(client, workers):
     request = {"speeds_kmh": [100, 200], "track": {"type": "harmonic", "wavelengths_m": [40.0]}, "model": "linear"}
     accepted = client.post("/analysis/domain", json=request).json()

@@ -7,10 +7,14 @@ import subprocess
 import sys
 
 import httpx
+import pytest
 
 from app import client as submit
 
 from .utils import short_scenario
+
+# the fast loop (-m "not slow") leaves these out: raildyn submit against a live server and workers: about 11 s
+pytestmark = pytest.mark.slow
 
 
 def _sweep_file(tmp_path):
