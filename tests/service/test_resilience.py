@@ -221,7 +221,9 @@ def test_health_counts_live_workers_only(client, settings: Settings):
         first, _ = workers.start(2)
         wait_until(lambda: client.get("/health").json()["workers"] == 2, 20, what="2 live workers")
         workers.kill(first)  # SIGKILL: it cannot deregister
-        wait_until(lambda: client.get("/health").json()["workers"] == 1, 20, what="the dead worker to drop out")
+        # its key expires worker_ttl_s after its last beat; the bound leaves room for a loaded machine
+        wait_until(lambda: client.get("/health").json()["workers"] == 1, s.worker_ttl_s + 30,
+                   what="the dead worker to drop out")
     finally:
         workers.stop_all()
 
