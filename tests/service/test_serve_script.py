@@ -19,6 +19,13 @@ from app.examples import SCENARIOS
 from .utils import ROOT, free_port, wait_until
 
 
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):  # gone meanwhile
+        return False
+
+
 @pytest.mark.slow
 def test_serve_starts_redis_at_the_urls_port_and_runs_an_example(tmp_path):
     redis_port, api_port = free_port(), free_port()
@@ -61,4 +68,8 @@ def test_serve_starts_redis_at_the_urls_port_and_runs_an_example(tmp_path):
     # nothing of the script's own is left (the Redis it started is daemonized in a session of its own)
     time.sleep(0.5)
     left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True).stdout.split()
-    assert not left, left
+    # a killed worker handed to init may wait there as a zombie for a moment: dead, holding nothing
+    left = [p for p in left if _alive(int(p))]
+    what = subprocess.run(["ps", "-o", "pid,ppid,stat,cmd", "-p", ",".join(left)], capture_output=True,
+                          text=True).stdout if left else ""
+    assert not left, what + log.read_text()[-2000:]
