@@ -34,8 +34,6 @@ from .spectra import psd
 from .timeseries import TimeSeries
 from .vehicle import DEFAULT_VEHICLE, contact_constants, derived_dict
 
-LINEAR_MAX_STEP_S = 5.0e-3  # exact discretisation; the step only limits the first-order hold of the
-# track input: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms
 CHUNK_SAMPLES = 2000  # output samples integrated per call of the compiled loop (bounds memory)
 #: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
 #: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
@@ -244,12 +242,6 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
     return Simulation(result=result, timeseries=series)
 
 
-def linear_step(dt_out: float) -> tuple[float, int]:
-    """(h, substeps per output sample) of the linear model's exact discretisation."""
-    n_sub = max(1, math.ceil(dt_out / LINEAR_MAX_STEP_S - 1e-9))
-    return dt_out / n_sub, n_sub
-
-
 @dataclass(frozen=True)
 class WorkEstimate:
     """What a scenario costs before it runs: output samples and integration steps per model."""
@@ -281,7 +273,7 @@ def estimate_work(scenario: Scenario) -> WorkEstimate:
             A, P = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())))
             n_sub = choose_step(A, P, dt_out, scenario.step_s)[1]
         else:
-            n_sub = linear_step(dt_out)[1]
+            n_sub = linear_response.linear_step(dt_out)[1]
         steps[name] = n_out * n_sub
     return WorkEstimate(samples=n_out, steps=steps)
 

@@ -29,16 +29,16 @@ the row then says about tracks of that quality (one seed is one sample of them).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from ..errors import SimulationError
 from ..integrate import choose_step, failure_message, foh_discretisation, linear_run, rk4_run
+from ..linear_response import linear_step
 from ..models.params import A_C, H_B2, H_C, N_STATE, mass_diagonal
 from ..scenario import Scenario
-from ..simulate import LINEAR_MAX_STEP_S, evaluation_start, excitation, initial_state, prepare
+from ..simulate import evaluation_start, excitation, initial_state, prepare
 from ..track.random import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
 
 #: UIC 518 judges alignment in the D1 band, 3-25 m (the comment on UIC518_ALIGNMENT_LIMITS_MM)
@@ -62,15 +62,15 @@ CHUNK_STEPS = 50_000
 def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     """(t, X (38, n)) of one model's run of the scenario, from the start state and with the step rules of
     ``simulate`` (the non-linear RK4 step of ``integrate.choose_step``; the linear model's exact
-    discretisation with steps of at most ``simulate.LINEAR_MAX_STEP_S``), keeping the states that the
+    discretisation with steps of at most ``linear_response.LINEAR_MAX_STEP_S``), keeping the states that the
     runs of ``simulate`` reduce to their outputs."""
     setup = prepare(scenario)
     x = initial_state(setup)
     n, dt = setup.n_out, setup.dt_out
     X = np.empty((N_STATE, n))
     if model == "linear":
-        n_sub = max(1, math.ceil(dt / LINEAR_MAX_STEP_S - 1e-9))
-        Phi, G0, G1 = foh_discretisation(setup.A, setup.B, dt / n_sub)
+        h, n_sub = linear_step(dt)
+        Phi, G0, G1 = foh_discretisation(setup.A, setup.B, h)
     else:
         h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s)
         minv = 1.0 / mass_diagonal(setup.P)
