@@ -139,6 +139,47 @@ def test_write_report_writes_index_and_linked_figure_files(tmp_path):
     assert set(files.values()) == {*study.values(), *rows[0]["figures"].values()}
 
 
+HOSTILE = '<script>alert(1)</script>" onmouseover="alert(2)'
+
+
+def test_text_from_the_rows_is_escaped_by_the_templates():
+    # every user text that reaches the page: title, label, extra column, reference label, an unknown
+    # model's name, a study figure's name (an attribute too) and a failed scenario's error
+    rows = _rows(with_figures=False)
+    rows[0]["label"] = HOSTILE
+    rows[0]["extra"] = {HOSTILE: HOSTILE}
+    rows[0]["reference"]["label"] = HOSTILE
+    rows[0]["result"]["models"][HOSTILE] = rows[0]["result"]["models"]["linear"]
+    rows[1]["error"] = HOSTILE
+    page = batch_report_html(rows, HOSTILE, figures={HOSTILE: b"<svg/>"})
+    doc = _parse(page)
+    assert "script" not in [t for t, _ in doc.tags]
+    assert not any(k.startswith("on") for _, attrs in doc.tags for k in attrs)
+    assert "<script>" not in page and "&lt;script&gt;" in page
+    text = " ".join(doc.text)
+    assert text.count("<script>alert(1)</script>") >= 7  # shown as text in each of those places
+    alts = [a["alt"] for t, a in doc.tags if t == "img"]
+    assert alts == [f"{HOSTILE}: {HOSTILE}"]
+
+
+def test_templates_ship_with_the_package():
+    import fnmatch
+    import tomllib
+    from importlib.resources import files
+
+    from raildyn_core.report import TEMPLATE, environment
+
+    names = environment().list_templates()
+    assert TEMPLATE in names and "report.css" in names
+    folder = files("raildyn_core") / "templates"
+    assert all((folder / n).is_file() for n in names)
+    # and the wheel carries them: every template is matched by the package data of pyproject.toml
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    patterns = project["tool"]["setuptools"]["package-data"]["raildyn_core"]
+    missing = [n for n in names if not any(fnmatch.fnmatch(f"templates/{n}", p) for p in patterns)]
+    assert not missing
+
+
 def _console_problems(stderr: str) -> list[str]:
     # Our page has no script, so any console message at all is a problem.
     return [line for line in stderr.splitlines() if ":CONSOLE" in line or "Uncaught" in line]
