@@ -1,4 +1,4 @@
-"""Linear critical speed (bracketing root search on the least-damped eigenvalue) and root locus.
+"""Linear critical speed (bracketing root search on the least-damped eigenvalue), non-linear one (ramp).
 
 The linear critical speed is the lowest speed at which an oscillatory eigenvalue of the linear model
 crosses into the right half-plane. ``g(V) = max Re(lambda)`` over the oscillatory eigenvalues
@@ -18,18 +18,16 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq, linear_sum_assignment
+from scipy.optimize import brentq
 
 from ..models.linear import state_space
-from ..models.params import pack
+from ..models.params import N_STATE, pack, wheelset_index
 from ..vehicle import Vehicle
 from .modes import REAL_TOL, describe, resolve_vehicle
 
-#: internal continuation step of the root locus, km/h (eigenvalues are matched step to step)
-LOCUS_STEP_KMH = 5.0
 
-
-def _eig(v: Vehicle, speed_kmh: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def eigensystem(v: Vehicle, speed_kmh: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(P, eigenvalues, eigenvectors) of the linear model at a speed, km/h."""
     P = pack(v, speed_kmh / 3.6)
     A, _ = state_space(P)
     lam, vec = np.linalg.eig(A)
@@ -47,7 +45,7 @@ def least_damped(vehicle: Vehicle | dict | None, speed_kmh: float) -> dict[str, 
     "label", "max_real_part_real_modes"}``.
     """
     v = resolve_vehicle(vehicle)
-    P, lam, vec = _eig(v, float(speed_kmh))
+    P, lam, vec = eigensystem(v, float(speed_kmh))
     osc = np.flatnonzero(_oscillatory(lam))
     k = osc[np.argmax(lam[osc].real)]
     e = lam[k]
@@ -65,7 +63,7 @@ def least_damped(vehicle: Vehicle | dict | None, speed_kmh: float) -> dict[str, 
 
 def _max_real(v: Vehicle, speed_kmh: float) -> tuple[float, float]:
     """(max Re over oscillatory eigenvalues, max Re over real eigenvalues) at a speed."""
-    _, lam, _ = _eig(v, speed_kmh)
+    _, lam, _ = eigensystem(v, speed_kmh)
     osc = _oscillatory(lam)
     r_osc = float(lam[osc].real.max()) if osc.any() else -math.inf
     r_real = float(lam[~osc].real.max()) if (~osc).any() else -math.inf
@@ -150,125 +148,30 @@ def critical_speed(vehicle: Vehicle | dict | None = None, v_min_kmh: float = 20.
     return out
 
 
-def _track(v: Vehicle, speeds: np.ndarray) -> tuple[list, np.ndarray, np.ndarray]:
-    """Eigenvalues at each requested speed, folded into the upper half-plane (Re + i |Im|), columns
-    reordered so that column k follows one branch from the first speed on."""
-    path = [float(speeds[0])]
-    for a, b in zip(speeds[:-1], speeds[1:], strict=True):
-        n_sub = max(1, int(math.ceil(abs(b - a) / LOCUS_STEP_KMH - 1e-9)))
-        path += [float(x) for x in np.linspace(a, b, n_sub + 1)[1:]]
-    want = {round(float(s), 9) for s in speeds}
-    Ps, lams, vecs = [], [], []
-    prev = None
-    for s in path:
-        P, lam, vec = _eig(v, s)
-        lam = lam.real + 1j * np.abs(lam.imag)
-        if prev is not None:
-            _, cols = linear_sum_assignment(np.abs(prev[:, None] - lam[None, :]))
-            lam, vec = lam[cols], vec[:, cols]
-        prev = lam
-        if round(s, 9) in want:
-            Ps.append(P)
-            lams.append(lam)
-            vecs.append(vec)
-    return Ps, np.array(lams), np.array(vecs)
-
-
-def root_locus(vehicle: Vehicle | dict | None = None, speeds_kmh: list[float] | None = None, *,
-               include_real: bool = False) -> dict[str, Any]:
-    """Frequency and damping ratio of the linear model's modes versus speed.
-
-    Modes are followed from speed to speed by nearest-eigenvalue continuation: an optimal one-to-one
-    assignment (``scipy.optimize.linear_sum_assignment`` on |lambda_i - lambda_j|) of the eigenvalues
-    folded into the upper half-plane, with internal steps of at most 5 km/h between the requested
-    speeds. The two members of a complex pair then form two coinciding branches: at each speed a
-    branch that coincides with one listed before it is reported as None there (so a pair of real
-    branches that merge into a complex pair continues as one curve).
-
-    Parameters
-    ----------
-    vehicle : Vehicle, dict of overrides, or None (the paper's vehicle)
-    speeds_kmh : list of float
-        Strictly increasing speeds, km/h (default 20, 40, ..., 600).
-    include_real : bool
-        Also list branches that are real at every requested speed (creep-damped wheelset motions).
-
-    Returns
-    -------
-    dict
-        ``{"speeds_kmh": [...], "modes": [{"label", "labels": [...], "frequency_hz": [...],
-        "damping_ratio": [...], "eigenvalue_re": [...]}]}``, one value per speed (None where the
-        branch is the twin of another one). The ``label`` of a branch is its label where it is least
-        damped. Sorted by the first frequency given.
-    """
-    v = resolve_vehicle(vehicle)
-    speeds = np.asarray(speeds_kmh if speeds_kmh is not None else np.arange(20.0, 601.0, 20.0), dtype=float)
-    if speeds.ndim != 1 or speeds.size == 0 or np.any(speeds <= 0) or np.any(np.diff(speeds) <= 0):
-        raise ValueError("speeds_kmh must be a non-empty, strictly increasing list of positive speeds")
-    Ps, lams, vecs = _track(v, speeds)
-    n_speed, n_mode = lams.shape
-    osc = lams.imag > REAL_TOL * np.abs(lams)
-    # twins: a branch equal (to rounding) to an earlier branch at a speed is not reported there
-    shown = np.ones_like(osc)
-    for i in range(n_speed):
-        for k in range(n_mode):
-            if not osc[i, k]:
-                continue
-            for m in range(k):
-                if shown[i, m] and abs(lams[i, m] - lams[i, k]) <= 1e-7 * max(abs(lams[i, k]), 1.0):
-                    shown[i, k] = False
-                    break
-    branches = []
-    for k in range(n_mode):
-        if not shown[:, k].any() or (not include_real and not (osc[:, k] & shown[:, k]).any()):
-            continue
-        e = lams[:, k]
-        mag = np.abs(e)
-        zeta = -e.real / np.where(mag > 0, mag, 1.0)
-        freq = np.where(osc[:, k], e.imag / (2 * np.pi), 0.0)
-        idx = np.flatnonzero(shown[:, k])
-        labels = [describe(Ps[i], e[i], vecs[i][:, k])["label"] if shown[i, k] else None for i in range(n_speed)]
-        cand = [i for i in idx if osc[i, k]] or list(idx)
-        i_min = min(cand, key=lambda i: zeta[i])
-        branches.append({
-            "label": labels[i_min],
-            "labels": labels,
-            "frequency_hz": [float(freq[i]) if shown[i, k] else None for i in range(n_speed)],
-            "damping_ratio": [float(zeta[i]) if shown[i, k] else None for i in range(n_speed)],
-            "eigenvalue_re": [float(e[i].real) if shown[i, k] else None for i in range(n_speed)],
-        })
-
-    def first(b):
-        i = next(i for i, f in enumerate(b["frequency_hz"]) if f is not None)
-        return (i, b["frequency_hz"][i])
-    branches.sort(key=first)
-    return {"speeds_kmh": [float(s) for s in speeds], "modes": branches}
-
-
 # ---------------------------------------------------------------- non-linear critical speed
 
 
 def _hunting_run(P: np.ndarray, x: np.ndarray, duration_s: float, dt_out: float) -> tuple[np.ndarray, int]:
     """Integrate the non-linear model on ideal track from state x (updated in place); |y_w| samples (4, n) m."""
-    from ..integrate import choose_step, rk4_run
-    from ..models.params import mass_diagonal
+    from ..integrate import choose_step
+    from ..rk4_driver import rk4_chunks
 
     A, _ = state_space(P)
     h, n_sub = choose_step(A, P, dt_out, None)
-    minv = 1.0 / mass_diagonal(P)
     n = int(round(duration_s / dt_out))
     yrel = np.empty((4, n))
-    chunk = 400
-    for s0 in range(0, n, chunk):
-        m = min(chunk, n - s0)
-        Z = np.zeros((4, 2 * m * n_sub + 1))
-        a_, c_, y_, f_ = np.empty((3, m)), np.empty((8, m)), np.empty((4, m)), np.empty((4, m))
-        st, _ = rk4_run(x, h, n_sub, m, Z, Z, Z, P, minv, a_, c_, y_, f_, np.empty((x.shape[0], m)),
-                        np.empty((8, m)))
-        if st != 0:
-            return yrel[:, :s0], int(st)
-        yrel[:, s0:s0 + m] = y_
+    for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400):
+        if c.status != 0:
+            return yrel[:, :c.start], c.status
+        yrel[:, c.samples] = c.yrel
     return yrel, 0
+
+
+def _wheelsets_displaced(d_mm: float) -> np.ndarray:
+    """The state at rest but for every wheelset displaced laterally by d_mm."""
+    x = np.zeros(N_STATE)
+    x[[wheelset_index(j) for j in range(4)]] = d_mm * 1e-3
+    return x
 
 
 def _cycle_frequency(y: np.ndarray, dt: float) -> float | None:
@@ -318,7 +221,6 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
         "state": "hunting"|"dead"|"decaying", "dwell_s", "frequency_hz"}], "note"}``.
     """
     from ..integrate import failure_message
-    from ..models.params import N_STATE
 
     v = resolve_vehicle(vehicle)
     lin = critical_speed(v, v_min_kmh=20.0, v_max_kmh=600.0)
@@ -327,8 +229,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
         v_start_kmh = min(base + 40.0, 400.0)
     dt = 0.005
     n1 = int(round(1.0 / dt))
-    x = np.zeros(N_STATE)
-    x[9:17:2] = disturbance_mm * 1e-3
+    x = _wheelsets_displaced(disturbance_mm)
     sweep: list[dict[str, Any]] = []
     out: dict[str, Any] = {"nonlinear_critical_speed_kmh": None, "bracket_kmh": None,
                            "linear_critical_speed_kmh": lin["critical_speed_kmh"], "frequency_hz": None,
@@ -386,10 +287,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
 
 
 def _grows(v: Vehicle, speed_kmh: float, d_mm: float, window_s: float, dt: float) -> bool | None:
-    from ..models.params import N_STATE
-
-    x = np.zeros(N_STATE)
-    x[9:17:2] = d_mm * 1e-3
+    x = _wheelsets_displaced(d_mm)
     y, st = _hunting_run(pack(v, speed_kmh / 3.6), x, window_s, dt)
     if st != 0:
         return None
@@ -421,4 +319,4 @@ def _small_disturbance_onset(v: Vehicle, lo: float, hi: float, d_mm: float, wind
                           f"(judged over {window_s} s)"}
 
 
-__all__ = ["critical_speed", "root_locus", "least_damped", "nonlinear_critical_speed"]
+__all__ = ["critical_speed", "eigensystem", "least_damped", "nonlinear_critical_speed"]

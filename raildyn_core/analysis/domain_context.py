@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
-from ..integrate import choose_step, failure_message, foh_discretisation, linear_run, rk4_run
+from ..integrate import choose_step, foh_discretisation, linear_run
 from ..linear_response import linear_step
-from ..models.params import A_C, H_B2, H_C, N_STATE, mass_diagonal
+from ..models.params import A_C, H_B2, H_C, N_STATE
+from ..rk4_driver import default_chunk, rk4_chunks
 from ..scenario import Scenario
 from ..simulate import evaluation_start, excitation, initial_state, prepare
 from ..track.random import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
@@ -55,10 +56,6 @@ def secondary_stroke_m(P: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
-#: integration steps per call of the compiled loops here (bounds the memory of the inputs at half steps)
-CHUNK_STEPS = 50_000
-
-
 def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     """(t, X (38, n)) of one model's run of the scenario, from the start state and with the step rules of
     ``simulate`` (the non-linear RK4 step of ``integrate.choose_step``; the linear model's exact
@@ -68,31 +65,24 @@ def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     x = initial_state(setup)
     n, dt = setup.n_out, setup.dt_out
     X = np.empty((N_STATE, n))
-    if model == "linear":
-        h, n_sub = linear_step(dt)
-        Phi, G0, G1 = foh_discretisation(setup.A, setup.B, h)
-    else:
+    if model != "linear":
         h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s)
-        minv = 1.0 / mass_diagonal(setup.P)
-    chunk = max(1, CHUNK_STEPS // n_sub)
+        for c in rk4_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t)):
+            c.raise_on_failure(dt)
+            X[:, c.samples] = c.state
+        return np.arange(n) * dt, X
+    h, n_sub = linear_step(dt)
+    Phi, G0, G1 = foh_discretisation(setup.A, setup.B, h)
+    chunk = default_chunk(n_sub)
     for s0 in range(0, n, chunk):
         m = min(chunk, n - s0)
+        t = (s0 + np.arange(m * n_sub + 1) / n_sub) * dt
+        z, zd, _ = excitation(setup, t)
+        U = np.vstack([z, zd])
         Xc = np.empty((N_STATE, m))
-        if model == "linear":
-            t = (s0 + np.arange(m * n_sub + 1) / n_sub) * dt
-            z, zd, _ = excitation(setup, t)
-            U = np.vstack([z, zd])
-            st, k = linear_run(x, Phi, np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:]), n_sub, m, Xc)
-            if st != 0:
-                raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + k) * dt:.3f} s")
-        else:
-            t = (s0 + np.arange(2 * m * n_sub + 1) / (2 * n_sub)) * dt
-            Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(setup, t))
-            e3, e8, e4 = np.empty((3, m)), np.empty((8, m)), np.empty((4, m))
-            st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, setup.P, minv, e3, e8, e4, np.empty((4, m)), Xc,
-                            np.empty((8, m)))
-            if st != 0:
-                raise SimulationError(failure_message(st, (s0 + k) * dt))
+        st, k = linear_run(x, Phi, np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:]), n_sub, m, Xc)
+        if st != 0:
+            raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + k) * dt:.3f} s")
         X[:, s0:s0 + m] = Xc
     return np.arange(n) * dt, X
 

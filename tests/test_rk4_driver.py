@@ -1,0 +1,48 @@
+"""The chunked driver of the compiled RK4 loop (raildyn_core.rk4_driver)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from raildyn_core.errors import SimulationError
+from raildyn_core.integrate import choose_step
+from raildyn_core.models.linear import state_space
+from raildyn_core.models.params import N_STATE, pack, wheelset_index
+from raildyn_core.rk4_driver import rk4_chunks
+from raildyn_core.vehicle import DEFAULT_VEHICLE
+
+DT = 0.005
+
+
+def _setup(speed_kmh: float, disturbance_m: float) -> tuple[np.ndarray, float, int, np.ndarray]:
+    P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
+    h, n_sub = choose_step(state_space(P)[0], P, DT, None)
+    x = np.zeros(N_STATE)
+    x[[wheelset_index(j) for j in range(4)]] = disturbance_m  # every wheelset displaced laterally
+    return P, h, n_sub, x
+
+
+def test_the_run_does_not_depend_on_how_it_is_chunked():
+    # each call restarts only the normal-load iteration's starting guess: equal to its tolerance
+    runs = []
+    for chunk in (None, 7, 100):
+        P, h, n_sub, x = _setup(300.0, 5e-3)
+        chunks = list(rk4_chunks(x, h, n_sub, 400, DT, P, chunk=chunk))
+        assert [c.start for c in chunks] == list(range(0, 400, chunk or 400))
+        runs.append((np.hstack([c.yrel for c in chunks]), np.hstack([c.state for c in chunks]), x.copy()))
+    for yrel, state, x_end in runs[1:]:
+        assert np.abs(yrel - runs[0][0]).max() < 1e-9 * np.abs(runs[0][0]).max()
+        # per state (positions, velocities, sliding speeds): the spin states feel the iteration most (3e-8)
+        scale = np.abs(runs[0][1]).max(axis=1) + 1e-12
+        assert (np.abs(state - runs[0][1]).max(axis=1) <= 1e-7 * scale).all()
+        assert (np.abs(x_end - runs[0][2]) <= 1e-7 * scale).all()  # the state is carried over in place
+    assert np.abs(runs[0][0]).max() > 1e-3  # it moved: at 300 km/h the disturbance does not just vanish
+
+
+def test_a_failed_chunk_is_the_last_and_says_when():
+    P, h, n_sub, x = _setup(160.0, 0.5)  # half a metre off the track: outside the model at once
+    chunks = list(rk4_chunks(x, h, n_sub, 4000, DT, P, chunk=100))
+    assert len(chunks) == 1 and chunks[0].status != 0
+    with pytest.raises(SimulationError, match=r"t = 0\.000 s"):
+        chunks[0].raise_on_failure(DT)
