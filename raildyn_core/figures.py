@@ -1,7 +1,6 @@
 """Figures of a run, a domain sweep and a modal analysis, as PNG or SVG bytes (matplotlib, no display).
 
-Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas, never through pyplot, so
-rendering needs no display, keeps no global figure state and is safe in a web worker thread.
+Figures are built as :mod:`raildyn_core.figures_base` says: no display, no global state, repeatable bytes.
 
 Names for :func:`render` are in :data:`FIGURE_NAMES`:
 
@@ -23,20 +22,14 @@ Names for :func:`render` are in :data:`FIGURE_NAMES`:
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
-from matplotlib import rc_context
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import spectra
+from .figures_base import DPI, FORMATS, MAX_POINTS_PER_LINE, check_fmt, new_figure, thin, to_bytes
 from .timeseries import MODEL_LABELS, POINTS, TimeSeries
 
 FIGURE_NAMES = ("acceleration", "creepage", "track", "psd", "forces")
-FORMATS = ("png", "svg")
-#: Resolution of PNG output, dots per inch; figure sizes below are in inches, so PNG size = size x DPI.
-DPI = 100
 #: Figure size per name, inches (width, height); a function of the number of models where it says so.
 SIZE_IN = {
     "acceleration": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 8.0),
@@ -50,9 +43,6 @@ SIZE_IN = {
 }
 #: Default validity limit of creepage for the linear model (the paper's 0.0015; scenario.creepage_limit).
 DEFAULT_CREEPAGE_LIMIT = 0.0015
-#: Longest line drawn per curve; longer series are reduced to min/max pairs per bucket, which keeps every
-#: peak that a reader would look for while keeping SVG files small.
-MAX_POINTS_PER_LINE = 4000
 
 POINT_LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 
@@ -61,41 +51,8 @@ def _model_label(name: str) -> str:
     return MODEL_LABELS.get(name, name)
 
 
-def _check_fmt(fmt: str) -> None:
-    if fmt not in FORMATS:
-        raise ValueError(f"unknown format {fmt!r}; allowed: {', '.join(FORMATS)}")
-
-
 def _new_figure(kind: str, n_models: int = 1) -> Figure:
-    fig = Figure(figsize=SIZE_IN[kind](n_models), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _to_bytes(fig: Figure, fmt: str) -> bytes:
-    buf = io.BytesIO()
-    # no date or software stamp: equal inputs give equal bytes, so figures can be cached and compared
-    metadata = {"Date": None} if fmt == "svg" else {"Software": None}
-    # a fixed salt makes the SVG element ids repeatable (they are random otherwise)
-    with rc_context({"svg.hashsalt": "raildyn"}):
-        fig.savefig(buf, format=fmt, dpi=DPI, metadata=metadata)
-    return buf.getvalue()
-
-
-def _thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS_PER_LINE) -> tuple[np.ndarray, np.ndarray]:
-    """Reduce a long line to the min and max of each bucket, in time order; short lines pass unchanged."""
-    n = len(t)
-    if n <= max_points:
-        return t, y
-    n_buckets = max_points // 2
-    edges = np.linspace(0, n, n_buckets + 1).astype(int)
-    picks: list[int] = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        seg = y[a:b]
-        i_min, i_max = a + int(np.argmin(seg)), a + int(np.argmax(seg))
-        picks.extend(sorted((i_min, i_max)))
-    idx = np.asarray(picks)
-    return t[idx], y[idx]
+    return new_figure(SIZE_IN[kind](n_models))
 
 
 def _check_series(series: dict[str, TimeSeries]) -> list[str]:
@@ -111,7 +68,7 @@ def _acceleration(fig: Figure, series: dict[str, TimeSeries], title: str) -> Non
         ts = series[model]
         for i, point in enumerate(POINTS):
             ax = axes[i, j]
-            ax.plot(*_thin(ts.t_s, ts.acc[i]), lw=0.8, color=f"C{j}", label=_model_label(model))
+            ax.plot(*thin(ts.t_s, ts.acc[i]), lw=0.8, color=f"C{j}", label=_model_label(model))
             ax.grid(True, alpha=0.3)
             if i == 0:
                 ax.set_title(_model_label(model))
@@ -131,7 +88,7 @@ def _creepage(fig: Figure, series: dict[str, TimeSeries], title: str, creepage_l
         ax = axes[j]
         cpw = ts.creepage_per_wheelset
         for w in range(cpw.shape[0]):
-            ax.plot(*_thin(ts.t_s, cpw[w]), lw=0.8, label=f"wheelset {w + 1}")
+            ax.plot(*thin(ts.t_s, cpw[w]), lw=0.8, label=f"wheelset {w + 1}")
         ax.axhline(creepage_limit, color="red", ls="--", lw=1.2, label=f"validity limit {creepage_limit:g}")
         ax.set_title(_model_label(model))
         ax.set_xlabel("time (s)")
@@ -146,7 +103,7 @@ def _track(fig: Figure, series: dict[str, TimeSeries], title: str) -> None:
     ts = series[models[0]]  # the track input is the same for every model
     ax = fig.subplots()
     for w in range(ts.zeta_mm.shape[0]):
-        ax.plot(*_thin(ts.t_s, ts.zeta_mm[w]), lw=1.0, label=f"wheelset {w + 1}")
+        ax.plot(*thin(ts.t_s, ts.zeta_mm[w]), lw=1.0, label=f"wheelset {w + 1}")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("lateral irregularity $\\zeta$ (mm)")
     ax.grid(True, alpha=0.3)
@@ -204,11 +161,11 @@ def _forces(fig: Figure, series: dict[str, TimeSeries], title: str, speed_kmh: f
                                  (ax_sy, sum_y, [f"wheelset {w + 1}" for w in range(4)])):
             for k, (y, lab) in enumerate(zip(rows, labels, strict=True)):
                 if n_win is None:
-                    ax.plot(*_thin(ts.t_s, y), lw=0.8, color=f"C{k}", label=lab)
+                    ax.plot(*thin(ts.t_s, y), lw=0.8, color=f"C{k}", label=lab)
                     continue
-                ax.plot(*_thin(ts.t_s, y), lw=0.5, color=f"C{k}", alpha=0.3)
+                ax.plot(*thin(ts.t_s, y), lw=0.5, color=f"C{k}", alpha=0.3)
                 t_mid = ts.t_s[(n_win - 1) // 2:(n_win - 1) // 2 + y.size - min(n_win, y.size) + 1]
-                ax.plot(*_thin(t_mid, safety.sliding_mean(y, n_win)), lw=1.0, color=f"C{k}", label=lab)
+                ax.plot(*thin(t_mid, safety.sliding_mean(y, n_win)), lw=1.0, color=f"C{k}", label=lab)
             ax.grid(True, alpha=0.3)
         lim = safety.sum_y_limit_kn(q0)
         for sgn in (1, -1):
@@ -258,7 +215,7 @@ def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png
     """
     if name not in FIGURE_NAMES:
         raise ValueError(f"unknown figure {name!r}; allowed: {', '.join(FIGURE_NAMES)}")
-    _check_fmt(fmt)
+    check_fmt(fmt)
     _check_series(series)
     fig = _new_figure(name, len(series))
     if name == "acceleration":
@@ -271,7 +228,7 @@ def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png
         _forces(fig, series, title, speed_kmh)
     else:
         _psd(fig, series, title, start_s)
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
 
 
 def render_domain_sweep(rows: list[dict], fmt: str = "png", *, title: str = "domain sweep",
@@ -295,7 +252,7 @@ def render_domain_sweep(rows: list[dict], fmt: str = "png", *, title: str = "dom
     bytes
         The encoded image.
     """
-    _check_fmt(fmt)
+    check_fmt(fmt)
     if not rows:
         raise ValueError("no rows to plot")
     curves: dict[str, list[tuple[float, float]]] = {}
@@ -312,7 +269,7 @@ def render_domain_sweep(rows: list[dict], fmt: str = "png", *, title: str = "dom
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small")
     ax.set_title(f"Maximum creepage versus amplitude: {title}")
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
 
 
 def render_root_locus(locus: dict, fmt: str = "png", *, title: str = "modal analysis") -> bytes:
@@ -333,7 +290,7 @@ def render_root_locus(locus: dict, fmt: str = "png", *, title: str = "modal anal
     bytes
         The encoded image.
     """
-    _check_fmt(fmt)
+    check_fmt(fmt)
     speeds = np.asarray(locus.get("speeds_kmh", []), dtype=float)
     modes = locus.get("modes", [])
     if speeds.size == 0 or not modes:
@@ -357,7 +314,7 @@ def render_root_locus(locus: dict, fmt: str = "png", *, title: str = "modal anal
     ax_f.legend(fontsize="small")
     ax_d.legend(fontsize="small")
     fig.suptitle(f"Root locus: {title}")
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
 
 
 def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spectral response",
@@ -377,7 +334,7 @@ def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spect
     -------
     bytes
     """
-    _check_fmt(fmt)
+    check_fmt(fmt)
     psd = spectral["psd"]
     f = np.asarray(psd["frequency_hz"], dtype=float)
     fig = _new_figure("spectral_psd")
@@ -401,4 +358,9 @@ def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spect
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left", fontsize="small")
     ax.set_title(f"Stationary response, linear model: {title}")
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
+
+
+# DPI, FORMATS and MAX_POINTS_PER_LINE are figures_base's, named here too for the callers of this module
+__all__ = ["FIGURE_NAMES", "FORMATS", "DPI", "SIZE_IN", "DEFAULT_CREEPAGE_LIMIT", "MAX_POINTS_PER_LINE",
+           "POINT_LABELS", "render", "render_domain_sweep", "render_root_locus", "render_spectral_psd"]

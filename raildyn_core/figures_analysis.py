@@ -14,23 +14,26 @@
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .figures import DPI, _check_fmt, _to_bytes
+from .figures_base import check_fmt, new_figure, to_bytes
 from .track.random import UIC518_ALIGNMENT_LIMITS_MM
 
-#: figure sizes, inches (PNG size = size x figures.DPI)
+#: figure sizes, inches (PNG size = size x figures_base.DPI)
 DOMAIN_MAP_SIZE_IN = (8.0, 5.5)
 TORNADO_SIZE_IN = (11.0, 6.0)
 #: bars shown per panel of the tornado figure
 TORNADO_TOP = 15
 
 
-def _figure(size: tuple[float, float]) -> Figure:
-    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+def _rows_figure(data: dict, fmt: str, size_in: tuple[float, float], what: str) -> tuple[list[dict], Figure]:
+    """The rows of an analysis result and a figure of that size for them; ValueError for a bad format
+    or no rows."""
+    check_fmt(fmt)
+    rows = data.get("rows") or []
+    if not rows:
+        raise ValueError(f"no {what} to plot")
+    return rows, new_figure(size_in)
 
 
 def _uic518_steps(v_max: float, quality: str) -> tuple[list[float], list[float]]:
@@ -67,11 +70,7 @@ def render_domain_map(result: dict, fmt: str = "png", *, title: str = "applicabi
     bytes
         The encoded image.
     """
-    _check_fmt(fmt)
-    rows = result.get("rows") or []
-    if not rows:
-        raise ValueError("no rows to plot")
-    fig = _figure(DOMAIN_MAP_SIZE_IN)
+    rows, fig = _rows_figure(result, fmt, DOMAIN_MAP_SIZE_IN, "rows")
     ax = fig.subplots()
     speeds = [float(r["speed_kmh"]) for r in rows]
     v_max = max(speeds) * 1.05 + 5.0
@@ -124,7 +123,7 @@ def render_domain_map(result: dict, fmt: str = "png", *, title: str = "applicabi
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="small", loc="best")
     ax.set_title(f"Linear model valid below the curves: {title}")
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
 
 
 def _tornado_panel(ax, rows: list[dict], key: str, xlabel: str, top: int) -> None:
@@ -158,11 +157,7 @@ def render_tornado(sens: dict, fmt: str = "png", *, title: str = "paper vehicle"
     bytes
         The encoded image.
     """
-    _check_fmt(fmt)
-    rows = sens.get("rows") or []
-    if not rows:
-        raise ValueError("no sensitivity rows to plot")
-    fig = _figure(TORNADO_SIZE_IN)
+    rows, fig = _rows_figure(sens, fmt, TORNADO_SIZE_IN, "sensitivity rows")
     ax_v, ax_c = fig.subplots(1, 2)
     v_cr = sens.get("critical_speed_kmh")
     _tornado_panel(ax_v, rows, "critical_speed_elasticity", "elasticity d ln V_cr / d ln p (-)", top)
@@ -173,7 +168,7 @@ def render_tornado(sens: dict, fmt: str = "png", *, title: str = "paper vehicle"
                    f"a_Wd r.m.s. {comfort['a_wd_rms_ms2']:.3g} m/s$^2$ ({comfort['point']})"
                    if comfort else "ride comfort: not available (speed at or above V_cr)")
     fig.suptitle(f"Sensitivities: {title}")
-    return _to_bytes(fig, fmt)
+    return to_bytes(fig, fmt)
 
 
 __all__ = ["render_domain_map", "render_tornado", "DOMAIN_MAP_SIZE_IN", "TORNADO_SIZE_IN"]

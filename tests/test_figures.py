@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from synthetic import synthetic_series
 
-from raildyn_core import figures
+from raildyn_core import figures, figures_base
 from raildyn_core.timeseries import TimeSeries
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -118,6 +118,6 @@ def test_long_series_is_thinned_but_keeps_its_peaks():
     t = np.arange(200_000) / 200.0
     y = np.sin(2 * np.pi * 0.5 * t)
     y[123_457] = 5.0
-    tt, yy = figures._thin(t, y)
-    assert len(tt) <= figures.MAX_POINTS_PER_LINE
+    tt, yy = figures_base.thin(t, y)
+    assert len(tt) <= figures_base.MAX_POINTS_PER_LINE
     assert yy.max() == 5.0 and np.all(np.diff(tt) >= 0)
