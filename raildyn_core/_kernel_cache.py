@@ -2,7 +2,8 @@
 
 numba keys a cached function by the content of its own file only. The kernels call each other across
 files (``integrate.rk4_run`` compiles ``models.nonlinear.rhs``, ``contact.normal_load`` and
-``contact.polach`` into itself, and reads the index constants of ``models.params``), so an edit of
+``contact.polach`` into itself, and compiles in the status codes of ``status`` and the field layout of
+``models.params.Params``), so an edit of
 ``polach.py`` alone left ``rk4_run`` loading its old machine code from the cache: old physics, silently.
 Here the cache directory carries a hash of every kernel source: any edit of any of them starts a
 fresh cache (one compilation, tens of seconds), and an unchanged tree loads as before.
@@ -24,7 +25,7 @@ from typing import Any
 KERNEL_SOURCES = (
     "integrate.py", "linear_response.py", "safety.py", "models/nonlinear.py", "models/suspension.py",
     "models/params.py", "contact/flange.py", "contact/geometry.py", "contact/polach.py",
-    "contact/normal_load.py", "track/random.py",
+    "contact/normal_load.py", "track/random.py", "status.py",
 )
 _BASE_ENV = "RAILDYN_NUMBA_CACHE_BASE"  # the directory before the hash was appended (for child processes)
 

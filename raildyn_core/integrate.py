@@ -15,17 +15,17 @@ import numpy as np
 from numba import njit
 from scipy.linalg import expm
 
-from .contact.normal_load import NO_CONVERGENCE, OK, WHEEL_LIFT
-from .errors import SimulationError
-from .models.nonlinear import N_AUX, rhs
-from .models.params import K_YR, M_W, N_Q, N_STATE, SIGMA
+from .contact.normal_load import AUX_CREEP_1, AUX_CREEP_2, AUX_FLANGE, AUX_N_1, AUX_N_2, N_AUX
+from .errors import SimulationError, StepTooLargeError, StepTooSmallError, error_for
+from .models.nonlinear import rhs
+from .models.params import K_YR, M_W, N_Q, N_STATE, SIGMA, wheelset_index
+from .status import DIVERGED, NO_CONVERGENCE, NON_FINITE, OK, WHEEL_LIFT
 
 #: A user step below this fraction of the automatic one is refused: it buys no accuracy the RK4 error
 #: (h^4) would show, and at 1e-6 s it turned a 60 s run into minutes and gigabytes.
 MIN_STEP_FRACTION = 0.01
 SAFETY = 0.6  # fraction of the RK4 stability limit: margin for creep slopes raised by load transfer
 RUNAWAY_M = 0.05  # |y_w - zeta| beyond 50 mm (four times the half clearance): the run has diverged
-DIVERGED = 10
 
 
 def rk4_amplification(z: np.ndarray) -> np.ndarray:
@@ -60,10 +60,10 @@ def choose_step(A: np.ndarray, P: np.ndarray, dt_out: float, step_s: float | Non
     h_max = _step_limit(np.ascontiguousarray(A).tobytes(), math.sqrt(P[K_YR] / P[M_W]))
     if step_s is not None:
         if step_s > h_max:
-            raise SimulationError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "
+            raise StepTooLargeError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "
                                   f"{h_max:.3g} s at this speed; use a smaller step or omit step_s")
         if step_s < MIN_STEP_FRACTION * SAFETY * h_max:
-            raise SimulationError(f"step_s = {step_s:.3g} s is below {MIN_STEP_FRACTION:g} x the automatic step "
+            raise StepTooSmallError(f"step_s = {step_s:.3g} s is below {MIN_STEP_FRACTION:g} x the automatic step "
                                   f"{SAFETY * h_max:.3g} s at this speed ({MIN_STEP_FRACTION * SAFETY * h_max:.3g} s): "
                                   "a smaller step adds no accuracy; use a larger step or omit step_s")
         h_target = step_s
@@ -81,27 +81,27 @@ def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads):
     for i in range(3):  # carbody y_c'', phi_c'', alpha_c'' (models.linear.reference_points maps them)
         acc[i, k] = xdot[N_Q + i]
     for j in range(4):
-        creep[2 * j, k] = aux[j, 3]
-        creep[2 * j + 1, k] = aux[j, 4]
-        yrel[j, k] = x[9 + 2 * j] - z[j]
-        yflange[j, k] = aux[j, 7]
-        loads[2 * j, k] = aux[j, 5]
-        loads[2 * j + 1, k] = aux[j, 6]
+        creep[2 * j, k] = aux[j, AUX_CREEP_1]
+        creep[2 * j + 1, k] = aux[j, AUX_CREEP_2]
+        yrel[j, k] = x[wheelset_index(j)] - z[j]
+        yflange[j, k] = aux[j, AUX_FLANGE]
+        loads[2 * j, k] = aux[j, AUX_N_1]
+        loads[2 * j + 1, k] = aux[j, AUX_N_2]
 
 
 @njit(cache=True, nogil=True)
 def _start_loads(aux, a, b, c, factor):
     # start the next stage's normal-load iteration from a + factor (b - c)
     for j in range(4):
-        aux[j, 5] = a[j, 0] + factor * (b[j, 0] - c[j, 0])
-        aux[j, 6] = a[j, 1] + factor * (b[j, 1] - c[j, 1])
+        aux[j, AUX_N_1] = a[j, 0] + factor * (b[j, 0] - c[j, 0])
+        aux[j, AUX_N_2] = a[j, 1] + factor * (b[j, 1] - c[j, 1])
 
 
 @njit(cache=True, nogil=True)
 def _keep_loads(aux, into):
     for j in range(4):
-        into[j, 0] = aux[j, 5]
-        into[j, 1] = aux[j, 6]
+        into[j, 0] = aux[j, AUX_N_1]
+        into[j, 1] = aux[j, AUX_N_2]
 
 
 @njit(cache=True, nogil=True)  # nogil: a worker's heartbeat and monitor threads run during a chunk
@@ -170,9 +170,9 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, 
                 if not math.isfinite(x[r]):
                     bad = True
             if bad:
-                return DIVERGED, s
+                return NON_FINITE, s
             for j in range(4):
-                if abs(x[9 + 2 * j] - Z[j, i + 2]) > RUNAWAY_M:
+                if abs(x[wheelset_index(j)] - Z[j, i + 2]) > RUNAWAY_M:
                     return DIVERGED, s
     return OK, n_out
 
@@ -181,10 +181,15 @@ def failure_message(status: int, t_s: float) -> str:
     reasons = {
         WHEEL_LIFT: "a wheel unloaded completely (normal load <= 0): wheel lift is outside the model",
         NO_CONVERGENCE: "the normal-load iteration (32)-(37) did not converge",
-        DIVERGED: f"the solution diverged (non-finite value or a wheelset more than {RUNAWAY_M * 1e3:.0f} mm "
-                  "off the track centre line)",
+        DIVERGED: f"the solution diverged (a wheelset more than {RUNAWAY_M * 1e3:.0f} mm off the track centre line)",
+        NON_FINITE: "the solution diverged (a non-finite value in the state)",
     }
     return f"non-linear model failed at t = {t_s:.3f} s: {reasons.get(status, f'status {status}')}"
+
+
+def failure(status: int, t_s: float) -> SimulationError:
+    """The error of the kind a failing ``rk4_run`` status names, at time t_s: ``raise failure(st, t)``."""
+    return error_for(status, failure_message(status, t_s), t_s)
 
 
 def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -218,8 +223,9 @@ def linear_run(x, Phi, W, n_sub, n_out, X):
                 x[r] = xn[r]
         for r in range(n):
             if not math.isfinite(x[r]):
-                return DIVERGED, s
+                return NON_FINITE, s
     return OK, n_out
 
 
-__all__ = ["N_STATE", "SIGMA", "choose_step", "rk4_run", "linear_run", "foh_discretisation"]
+__all__ = ["DIVERGED", "N_STATE", "OK", "SIGMA", "choose_step", "failure", "foh_discretisation", "linear_run",
+           "rk4_run"]

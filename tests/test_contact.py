@@ -9,7 +9,7 @@ from raildyn_core.contact import hertz, kalker
 from raildyn_core.contact.flange import flange_force
 from raildyn_core.contact.normal_load import OK, wheelset_forces
 from raildyn_core.contact.polach import creep_forces
-from raildyn_core.models.params import K_YR, pack
+from raildyn_core.models.params import pack
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 V0 = DEFAULT_VEHICLE
@@ -156,8 +156,7 @@ def test_flange_force_rolls_the_wheelset_like_a_lateral_force_at_rail_level():
     penetration = 1e-5  # 1.4 kN of flange force: small beside Q_w, so the load shift stays linear
     d = V0.sigma / 2 + penetration
     P = pack(V0, 200 / 3.6)
-    P_no_flange = P.copy()
-    P_no_flange[K_YR] = 0.0
+    P_no_flange = P._replace(k_yr=0.0)
     loads = {}
     # the primary suspension holds the wheelset against the flange (a force at axle height, no roll
     # moment), so the lateral acceleration and with it the roll inertia of phi_w = lambda y_w / r_w are

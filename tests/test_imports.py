@@ -106,6 +106,41 @@ def test_no_import_cycle_in_raildyn_core():
     assert not found, f"import cycles: {detail}"
 
 
+def package_graph(graph: dict[str, set[str]], package: str) -> dict[str, set[str]]:
+    """The module graph folded onto the package's direct children (``raildyn_core.contact`` for every
+    module under contact/, ``raildyn_core.vehicle`` for vehicle.py)."""
+    depth = package.count(".") + 2
+
+    def top(m: str) -> str:
+        return ".".join(m.split(".")[:depth])
+
+    folded: dict[str, set[str]] = {}
+    for m, deps in graph.items():
+        folded.setdefault(top(m), set()).update(top(d) for d in deps if top(d) != top(m))
+    return folded
+
+
+def test_no_package_level_cycle_among_contact_models_and_vehicle():
+    # vehicle -> contact -> models.params -> vehicle was one: the contact kernels now read the
+    # parameter record by field name and import nothing of models. Other pairs (analysis <-> simulate)
+    # are not this test's subject.
+    names = {f"raildyn_core.{n}" for n in ("contact", "models", "vehicle")}
+    folded = package_graph(import_graph(CORE, "raildyn_core"), "raildyn_core")
+    assert names <= set(folded)
+    sub = {m: folded[m] & names for m in names}
+    assert "raildyn_core.contact" in sub["raildyn_core.vehicle"]  # the walk sees the edges it checks
+    found = cycles(sub)
+    assert not found, f"package-level import cycles: {found} ({ {m: sorted(d) for m, d in sub.items()} })"
+
+
+def test_the_package_level_check_sees_a_cycle_between_subpackages(tmp_path):
+    root = _package(tmp_path, {"__init__.py": "", "a/__init__.py": "", "a/x.py": "from ..b import y\n",
+                               "b/__init__.py": "", "b/y.py": "from ..a.z import f\n", "a/z.py": "f = 1\n"})
+    graph = import_graph(root, "pkg")
+    assert cycles(graph) == []  # no module-level cycle: x -> y -> z
+    assert cycles(package_graph(graph, "pkg")) == [["pkg.a", "pkg.b"]]
+
+
 def test_track_types_import_the_base_module_not_the_package():
     graph = import_graph(CORE, "raildyn_core")
     for kind in ("harmonic", "isolated", "random", "measured"):

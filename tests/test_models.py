@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from raildyn_core.models import linear, nonlinear
-from raildyn_core.models.params import MU, N_Q, N_STATE, mass_diagonal, pack
+from raildyn_core.models.params import N_Q, N_STATE, bogie_of_wheelset, mass_diagonal, pack, wheelset_index
+from raildyn_core.models.suspension import suspension_forces
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 
 
@@ -30,8 +31,7 @@ def test_nonlinear_jacobian_at_rest_matches_state_space(speed_kmh):
     non-linear model linearised at rest on ideal track must be the state-space model, up to the
     terms the paper's linearisation drops (listed in models/linear.py), each below 1 % of
     the row they sit in."""
-    P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
-    P[MU] = 1e6
+    P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)._replace(mu=1e6)
     A, _ = linear.state_space(P)
     base, J = _jacobian(P)
     assert np.max(np.abs(base)) < 1e-9  # rest on ideal track is an equilibrium
@@ -48,7 +48,7 @@ def test_polach_at_default_friction_softens_the_creep_slopes_a_little():
     P = pack(DEFAULT_VEHICLE, 200 / 3.6)
     A, _ = linear.state_space(P)
     _, J = _jacobian(P)
-    w = 9  # y_w1
+    w = wheelset_index(0)
     ratio = J[N_Q + w, N_Q + w] / A[N_Q + w, N_Q + w]
     assert 0.85 < ratio < 1.0
 
@@ -77,15 +77,55 @@ def test_linear_spin_equation_is_decoupled_and_stable():
 def test_normal_loads_end_at_a_fixed_point_of_32_37(d_mm, dy, al):
     """The iteration stops once the loads change by < TOL Q_w; restarted from its own result it must stop
     at once (one iteration) and move the loads by far less than that: they solve (32)-(37)."""
-    from raildyn_core.contact.normal_load import OK, TOL, wheelset_forces
-    from raildyn_core.models.params import Q_W
+    from raildyn_core.contact.normal_load import (
+        AUX_ITERATIONS,
+        AUX_LATERAL,
+        AUX_N_1,
+        AUX_N_2,
+        N_AUX,
+        OK,
+        TOL,
+        wheelset_forces,
+    )
 
     P = pack(DEFAULT_VEHICLE, 200 / 3.6)
     args = (d_mm * 1e-3, dy, al, 0.02, 0.1, 0.0, 0.0, 1e-3, 0.0, -2e3, P)
-    first = np.zeros(9)
+    first = np.zeros(N_AUX)
     assert wheelset_forces(*args, first) == OK
     again = first.copy()
     assert wheelset_forces(*args, again) == OK
-    assert again[8] == 1
-    assert abs(again[5] - first[5]) + abs(again[6] - first[6]) < TOL * P[Q_W]
-    assert abs(again[0] - first[0]) < 1e-6 * abs(first[0]) + 1e-6
+    assert again[AUX_ITERATIONS] == 1
+    assert abs(again[AUX_N_1] - first[AUX_N_1]) + abs(again[AUX_N_2] - first[AUX_N_2]) < TOL * P.Q_w
+    assert abs(again[AUX_LATERAL] - first[AUX_LATERAL]) < 1e-6 * abs(first[AUX_LATERAL]) + 1e-6
+
+
+@pytest.mark.parametrize("speed_kmh", [60, 160, 280])
+def test_vectorised_state_space_equals_the_column_by_column_reading(speed_kmh):
+    """The old route: x' of each unit state and input through the compiled suspension kernel and the
+    wheelset contact forces, one column at a time."""
+    P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
+    minv = 1.0 / mass_diagonal(P)
+
+    def rates(x, u):
+        q, qd = np.ascontiguousarray(x[:N_Q]), np.ascontiguousarray(x[N_Q:2 * N_Q])
+        f = suspension_forces(q, qd, P)
+        xdot = np.zeros(N_STATE)
+        for j in range(4):
+            w, k = wheelset_index(j), bogie_of_wheelset(j)
+            lat, yaw, spin = linear.wheelset_linear_forces(q[w] - u[j], qd[w], q[w + 1], qd[w + 1], x[2 * N_Q + j],
+                                                           u[4 + j], q[k + 1], qd[k + 1], P)
+            f[w] += lat
+            f[w + 1] += yaw
+            xdot[2 * N_Q + j] = spin / P.J_yw
+        xdot[:N_Q] = qd
+        xdot[N_Q:2 * N_Q] = f * minv
+        return xdot
+
+    A_old = np.column_stack([rates(e, np.zeros(linear.N_INPUT)) for e in np.eye(N_STATE)])
+    B_old = np.column_stack([rates(np.zeros(N_STATE), e) for e in np.eye(linear.N_INPUT)])
+    A, B = linear.state_space(P)
+    assert A.shape == (N_STATE, N_STATE) and B.shape == (N_STATE, linear.N_INPUT)
+    assert np.abs(A - A_old).max() <= 1e-12 * np.abs(A_old).max()
+    assert np.abs(B - B_old).max() <= 1e-12 * np.abs(B_old).max()
+    # the same from the float array an old cache key rebuilds
+    assert np.array_equal(linear.state_space(np.array(P))[0], A)

@@ -23,25 +23,26 @@ from typing import Any
 import numpy as np
 
 from ..models.linear import acceleration_rows, linear_creepages
-from ..models.params import A_B, A_C, N_Q, N_STATE, SIGMA, SPEED
+from ..models.params import N_Q, N_STATE, Params, as_params, wheelset_index
 from ..timeseries import CONTACT_LABELS, POINTS
 from ..vehicle import Vehicle
 from .modes import linear_system
 
 
-def wheelset_positions(P: np.ndarray) -> np.ndarray:
+def wheelset_positions(P: Params | np.ndarray) -> np.ndarray:
     """x_j (m) of wheelsets 1..4 ahead of the vehicle centre: a_c + a_b, a_c - a_b, -a_c + a_b, -a_c - a_b."""
-    ac, ab = P[A_C], P[A_B]
+    P = as_params(P)
+    ac, ab = P.a_c, P.a_b
     return np.array([ac + ab, ac - ab, -ac + ab, -ac - ab])
 
 
-def input_phasor(P: np.ndarray, omega: float, amplitude_m: float = 1e-3) -> np.ndarray:
+def input_phasor(P: Params | np.ndarray, omega: float, amplitude_m: float = 1e-3) -> np.ndarray:
     """u (8,) complex: [zeta_1..4, zeta'_1..4] of a harmonic track of angular frequency omega."""
-    z = amplitude_m * np.exp(1j * omega * wheelset_positions(P) / P[SPEED])
+    z = amplitude_m * np.exp(1j * omega * wheelset_positions(P) / as_params(P).V)
     return np.concatenate([z, 1j * omega * z])
 
 
-def steady_state(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: float,
+def steady_state(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: float,
                  amplitude_m: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """(x, u) phasors of the periodic steady state (38,), (8,)."""
     u = input_phasor(P, omega, amplitude_m)
@@ -49,7 +50,7 @@ def steady_state(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: float,
     return x, u
 
 
-def steady_states(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray,
+def steady_states(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray,
                   amplitude_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(x (38, n), u (8, n)) phasors of the periodic steady state at many angular frequencies omega (n,).
 
@@ -58,7 +59,7 @@ def steady_states(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray
     of (i omega I - A) x = B u is checked and, above 1e-8 of |B u|, the frequencies are solved one by one.
     """
     omega = np.asarray(omega, dtype=float).reshape(-1)
-    z = amplitude_m * np.exp(1j * np.outer(wheelset_positions(P) / P[SPEED], omega))
+    z = amplitude_m * np.exp(1j * np.outer(wheelset_positions(P) / as_params(P).V, omega))
     u = np.vstack([z, 1j * omega * z])
     bu = B @ u
     lam, vec = np.linalg.eig(A)
@@ -71,12 +72,12 @@ def steady_states(P: np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray
     return x, u
 
 
-def creepage_components(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def creepage_components(P: Params | np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(nu_x (8, n), nu_y (8, n)) phasors per contact from (38, n) and (8, n) phasors (CONTACT_LABELS order)."""
     nx = np.empty((8,) + x.shape[1:], dtype=complex)
     ny = np.empty_like(nx)
     for j in range(4):
-        w = 9 + 2 * j
+        w = wheelset_index(j)
         # (19)-(20) are linear in the states, so the model's own creepage code maps phasors to phasors
         nx[2 * j], nx[2 * j + 1], ny[2 * j] = linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1],
                                                                x[2 * N_Q + j], u[4 + j], P)
@@ -84,7 +85,7 @@ def creepage_components(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np
     return nx, ny
 
 
-def creepage_phasors(P: np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def creepage_phasors(P: Params | np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(nu_x (8,), nu_y (8,)) phasors per contact in ``CONTACT_LABELS`` order (wheel 1, 2 of wheelset 1, ...):
     :func:`creepage_components` of one state phasor (38,) and input phasor (8,)."""
     return creepage_components(P, x, u)
@@ -97,7 +98,7 @@ def ellipse_max(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return np.sqrt(0.5 * (s + np.abs(X * X + Y * Y)))
 
 
-def harmonic_response(P: np.ndarray, A: np.ndarray, B: np.ndarray, frequency_hz: float) -> dict[str, Any]:
+def harmonic_response(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, frequency_hz: float) -> dict[str, Any]:
     """Per-mm response at one frequency (internal: complex values kept)."""
     omega = 2 * np.pi * frequency_hz
     x, u = steady_state(P, A, B, omega)
@@ -134,7 +135,7 @@ def frequency_response(speed_kmh: float, frequencies_hz: list[float] | np.ndarra
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or np.any(f <= 0):
         raise ValueError("frequencies_hz must be a non-empty list of finite frequencies > 0")
     P, A, B = linear_system(speed_kmh, vehicle)
-    V = P[SPEED]
+    V = P.V
     acc = np.empty((3, f.size), dtype=complex)
     creep = np.empty((8, f.size))
     disp = np.empty((4, f.size))
@@ -153,7 +154,7 @@ def frequency_response(speed_kmh: float, frequencies_hz: list[float] | np.ndarra
         "creepage_per_mm": {"per_contact": creep.tolist(), "per_wheelset": per_ws.tolist(),
                             "max": creep.max(axis=0).tolist()},
         "displacement_mm_per_mm": (disp * 1e3).tolist(),
-        "flange_clearance_mm": float(0.5 * P[SIGMA] * 1e3),
+        "flange_clearance_mm": float(0.5 * P.sigma * 1e3),
         "contact_labels": list(CONTACT_LABELS),
         "note": "linear model, exact steady state (i omega I - A)^-1 B u with the wheelset delays of eq. (58); "
                 "phases relative to zeta at the vehicle centre; creepage per mm is the exact maximum over a "

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from ..models.linear import state_space
-from ..models.params import J_YW, N_Q, N_STATE, mass_diagonal, pack
+from ..models.params import N_Q, N_STATE, Params, as_params, mass_diagonal, pack, wheelset_index
 from ..vehicle import DEFAULT_VEHICLE, Vehicle
 
 #: |Im lambda| <= REAL_TOL |lambda| counts as a real eigenvalue (damping ratio above 0.9999995): the
@@ -73,8 +73,7 @@ def resolve_vehicle(vehicle: Vehicle | dict | None) -> Vehicle:
     raise TypeError(f"vehicle must be None, a Vehicle or a dict of overrides, got {type(vehicle).__name__}")
 
 
-def linear_system(speed_kmh: float, vehicle: Vehicle | dict | None = None) -> tuple[np.ndarray, np.ndarray,
-                                                                                    np.ndarray]:
+def linear_system(speed_kmh: float, vehicle: Vehicle | dict | None = None) -> tuple[Params, np.ndarray, np.ndarray]:
     """(P, A, B) of the linear model at a speed (km/h)."""
     speed_kmh = float(speed_kmh)
     if not (np.isfinite(speed_kmh) and speed_kmh > 0):
@@ -84,11 +83,11 @@ def linear_system(speed_kmh: float, vehicle: Vehicle | dict | None = None) -> tu
     return P, A, B
 
 
-def energy_weights(P: np.ndarray) -> np.ndarray:
+def energy_weights(P: Params | np.ndarray) -> np.ndarray:
     """Weights per state for the kinetic-energy participation: masses on the rates, J_yw on spins."""
     w = np.zeros(N_STATE)
     w[N_Q:2 * N_Q] = mass_diagonal(P)
-    w[2 * N_Q:] = P[J_YW]
+    w[2 * N_Q:] = as_params(P).J_yw
     return w
 
 
@@ -139,7 +138,7 @@ def eigen_decomposition(A: np.ndarray, weights: np.ndarray | None = None) -> lis
 def participation(energy: np.ndarray) -> dict[str, float]:
     """Group the 38 per-state energy shares of the vehicle model (see the module docstring)."""
     q = energy[N_Q:2 * N_Q]
-    wl = [9 + 2 * j for j in range(4)]
+    wl = [wheelset_index(j) for j in range(4)]
     return {
         "carbody_lateral": float(q[0]),
         "carbody_roll": float(q[1]),
@@ -206,7 +205,7 @@ def _roll_centre(vector: np.ndarray, part: dict[str, float]) -> float | None:
     return float(-(vector[0] / vector[1]).real)
 
 
-def describe(P: np.ndarray, eigenvalue: complex, vector: np.ndarray) -> dict[str, Any]:
+def describe(P: Params | np.ndarray, eigenvalue: complex, vector: np.ndarray) -> dict[str, Any]:
     """Participation, front share, roll centre and label of one eigenpair of the vehicle model."""
     en = energy_weights(P) * np.abs(vector) ** 2
     total = en.sum()
@@ -220,7 +219,7 @@ def describe(P: np.ndarray, eigenvalue: complex, vector: np.ndarray) -> dict[str
             "label": label_mode(e, part, rc)}
 
 
-def vehicle_modes(P: np.ndarray, A: np.ndarray) -> list[dict[str, Any]]:
+def vehicle_modes(P: Params | np.ndarray, A: np.ndarray) -> list[dict[str, Any]]:
     """Labelled modes of the vehicle's linear model (internal form: keeps the complex eigenvector)."""
     modes = eigen_decomposition(A, energy_weights(P))
     for m in modes:

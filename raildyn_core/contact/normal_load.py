@@ -15,6 +15,9 @@ The flange force acts on the wheelset as -Y_sigma (7) at rail level, r_w below t
 forces' lateral components give the roll moment +r_w (Y_1 + Y_2) in (12): the same lever gives it
 -r_w Y_sigma, not the printed +r_w Y_sigma, so c_j of (34) carries +r_w Y_sigma
 (docs/readings.md#flange-roll-moment-sign; tests/test_contact.py).
+
+``P`` is the run's ``models.params.Params``, read by field name: the contact package imports nothing
+of ``models`` (which builds on it).
 """
 
 from __future__ import annotations
@@ -23,33 +26,9 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
-from ..models.params import (
-    A0,
-    B0,
-    B_B,
-    C11,
-    C22,
-    C23,
-    C_ZB,
-    E_W,
-    EPS_R,
-    EPS_W,
-    G_MOD,
-    GAMMA_E,
-    GAMMA_W,
-    J_XW,
-    J_YW,
-    K_YR,
-    K_ZB,
-    LAM,
-    M_W,
-    MU,
-    Q_W,
-    R_W,
-    SIGMA,
-    SPEED,
-)
+from ..status import NO_CONVERGENCE, OK, WHEEL_LIFT
 from .flange import flange_force
 from .geometry import contact_angles, creepages
 from .polach import FAST, creep_coefficient, creep_forces_prepared, spin_factor
@@ -63,35 +42,54 @@ MAX_ITER = 50
 #: and right-hand side (35 % of the non-linear run).
 TOL = 1e-7
 
-OK, WHEEL_LIFT, NO_CONVERGENCE = 0, 1, 2
+#: Columns of ``wheelset_forces``'s output row (the kernels' ``aux``, one row per wheelset).
+AUX_LATERAL = 0  # Y_1 + Y_2 - Y_sigma, N
+AUX_YAW = 1  # -e_w (X_1 - X_2), N m
+AUX_SPIN = 2  # -r_w (X_1 + X_2), N m
+AUX_CREEP_1 = 3  # creepage of wheel 1 (eq. 55)
+AUX_CREEP_2 = 4
+AUX_N_1 = 5  # normal loads N_1, N_2, N
+AUX_N_2 = 6
+AUX_FLANGE = 7  # Y_sigma, N
+AUX_ITERATIONS = 8
+N_AUX = 9
+
+__all__ = ["NO_CONVERGENCE", "OK", "WHEEL_LIFT", "load_transfer_moment", "wheelset_forces"]
+
+
+@register_jitable
+def load_transfer_moment(dal, phib, dphib, P):
+    """c_j of (34) and (48) without the roll inertia and flange terms: the gyroscopic moment of the
+    yawing wheelset and the primary vertical suspension's roll moment, N m. Plain Python outside a
+    kernel, so the linear model calls it with arrays and phasors."""
+    return -P.J_yw * P.V / P.r_w * dal - 2.0 * P.b_b ** 2 * (P.c_zb * dphib + P.k_zb * phib)
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
 def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P, out):
     """Non-linear contact of one wheelset.
 
-    ``out[5:7]``, if they hold plausible loads, start the iteration. Fills ``out`` (shape (9,)):
-    [Y_1 + Y_2 - Y_sigma (N), -e_w (X_1 - X_2) (N m), -r_w (X_1 + X_2) (N m), creepage wheel 1,
-    creepage wheel 2 (eq. 55), N_1, N_2 (N), Y_sigma (N), iterations]. Returns OK, WHEEL_LIFT or NO_CONVERGENCE.
+    ``out[AUX_N_1]``, ``out[AUX_N_2]``, if they hold plausible loads, start the iteration. Fills ``out``
+    (shape (N_AUX,), columns ``AUX_*``). Returns OK, WHEEL_LIFT or NO_CONVERGENCE (``status``).
     """
-    V, r, e, Q = P[SPEED], P[R_W], P[E_W], P[Q_W]
-    gr1, gr2, gw1, gw2 = contact_angles(d, P[GAMMA_W], P[EPS_R], P[EPS_W], e)
-    nx1, nx2, ny, ns1, ns2 = creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r, e, P[GAMMA_E], P[LAM])
-    y_sig = flange_force(d, P[SIGMA], P[K_YR])
-    c_fixed = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * dphib + P[K_ZB] * phib) + r * y_sig
+    V, r, e, Q = P.V, P.r_w, P.e_w, P.Q_w
+    gr1, gr2, gw1, gw2 = contact_angles(d, P.gamma_w, P.eps_r, P.eps_w, e)
+    nx1, nx2, ny, ns1, ns2 = creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r, e, P.gamma_e, P.lam)
+    y_sig = flange_force(d, P.sigma, P.k_yr)
+    c_fixed = load_transfer_moment(dal, phib, dphib, P) + r * y_sig
     c1, s1_, c2, s2_ = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
     # warm start from the loads left in ``out`` by the previous call (the last stage or step)
-    N1 = out[5] if 0.0 < out[5] < 4.0 * Q else Q
-    N2 = out[6] if 0.0 < out[6] < 4.0 * Q else Q
+    N1 = out[AUX_N_1] if 0.0 < out[AUX_N_1] < 4.0 * Q else Q
+    N2 = out[AUX_N_2] if 0.0 < out[AUX_N_2] < 4.0 * Q else Q
     Tx1 = Tx2 = Y = 0.0
     status = NO_CONVERGENCE
     it = 0
     # what the loads do not change, once: creep coefficients of (28), the spin factor of (31) (a/b is
     # a0/b0 at every load), the constants of the semi-axes
-    a0, b0, mu, G, c23 = P[A0], P[B0], P[MU], P[G_MOD], P[C23]
+    a0, b0, mu, G, c23 = P.a0, P.b0, P.mu, P.G, P.C23
     k_spin = spin_factor(a0 / b0)
-    c_ii1 = creep_coefficient(nx1, ny, P[C11], P[C22])
-    c_ii2 = creep_coefficient(nx2, ny, P[C11], P[C22])
+    c_ii1 = creep_coefficient(nx1, ny, P.C11, P.C22)
+    c_ii2 = creep_coefficient(nx2, ny, P.C11, P.C22)
     for it in range(MAX_ITER):  # noqa: B007 (the count is reported)
         f1 = np.cbrt(N1 / Q)  # the ellipse grows as N^(1/3)
         f2 = np.cbrt(N2 / Q)
@@ -104,8 +102,8 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
         p2 = sB * c2 - s2_
         q2 = c2 + sB * s2_
         Y = -N1 * p1 - N2 * p2
-        ydd = (f_susp_y + Y - y_sig) / P[M_W]
-        cj = P[J_XW] * P[LAM] * (ydd - ddzeta) / r + c_fixed  # (34)
+        ydd = (f_susp_y + Y - y_sig) / P.m_w
+        cj = P.J_xw * P.lam * (ydd - ddzeta) / r + c_fixed  # (34)
         det = q1 * (r * p2 + e * q2) - q2 * (r * p1 - e * q1)
         N1n = (2.0 * Q * (r * p2 + e * q2) + q2 * cj) / det  # (37)
         N2n = (-q1 * cj - 2.0 * Q * (r * p1 - e * q1)) / det
@@ -118,13 +116,13 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
         if done:
             status = OK
             break
-    out[0] = Y - y_sig
-    out[1] = -e * (Tx1 - Tx2)
-    out[2] = -r * (Tx1 + Tx2)
-    out[3] = math.sqrt(nx1 * nx1 + ny * ny)
-    out[4] = math.sqrt(nx2 * nx2 + ny * ny)
-    out[5] = N1
-    out[6] = N2
-    out[7] = y_sig
-    out[8] = it + 1
+    out[AUX_LATERAL] = Y - y_sig
+    out[AUX_YAW] = -e * (Tx1 - Tx2)
+    out[AUX_SPIN] = -r * (Tx1 + Tx2)
+    out[AUX_CREEP_1] = math.sqrt(nx1 * nx1 + ny * ny)
+    out[AUX_CREEP_2] = math.sqrt(nx2 * nx2 + ny * ny)
+    out[AUX_N_1] = N1
+    out[AUX_N_2] = N2
+    out[AUX_FLANGE] = y_sig
+    out[AUX_ITERATIONS] = it + 1
     return status

@@ -2,8 +2,9 @@
 
 x is the state of ``nonlinear`` (38 entries); u = [zeta_1..4, zeta'_1..4] (m, m/s). The suspension
 part is the same code as the non-linear model's; the contact part is Kalker's linear law at the
-static load, linearised as the paper does (see ``wheelset_linear_forces``). A and B are read off that
-linear function column by column (it is exactly linear, so this is exact to rounding).
+static load, linearised as the paper does (see ``wheelset_linear_forces``). A and B are that linear
+function evaluated on the identity, all columns in one vectorised call (it is exactly linear, so this
+is exact to rounding).
 
 Derived lateral force of a wheelset (sum of (50) over both wheels; on (52):
 docs/readings.md#equation-52-wheelset-lateral-stiffness):
@@ -30,102 +31,112 @@ from __future__ import annotations
 import numpy as np
 
 from ..contact.geometry import creepages
-from .params import (
-    A0,
-    A_C,
-    B0,
-    B_B,
-    C11,
-    C22,
-    C23,
-    C_ZB,
-    E_W,
-    EPS_R,
-    EPS_W,
-    G_MOD,
-    GAMMA_E,
-    GAMMA_W,
-    H_REF,
-    J_YW,
-    K_ZB,
-    LAM,
-    N_Q,
-    N_STATE,
-    Q_W,
-    R_W,
-    SPEED,
-    mass_diagonal,
-)
-from .suspension import suspension_forces
+from ..contact.normal_load import load_transfer_moment
+from .params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, mass_diagonal, wheelset_index
+from .suspension import suspension_forces, suspension_forces_into
 
 N_INPUT = 8
-# the plain-Python body of the compiled creepage kernel: takes arrays and complex phasors without a
-# numba compilation per type, and is the function itself when numba is disabled (NUMBA_DISABLE_JIT)
+# the plain-Python bodies of compiled kernels: they take arrays (a batch of states as columns) and
+# complex phasors without a numba compilation per type, and are the functions themselves when numba is
+# disabled (NUMBA_DISABLE_JIT)
 _creepages = getattr(creepages, "py_func", creepages)
+_suspension_forces_into = getattr(suspension_forces_into, "py_func", suspension_forces_into)
+
+ParamsLike = Params | np.ndarray
 
 
-def linear_creepages(d, dy, al, dal, om, dzeta, P):
+def linear_creepages(d, dy, al, dal, om, dzeta, P: ParamsLike):
     """(nu_x1, nu_x2, nu_y) of (19)-(20), scalars or arrays: the same code as the non-linear model's."""
-    nu_x1, nu_x2, nu_y, _, _ = _creepages(d, dy, al, dal, om, dzeta, 0.0, 0.0, P[SPEED], P[R_W], P[E_W],
-                                          P[GAMMA_E], P[LAM])
+    P = as_params(P)
+    nu_x1, nu_x2, nu_y, _, _ = _creepages(d, dy, al, dal, om, dzeta, 0.0, 0.0, P.V, P.r_w, P.e_w, P.gamma_e, P.lam)
     return nu_x1, nu_x2, nu_y
 
 
-def kalker_constants(P: np.ndarray) -> tuple[float, float, float]:
+def kalker_constants(P: ParamsLike) -> tuple[float, float, float]:
     """chi_x, chi_y, chi_s of (41) at the static load."""
-    ab = P[A0] * P[B0]
-    Q = P[Q_W]
-    return (P[G_MOD] * ab * P[C11] / Q, P[G_MOD] * ab * P[C22] / Q,
-            P[G_MOD] * ab ** 1.5 * P[C23] / (P[R_W] * Q))
+    P = as_params(P)
+    ab = P.a0 * P.b0
+    Q = P.Q_w
+    return P.G * ab * P.C11 / Q, P.G * ab * P.C22 / Q, P.G * ab ** 1.5 * P.C23 / (P.r_w * Q)
 
 
-def wheelset_linear_forces(d, dy, al, dal, om, dzeta, phib, dphib, P):
+def wheelset_linear_forces(d, dy, al, dal, om, dzeta, phib, dphib, P: ParamsLike):
     """(lateral force, yaw moment incl. gyroscopic, spin moment -r_w (X_1 + X_2)) of one wheelset."""
-    V, r, e, Q, gw = P[SPEED], P[R_W], P[E_W], P[Q_W], P[GAMMA_W]
+    P = as_params(P)
+    V, r, e, Q, gw = P.V, P.r_w, P.e_w, P.Q_w, P.gamma_w
     chi_x, chi_y, chi_s = kalker_constants(P)
     _, _, nu_y = linear_creepages(d, dy, al, dal, om, dzeta, P)
-    c_j = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * dphib + P[K_ZB] * phib)  # (48)
-    lateral = (-2.0 * Q * (chi_y * nu_y + chi_s * r * dal / V + (P[EPS_R] - chi_s * P[EPS_W]) * d / e)
+    c_j = load_transfer_moment(dal, phib, dphib, P)  # (48)
+    lateral = (-2.0 * Q * (chi_y * nu_y + chi_s * r * dal / V + (P.eps_r - chi_s * P.eps_w) * d / e)
                - gw * (1.0 - chi_s) * c_j / (e - r * gw))
-    yaw = (-2.0 * chi_x * Q * (e * P[GAMMA_E] / r * d + e * e / V * dal)  # (53)
-           - P[J_YW] * V / r * P[LAM] / r * (dy - dzeta))
+    yaw = (-2.0 * chi_x * Q * (e * P.gamma_e / r * d + e * e / V * dal)  # (53)
+           - P.J_yw * V / r * P.lam / r * (dy - dzeta))
     spin = -2.0 * chi_x * Q * r * r / V * om  # (54) times J_yw
     return lateral, yaw, spin
 
 
-def linear_rates(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """x' of the linear model at state x and input u (both 1-D)."""
+def _contact_into(f, spin, q, qd, om, u, P: Params) -> None:
+    """Add the wheelsets' linear contact forces to f (17, ...) and write their spin moments into spin."""
+    for j in range(4):
+        w, k = wheelset_index(j), bogie_of_wheelset(j)
+        lat, yaw, sp = wheelset_linear_forces(q[w] - u[j], qd[w], q[w + 1], qd[w + 1], om[j], u[4 + j],
+                                              q[k + 1], qd[k + 1], P)
+        f[w] += lat
+        f[w + 1] += yaw
+        spin[j] = sp
+
+
+def linear_rates(x: np.ndarray, u: np.ndarray, P: ParamsLike) -> np.ndarray:
+    """x' of the linear model at state x and input u (both 1-D), through the compiled suspension kernel."""
+    P = as_params(P)
     q, qd, om = x[:N_Q], x[N_Q:2 * N_Q], x[2 * N_Q:]
     f = suspension_forces(np.ascontiguousarray(q), np.ascontiguousarray(qd), P)
     xdot = np.empty(N_STATE)
-    for j in range(4):
-        w, k = 9 + 2 * j, 3 + 3 * (j // 2)
-        lat, yaw, spin = wheelset_linear_forces(q[w] - u[j], qd[w], q[w + 1], qd[w + 1], om[j], u[4 + j],
-                                                q[k + 1], qd[k + 1], P)
-        f[w] += lat
-        f[w + 1] += yaw
-        xdot[2 * N_Q + j] = spin / P[J_YW]
+    _contact_into(f, xdot[2 * N_Q:], q, qd, om, u, P)
+    xdot[2 * N_Q:] /= P.J_yw
     xdot[:N_Q] = qd
     xdot[N_Q:2 * N_Q] = f / mass_diagonal(P)
     return xdot
 
 
-def state_space(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def linear_rates_batch(X: np.ndarray, U: np.ndarray, P: ParamsLike) -> np.ndarray:
+    """x' of the linear model for every column of X (38, n) and U (8, n), in one vectorised pass."""
+    P = as_params(P)
+    q, qd, om = X[:N_Q], X[N_Q:2 * N_Q], X[2 * N_Q:]
+    f = np.empty((N_Q, X.shape[1]))
+    _suspension_forces_into(q, qd, P, f)  # written for one state, row-wise it takes columns of states
+    xdot = np.empty(X.shape)
+    _contact_into(f, xdot[2 * N_Q:], q, qd, om, U, P)
+    xdot[2 * N_Q:] /= P.J_yw
+    xdot[:N_Q] = qd
+    xdot[N_Q:2 * N_Q] = f / mass_diagonal(P)[:, None]
+    return xdot
+
+
+def _unit_batch() -> tuple[np.ndarray, np.ndarray]:
+    """States and inputs, as columns: the unit vectors of x, then those of u."""
+    n = N_STATE + N_INPUT
+    X, U = np.zeros((N_STATE, n)), np.zeros((N_INPUT, n))
+    X[:, :N_STATE] = np.eye(N_STATE)
+    U[:, N_STATE:] = np.eye(N_INPUT)
+    return X, U
+
+
+def state_space(P: ParamsLike) -> tuple[np.ndarray, np.ndarray]:
     """A (38 x 38) and B (38 x 8) of the linear model at the speed packed in P."""
-    x0, u0 = np.zeros(N_STATE), np.zeros(N_INPUT)
-    A = np.column_stack([linear_rates(col, u0, P) for col in np.eye(N_STATE)])
-    B = np.column_stack([linear_rates(x0, col, P) for col in np.eye(N_INPUT)])
-    return A, B
+    AB = linear_rates_batch(*_unit_batch(), P)
+    return np.ascontiguousarray(AB[:, :N_STATE]), np.ascontiguousarray(AB[:, N_STATE:])
 
 
-def reference_points(P: np.ndarray) -> np.ndarray:
+def reference_points(P: ParamsLike) -> np.ndarray:
     """3 x 3 map from the carbody accelerations (y_c'', phi_c'', alpha_c'') to the lateral acceleration at
     the centre, above the front and above the rear bogie, h_ref below the centre of gravity:
     y_c'' + h_ref phi_c'' +- a_c alpha_c''. Both models' outputs go through it."""
-    return np.array([[1.0, P[H_REF], s * P[A_C]] for s in (0.0, 1.0, -1.0)])
+    P = as_params(P)
+    return np.array([[1.0, P.h_ref, s * P.a_c] for s in (0.0, 1.0, -1.0)])
 
 
-def acceleration_rows(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def acceleration_rows(P: ParamsLike, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Output matrices (3 x 38, 3 x 8) of the reference-point accelerations."""
     sel = np.zeros((3, N_STATE))
     sel[:, N_Q:N_Q + 3] = reference_points(P)
@@ -133,23 +144,23 @@ def acceleration_rows(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> tuple[np.n
 
 
 def _rows_of(f, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
-    """(C, D) of a function f(x, u) that is exactly linear: read off column by column."""
-    x0, u0 = np.zeros(N_STATE), np.zeros(N_INPUT)
-    C = np.column_stack([f(col, u0) for col in np.eye(N_STATE)]).reshape(n_rows, N_STATE)
-    D = np.column_stack([f(x0, col) for col in np.eye(N_INPUT)]).reshape(n_rows, N_INPUT)
-    return C, D
+    """(C, D) of a function f(X, U) that is exactly linear and takes states and inputs as columns."""
+    CD = np.asarray(f(*_unit_batch()), dtype=float).reshape(n_rows, N_STATE + N_INPUT)
+    return CD[:, :N_STATE].copy(), CD[:, N_STATE:].copy()
 
 
-def creepage_rows(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def creepage_rows(P: ParamsLike) -> tuple[np.ndarray, np.ndarray]:
     """Output matrices (12 x 38, 12 x 8) of (nu_x1, nu_x2, nu_y) of wheelsets 1..4, in that order: the
     creepages (19)-(20) of the linear run, the same function as ``linear_creepages``."""
+    P = as_params(P)
+
     def f(x, u):
         out = []
         for j in range(4):
-            w = 9 + 2 * j
+            w = wheelset_index(j)
             out.extend(linear_creepages(x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1], x[2 * N_Q + j],
                                         u[4 + j], P))
-        return np.array(out, dtype=float)
+        return out
     return _rows_of(f, 12)
 
 
@@ -158,6 +169,6 @@ def relative_displacement_rows() -> tuple[np.ndarray, np.ndarray]:
     C = np.zeros((4, N_STATE))
     D = np.zeros((4, N_INPUT))
     for j in range(4):
-        C[j, 9 + 2 * j] = 1.0
+        C[j, wheelset_index(j)] = 1.0
         D[j, j] = -1.0
     return C, D

@@ -9,43 +9,45 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..contact.normal_load import OK, wheelset_forces
-from .params import J_YW, LAM, N_Q, R_W, SPEED
+from ..contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
+from ..status import OK
+from .params import N_Q, Params, as_params, bogie_of_wheelset, wheelset_index
 from .suspension import suspension_forces_into
 
-N_AUX = 9
+__all__ = ["N_AUX", "rhs", "rhs_numpy"]
 
 
 @njit(cache=True, nogil=True)
 def rhs(x, z, zd, zdd, P, minv, xdot, aux):
-    """Fill xdot (38,) and aux (4, 9) (see ``wheelset_forces``); return the first failure status."""
+    """Fill xdot (38,) and aux (4, N_AUX) (see ``wheelset_forces``); return the first failure status."""
     q = x[:N_Q]
     qd = x[N_Q:2 * N_Q]
     f = xdot[N_Q:2 * N_Q]  # the forces are summed in place, then divided by the masses
     suspension_forces_into(q, qd, P, f)
-    V, r = P[SPEED], P[R_W]
-    gyro = P[J_YW] * V / r * P[LAM] / r
+    V, r = P.V, P.r_w
+    gyro = P.J_yw * V / r * P.lam / r
     status = OK
     for j in range(4):
-        w = 9 + 2 * j
-        k = 3 + 3 * (j // 2)
+        w = wheelset_index(j)
+        k = bogie_of_wheelset(j)
         d = q[w] - z[j]
         st = wheelset_forces(d, qd[w], q[w + 1], qd[w + 1], x[2 * N_Q + j], zd[j], zdd[j],
                              q[k + 1], qd[k + 1], f[w], P, aux[j])
         if st != OK and status == OK:
             status = st
-        f[w] += aux[j, 0]
+        f[w] += aux[j, AUX_LATERAL]
         # (8): gyroscopic moment J_yw (V / r_w) phi_w' with phi_w' = lambda (y_w' - zeta') / r_w
-        f[w + 1] += aux[j, 1] - gyro * (qd[w] - zd[j])
-        xdot[2 * N_Q + j] = aux[j, 2] / P[J_YW]  # (9)
+        f[w + 1] += aux[j, AUX_YAW] - gyro * (qd[w] - zd[j])
+        xdot[2 * N_Q + j] = aux[j, AUX_SPIN] / P.J_yw  # (9)
     for i in range(N_Q):
         xdot[i] = qd[i]
         xdot[N_Q + i] = f[i] * minv[i]
     return status
 
 
-def rhs_numpy(x, z, zd, zdd, P, minv):
+def rhs_numpy(x, z, zd, zdd, P: Params | np.ndarray, minv):
     """Convenience wrapper returning (xdot, aux, status) for analysis and tests."""
+    P = as_params(P)
     xdot = np.empty_like(x)
     aux = np.zeros((4, N_AUX))  # zero loads: the iteration starts from the static load
     st = rhs(np.ascontiguousarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64),

@@ -1,23 +1,81 @@
-"""Vehicle and contact constants packed into one float64 array for the compiled kernels.
+"""Vehicle and contact constants of one run as a typed record, ``Params``, that the kernels compile.
 
-Numba kernels take this array and read entries by the integer constants below (compile-time
-globals), so one compiled function serves every parameter set.
+``Params`` is a named tuple of 50 floats: kernels and Python read fields by name (``P.m_c``, ``P.V``);
+numba compiles it as a tuple, one compiled function serving every parameter set, and caches it. It is
+hashable (a cache key as it is) and immutable (``P._replace(mu=...)`` for a variant). Of the record
+types numba compiles it measured as fast as the former float array and the structured record
+(``bench`` numbers in the commit that made it); a jitclass cannot be cached on disk.
+
+The index constants (``P[SIGMA]``) still index it, and a float array in ``NAMES`` order (the bytes of
+an old cache key) converts back with ``as_params``.
 """
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
+from numba.extending import register_jitable
 
 from ..vehicle import Contact, Vehicle, contact_constants
 
-NAMES = (
-    "m_c", "m_b", "m_w", "J_xc", "J_zc", "J_xb", "J_zb", "J_xw", "J_zw", "J_yw",
-    "a_c", "a_b", "b_c", "b_b", "h_c", "h_b1", "h_b2",
-    "c_xc", "c_yc", "c_zc", "k_xc", "k_yc", "k_zc", "k_phic",
-    "c_xb", "c_yb", "c_zb", "k_xb", "k_yb", "k_zb",
-    "k_yr", "sigma", "mu", "gamma_w", "e_w", "r_w", "gamma_e", "g",
-    "G", "Q_w", "a0", "b0", "C11", "C22", "C23", "lam", "eps_r", "eps_w", "V", "h_ref",
-)
+
+class Params(NamedTuple):
+    """The paper's symbols in SI units; the contact constants are those at the static load."""
+
+    m_c: float
+    m_b: float
+    m_w: float
+    J_xc: float
+    J_zc: float
+    J_xb: float
+    J_zb: float
+    J_xw: float
+    J_zw: float
+    J_yw: float
+    a_c: float
+    a_b: float
+    b_c: float
+    b_b: float
+    h_c: float
+    h_b1: float
+    h_b2: float
+    c_xc: float
+    c_yc: float
+    c_zc: float
+    k_xc: float
+    k_yc: float
+    k_zc: float
+    k_phic: float
+    c_xb: float
+    c_yb: float
+    c_zb: float
+    k_xb: float
+    k_yb: float
+    k_zb: float
+    k_yr: float
+    sigma: float
+    mu: float
+    gamma_w: float
+    e_w: float
+    r_w: float
+    gamma_e: float
+    g: float
+    G: float  # shear modulus, Pa
+    Q_w: float  # static wheel load, N
+    a0: float  # contact ellipse semi-axes at Q_w, m
+    b0: float
+    C11: float
+    C22: float
+    C23: float
+    lam: float
+    eps_r: float
+    eps_w: float
+    V: float  # speed, m/s
+    h_ref: float
+
+
+NAMES = Params._fields
 (M_C, M_B, M_W, J_XC, J_ZC, J_XB, J_ZB, J_XW, J_ZW, J_YW,
  A_C, A_B, B_C, B_B, H_C, H_B1, H_B2,
  C_XC, C_YC, C_ZC, K_XC, K_YC, K_ZC, K_PHIC,
@@ -35,31 +93,51 @@ DOF_NAMES = ("y_c", "phi_c", "alpha_c",
              "y_w1", "alpha_w1", "y_w2", "alpha_w2", "y_w3", "alpha_w3", "y_w4", "alpha_w4")
 
 
+@register_jitable
 def bogie_index(i: int) -> int:
     """Index of y_bi in q (i = 0, 1); phi_bi and alpha_bi follow."""
     return 3 + 3 * i
 
 
+@register_jitable
 def wheelset_index(j: int) -> int:
     """Index of y_wj in q (j = 0..3); alpha_wj follows."""
     return 9 + 2 * j
 
 
-def pack(v: Vehicle, speed_ms: float, c: Contact | None = None) -> np.ndarray:
+@register_jitable
+def bogie_of_wheelset(j: int) -> int:
+    """Index of y_bi in q of the bogie carrying wheelset j."""
+    return 3 + 3 * (j // 2)
+
+
+# Any, not Params, while callers outside models/ still annotate the parameters as np.ndarray
+def pack(v: Vehicle, speed_ms: float, c: Contact | None = None) -> Any:
+    """The ``Params`` of vehicle v at speed_ms (m/s); c: its contact constants, if already computed."""
     c = c or contact_constants(v)
     values = {**{n: getattr(v, n) for n in NAMES if hasattr(v, n) and n not in ("G", "Q_w")},
               "G": v.G, "Q_w": c.Q_w, "a0": c.a, "b0": c.b, "C11": c.C11, "C22": c.C22, "C23": c.C23,
               "lam": c.lam, "eps_r": c.eps_r, "eps_w": c.eps_w, "V": speed_ms}
-    return np.array([values[n] for n in NAMES], dtype=np.float64)
+    return Params(*(float(values[n]) for n in NAMES))  # all floats: one compiled type
 
 
-def mass_diagonal(P: np.ndarray) -> np.ndarray:
+def as_params(P: Params | np.ndarray | tuple[float, ...]) -> Params:
+    """P as a ``Params``: itself, or a float sequence in ``NAMES`` order (an array rebuilt from bytes)."""
+    if isinstance(P, Params):
+        return P
+    if len(P) != N_PARAMS:
+        raise ValueError(f"parameters: {N_PARAMS} values expected, got {len(P)}")
+    return Params(*(float(x) for x in P))
+
+
+def mass_diagonal(P: Params | np.ndarray) -> np.ndarray:
+    P = as_params(P)
     m = np.empty(N_Q)
-    m[0:3] = P[M_C], P[J_XC], P[J_ZC]
+    m[0:3] = P.m_c, P.J_xc, P.J_zc
     for i in range(2):
         k = bogie_index(i)
-        m[k:k + 3] = P[M_B], P[J_XB], P[J_ZB]
+        m[k:k + 3] = P.m_b, P.J_xb, P.J_zb
     for j in range(4):
         k = wheelset_index(j)
-        m[k:k + 2] = P[M_W], P[J_ZW]
+        m[k:k + 2] = P.m_w, P.J_zw
     return m
