@@ -14,7 +14,7 @@ from functools import lru_cache
 
 from app.core.config import Settings
 from app.problems import unprocessable
-from raildyn_core.errors import SimulationError
+from raildyn_core.errors import InputError
 from raildyn_core.scenario import Scenario
 
 
@@ -37,7 +37,7 @@ def check_scenario(scenario: Scenario, settings: Settings) -> None:
     try:
         work = estimate_work(scenario)
         unstable = "linear" in scenario.models and linear_unstable(scenario)
-    except SimulationError as e:  # only the user's step can be refused before the run
+    except InputError as e:  # only the user's step can be refused before the run
         raise unprocessable("step_s", str(e)) from None
     except (ValueError, ArithmeticError) as e:  # each parameter in range, the vehicle as a whole is not
         raise unprocessable("vehicle", f"the vehicle has no meaningful linear model: {e}") from None

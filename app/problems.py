@@ -19,8 +19,11 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from raildyn_core.errors import InputError, SimulationError
+
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.scenario import LIMIT_EXCEEDED
+from raildyn_core.status import Status
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +70,22 @@ def problem_response(request: Request, status: int, detail: str, errors: list[Fi
                    instance=request.url.path, errors=errors)
     return JSONResponse(body.model_dump(exclude_none=True), status_code=status, media_type=PROBLEM_JSON,
                         headers=headers)
+
+
+def numerical_failure(exc: SimulationError) -> bool:
+    """A run whose inputs were valid failed numerically (divergence, non-finite state, wheel lift):
+    not the caller's error. ``InputError`` kinds, and the unclassified ``SimulationError(message)`` that
+    raise sites not yet given a kind still use, stay the caller's (422), as they were."""
+    return not isinstance(exc, InputError) and exc.status != Status.FAILED
+
+
+def simulation_problem(exc: SimulationError) -> tuple[int, str]:
+    """(HTTP status, detail) of a core error a synchronous route let through: 500 for a numerical
+    failure (a job stores it as a failed result instead), 422 for a request the model cannot serve."""
+    at = f" (t = {exc.t_s:.3f} s)" if exc.t_s is not None and f"{exc.t_s:.3f}" not in exc.message else ""
+    if numerical_failure(exc):
+        return 500, f"the model failed numerically, {exc.status.name.lower()}{at}: {exc.message}"
+    return 422, exc.message + at
 
 
 def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
@@ -189,6 +208,11 @@ def install(app: FastAPI) -> None:
         if exc.status_code == 405:  # Starlette lists only the first matching route's methods
             headers["Allow"] = ", ".join(sorted(_allowed_methods(request)))
         return problem_response(request, exc.status_code, detail, headers=headers)
+
+    @app.exception_handler(SimulationError)
+    async def _simulation(request: Request, exc: SimulationError) -> JSONResponse:
+        status, detail = simulation_problem(exc)
+        return problem_response(request, status, detail)
 
     @app.exception_handler(RedisConnectionError)
     @app.exception_handler(RedisTimeoutError)

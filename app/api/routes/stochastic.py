@@ -9,7 +9,7 @@ from fastapi import APIRouter, Body
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import StoreDep, TasksDep
-from app.problems import FieldError, ProblemError, responses
+from app.problems import FieldError, ProblemError, numerical_failure, responses
 from raildyn_core.errors import SimulationError
 from raildyn_core.scenario import Scenario
 
@@ -44,6 +44,8 @@ def stochastic(body: Annotated[Scenario, Body(openapi_examples={"QN1 at 160 km/h
     try:
         return spectral(body)
     except (ValueError, SimulationError) as e:
+        if isinstance(e, SimulationError) and numerical_failure(e):
+            raise  # a 500 (problems.simulation_problem): the inputs were valid
         field = "track.type" if "random track" in str(e) else "speed_kmh"
         raise ProblemError(422, f"{field}: {e}", [FieldError(field=field, message=str(e),
                                                              type="value_error")]) from None
