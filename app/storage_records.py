@@ -1,0 +1,137 @@
+"""The records the service keeps (see ``app.storage`` for the keys): task records and their life cycle,
+batches, and the names of a run's blob folder."""
+
+from __future__ import annotations
+
+import json
+import time
+import uuid
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Status(StrEnum):
+    """Life cycle of a task record, as shown by the API."""
+
+    QUEUED = "queued"
+    STARTED = "started"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+TERMINAL = frozenset({Status.FINISHED, Status.FAILED})
+
+
+def job_id_for(kind: str, task_id: str, attempt: int) -> str:
+    """RQ job id of the ``attempt``-th job (1-based) enqueued for a task."""
+    return f"{kind}-{task_id}-{attempt}"
+
+
+@dataclass(frozen=True)
+class Record:
+    """One task record as stored in ``P:{kind}:{id}``; times are Unix seconds."""
+
+    kind: str
+    id: str
+    status: Status
+    request: str
+    job_id: str
+    queue: str
+    timeout_s: int
+    attempts: int
+    created_at: float
+    enqueued_at: float
+    progress: float = 0.0
+    started_at: float | None = None
+    heartbeat_at: float | None = None
+    finished_at: float | None = None
+    error: str | None = None
+    requeue_reason: str | None = None
+    blobs: str | None = None
+    timeseries_dropped_at: float | None = None
+
+    @property
+    def member(self) -> str:
+        return f"{self.kind}:{self.id}"
+
+    @property
+    def terminal(self) -> bool:
+        return self.status in TERMINAL
+
+    @property
+    def blob_folder(self) -> str | None:
+        """Blob store folder of this record's run (None when it stored no blobs)."""
+        return f"{self.kind}/{self.id}/{self.blobs}" if self.blobs else None
+
+    @classmethod
+    def from_hash(cls, h: dict[bytes, bytes] | dict[bytes | str, bytes | str]) -> Record:
+        """From HGETALL, or from HMGET of ``LIGHT_FIELDS`` (then ``request`` is empty)."""
+        s = {reply_text(k): reply_text(v) for k, v in h.items()}
+
+        def opt(name: str) -> float | None:
+            return float(s[name]) if s.get(name) else None
+
+        return cls(
+            kind=s["kind"], id=s["id"], status=Status(s["status"]), request=s.get("request", ""),
+            job_id=s["job_id"], queue=s["queue"], timeout_s=int(s["timeout_s"]),
+            attempts=int(s["attempts"]), created_at=float(s["created_at"]),
+            enqueued_at=float(s["enqueued_at"]), progress=float(s.get("progress") or 0.0),
+            started_at=opt("started_at"), heartbeat_at=opt("heartbeat_at"), finished_at=opt("finished_at"),
+            error=s.get("error") or None, requeue_reason=s.get("requeue_reason") or None,
+            blobs=s.get("blobs") or None, timeseries_dropped_at=opt("timeseries_dropped_at"),
+        )
+
+
+def reply_text(v: bytes | str) -> str:
+    """A Redis reply as text (the clients here do not decode, so it is bytes; str is passed through)."""
+    return v.decode() if isinstance(v, bytes) else v
+
+
+#: Every record field but the request: what a batch poll needs of each of its thousands of records.
+LIGHT_FIELDS = ("kind", "id", "status", "job_id", "queue", "timeout_s", "attempts", "created_at", "enqueued_at",
+                "progress", "started_at", "heartbeat_at", "finished_at", "error", "requeue_reason", "blobs",
+                "timeseries_dropped_at")
+
+
+def new_blob_token() -> str:
+    """Name of one run's blob folder: its creation time (ms, hex, for the orphan sweep's grace) and a
+    random part (no two runs share a folder)."""
+    return f"{int(time.time() * 1000):x}-{uuid.uuid4().hex[:12]}"
+
+
+def token_age_s(token: str, now: float) -> float:
+    """Age of a blob folder from its name; infinite for a name this module did not make."""
+    try:
+        return now - int(token.split("-", 1)[0], 16) / 1000
+    except ValueError:
+        return float("inf")
+
+
+def split_psd(result_json: str) -> tuple[str, dict[str, dict]]:
+    """A scenario result without its PSD arrays (``psd`` left null), and the PSDs by model."""
+    doc = json.loads(result_json)
+    psd = {}
+    for name, model in (doc.get("models") or {}).items():
+        if isinstance(model, dict) and model.get("psd") is not None:
+            psd[name] = model["psd"]
+            model["psd"] = None
+    return json.dumps(doc, separators=(",", ":")), psd
+
+
+@dataclass(frozen=True)
+class NewTask:
+    """A task to create: its id, normalised request JSON, the queue and job timeout of its job."""
+
+    kind: str
+    id: str
+    request: str
+    queue: str
+    timeout_s: int
+
+
+@dataclass(frozen=True)
+class Batch:
+    id: str
+    title: str
+    created_at: float
+    scenario_ids: list[str]
