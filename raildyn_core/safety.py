@@ -193,43 +193,87 @@ def linear_force_rows(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 # ---------------------------------------------------------------- summary
 
 
+@njit(cache=True, nogil=True)
+def _extremes(Y, Q, n_win, out_wheel, out_set):
+    """One pass over Y, Q (8, n): per wheel max |Y/Q|, max |2 m mean of Y/Q|, min and max of Q and of its
+    2 m mean (out_wheel (8, 6)); per wheelset max |sum Y| and max |2 m mean of sum Y| (out_set (4, 2)).
+    The sliding means are running sums over full windows of n_win samples, as ``sliding_mean``."""
+    n = Y.shape[1]
+    w = min(n_win, n)
+    inv = 1.0 / w
+    for j in range(4):
+        best_s = best_sm = 0.0
+        acc_s = 0.0
+        for k in range(n):
+            s = Y[2 * j, k] + Y[2 * j + 1, k]
+            best_s = max(best_s, abs(s))
+            acc_s += s
+            if k >= w:
+                acc_s -= Y[2 * j, k - w] + Y[2 * j + 1, k - w]
+            if k >= w - 1:
+                best_sm = max(best_sm, abs(acc_s * inv))
+        out_set[j, 0], out_set[j, 1] = best_s, best_sm
+    for i in range(8):
+        yq = yq_m = 0.0
+        q_lo, q_hi, qm_lo, qm_hi = np.inf, -np.inf, np.inf, -np.inf
+        acc_yq = acc_q = 0.0
+        for k in range(n):
+            # a wheel the linear model unloads (Q <= 0) gets Q = 1 N: a huge quotient, beyond any limit
+            r = Y[i, k] / max(Q[i, k], 1.0)
+            q = Q[i, k]
+            yq = max(yq, abs(r))
+            q_lo, q_hi = min(q_lo, q), max(q_hi, q)
+            acc_yq += r
+            acc_q += q
+            if k >= w:
+                acc_yq -= Y[i, k - w] / max(Q[i, k - w], 1.0)
+                acc_q -= Q[i, k - w]
+            if k >= w - 1:
+                yq_m = max(yq_m, abs(acc_yq * inv))
+                m = acc_q * inv
+                qm_lo, qm_hi = min(qm_lo, m), max(qm_hi, m)
+        out_wheel[i, 0], out_wheel[i, 1] = yq, yq_m
+        out_wheel[i, 2], out_wheel[i, 3], out_wheel[i, 4], out_wheel[i, 5] = q_lo, q_hi, qm_lo, qm_hi
+
+
 def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz: float, q0_n: float) -> dict:
-    """The ``safety`` block from Y, Q (8, n) in N over the evaluation window (see the module doc)."""
+    """The ``safety`` block from Y, Q (8, n) in N over the evaluation window (see the module doc).
+
+    Compiled in one pass (``_extremes``): the numpy form of the same quantities (``sliding_mean`` of
+    Y / max(Q, 1 N), of sum Y and of Q) took a third of a whole linear run; tests/test_safety.py checks
+    the two agree."""
     n_win = window_samples(speed_ms, sample_rate_hz)
-    # a wheel the linear model unloads (Q <= 0) gets Q = 1 N: a huge quotient, beyond any limit
-    quotient = Y / np.maximum(Q, 1.0)
-    yq = np.abs(quotient)
-    sum_y_signed = (Y[0::2] + Y[1::2]) / 1e3
-    sum_y = np.abs(sum_y_signed)
-    yq_m = np.abs(sliding_mean(quotient, n_win))  # EN 14363: the mean of the quotient over 2 m
-    sum_y_m = np.abs(sliding_mean(sum_y_signed, n_win))
-    q_kn, q_m = Q / 1e3, sliding_mean(Q / 1e3, n_win)
+    per_wheel, per_set = np.empty((8, 6)), np.empty((4, 2))
+    _extremes(np.asarray(Y, dtype=float), np.asarray(Q, dtype=float), n_win,
+              per_wheel, per_set)
+    yq, yq_m = per_wheel[:, 0], per_wheel[:, 1]
+    sum_y, sum_y_m = per_set[:, 0] / 1e3, per_set[:, 1] / 1e3
     yq_lim, sy_lim = Y_Q_LIMIT, sum_y_limit_kn(q0_n)
     # the wheel (row) that holds each maximum
-    i_raw, i_m = int(np.argmax(yq.max(axis=1))), int(np.argmax(yq_m.max(axis=1)))
-    w_raw, w_m = int(np.argmax(sum_y.max(axis=1))), int(np.argmax(sum_y_m.max(axis=1)))
-    out = {
+    i_raw, i_m = int(np.argmax(yq)), int(np.argmax(yq_m))
+    w_raw, w_m = int(np.argmax(sum_y)), int(np.argmax(sum_y_m))
+    return {
         "y_q": {"max": float(yq.max()), "limit": yq_lim, "wheel": wheel_label(i_raw),
                 "max_sliding_mean": float(yq_m.max()), "wheel_sliding_mean": wheel_label(i_m),
-                "per_wheel_max": [float(v) for v in yq.max(axis=1)]},
+                "per_wheel_max": [float(v) for v in yq]},
         "sum_y_kn": {"max": float(sum_y.max()), "limit": sy_lim, "wheelset": w_raw + 1,
                      "max_sliding_mean": float(sum_y_m.max()), "wheelset_sliding_mean": w_m + 1,
-                     "per_wheelset_max": [float(v) for v in sum_y.max(axis=1)]},
-        "q_kn": {"min": float(q_kn.min()), "max": float(q_kn.max()),
-                 "min_sliding_mean": float(q_m.min()), "max_sliding_mean": float(q_m.max()),
+                     "per_wheelset_max": [float(v) for v in sum_y]},
+        "q_kn": {"min": float(per_wheel[:, 2].min() / 1e3), "max": float(per_wheel[:, 3].max() / 1e3),
+                 "min_sliding_mean": float(per_wheel[:, 4].min() / 1e3),
+                 "max_sliding_mean": float(per_wheel[:, 5].max() / 1e3),
                  "static": q0_n / 1e3},
         "window_m": WINDOW_M,
         "window_samples": n_win,
         "within_limits": bool(yq_m.max() <= yq_lim and sum_y_m.max() <= sy_lim),
         "within_limits_raw": bool(yq.max() <= yq_lim and sum_y.max() <= sy_lim),
     }
-    return out
 
 
 def safety_of(ts: TimeSeries, start_s: float, P: np.ndarray) -> Safety | None:
     """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
     if ts.wheel_y_n is None or ts.wheel_q_n is None:
         return None
-    w = ts.t_s >= start_s - 1e-9
+    w = slice(int(np.searchsorted(ts.t_s, start_s - 1e-9)), ts.t_s.size)  # t >= start_s (sorted times)
     fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
     return Safety.model_validate(safety_summary(ts.wheel_y_n[:, w], ts.wheel_q_n[:, w], P[SPEED], fs, P[Q_W]))

@@ -172,6 +172,28 @@ def test_summary_of_hand_made_forces_against_the_en14363_limits():
     assert wheel_label(0) == "wheelset 1 right" and wheel_label(7) == "wheelset 4 left"
 
 
+@pytest.mark.parametrize("n", [5, 1000])  # shorter than the 10-sample window, and many windows
+def test_compiled_summary_equals_its_numpy_form(n):
+    # the one-pass kernel against the definitions written out with sliding_mean (the former code path)
+    rng = np.random.default_rng(7)
+    q0 = 57_633.75
+    Y = rng.normal(0.0, 2e4, (8, n))
+    Q = q0 + rng.normal(0.0, 2e4, (8, n))
+    Q[3, n // 2] = -5.0  # an unloaded wheel: Q taken as 1 N
+    s = safety_summary(Y, Q, 20.0, 100.0, q0)
+    quotient = Y / np.maximum(Q, 1.0)
+    sum_y = (Y[0::2] + Y[1::2]) / 1e3
+    q_m = sliding_mean(Q / 1e3, 10)
+    np.testing.assert_allclose(s["y_q"]["per_wheel_max"], np.abs(quotient).max(axis=1), rtol=1e-12)
+    assert s["y_q"]["max_sliding_mean"] == pytest.approx(np.abs(sliding_mean(quotient, 10)).max(), rel=1e-9)
+    np.testing.assert_allclose(s["sum_y_kn"]["per_wheelset_max"], np.abs(sum_y).max(axis=1), rtol=1e-12)
+    assert s["sum_y_kn"]["max_sliding_mean"] == pytest.approx(np.abs(sliding_mean(sum_y, 10)).max(), rel=1e-9)
+    assert s["q_kn"]["min"] == pytest.approx(Q.min() / 1e3, rel=1e-12)
+    assert s["q_kn"]["max"] == pytest.approx(Q.max() / 1e3, rel=1e-12)
+    assert s["q_kn"]["min_sliding_mean"] == pytest.approx(q_m.min(), rel=1e-9)
+    assert s["q_kn"]["max_sliding_mean"] == pytest.approx(q_m.max(), rel=1e-9)
+
+
 def test_forces_survive_the_npz_round_trip_and_old_series_still_load():
     ts, _ = _run("linear", {"type": "isolated", "amplitude_mm": 2.0}, duration_s=2.0)
     back = TimeSeries.from_npz_bytes(ts.to_npz_bytes())
