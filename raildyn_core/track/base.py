@@ -40,11 +40,13 @@ class Irregularity:
         out = np.empty((3, flat.size))
         for start in range(0, flat.size, self.block_size):
             stop = min(start + self.block_size, flat.size)
-            z, dz, ddz = self._evaluate(flat[start:stop])
-            out[0, start:stop] = z
-            out[1, start:stop] = dz
-            out[2, start:stop] = ddz
+            self._evaluate_into(flat[start:stop], out[:, start:stop])
         return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
 
     def _evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
+        """Write ``_evaluate(s)`` into the rows of ``out`` (3, len(s)); a subclass with a compiled
+        evaluation overrides this to skip the temporaries."""
+        out[0], out[1], out[2] = self._evaluate(s)

@@ -221,8 +221,8 @@ def _hermite5(nodes: np.ndarray, h: float, s: np.ndarray) -> tuple[np.ndarray, n
 
     Parameters
     ----------
-    nodes : ndarray, shape (3, N)
-        Value g, h g' and h^2 g'' at the nodes (derivatives pre-scaled by the spacing).
+    nodes : ndarray, shape (N, 3)
+        Value g, h g' and h^2 g'' at each node (derivatives pre-scaled by the spacing).
     h : float
         Node spacing, m.
     s : ndarray, shape (n,)
@@ -233,33 +233,52 @@ def _hermite5(nodes: np.ndarray, h: float, s: np.ndarray) -> tuple[np.ndarray, n
     g, dg_ds, d2g_ds2 : ndarray, shape (n,)
     """
     out = np.empty((3, s.size))
-    _hermite5_into(nodes, h, np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
+    _faded_hermite5_into(nodes, h, -1.0, 1.0, np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
     return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
 
 
 @njit(cache=True, nogil=True)
-def _hermite5_into(nodes, h, s, out):
-    # compiled: one pass per abscissa instead of some thirty array temporaries (the excitation of a
-    # run is evaluated at every step)
-    n_nodes = nodes.shape[1]
+def _faded_hermite5_into(nodes, h, fade_m, scale, s, out):
+    """out[:, k] = scale x (g, g', g'') at s[k] of the interpolated sum, times the quintic fade f(s) of
+    eq. (62)-(63) over [0, fade_m] by the product rule (zero for s <= 0); fade_m < 0: no fade.
+
+    Compiled, one pass per abscissa: the excitation of a run is evaluated at every step. Nodes are
+    interleaved (N, 3), so one abscissa reads two adjacent rows."""
+    n_nodes = nodes.shape[0]
+    inv_h = 1.0 / h
     for k in range(s.size):
-        x = np.mod(s[k] / h, n_nodes)
+        x = s[k] * inv_h
+        if x < 0.0 or x >= n_nodes:
+            x = np.mod(x, n_nodes)
         i = min(int(x), n_nodes - 1)  # x can round to n_nodes itself
         t = x - i
         j = i + 1
         if j == n_nodes:
             j = 0
-        p0, d0, c0 = nodes[0, i], nodes[1, i], nodes[2, i]
-        dp = nodes[0, j] - p0
-        d1, c1 = nodes[1, j], nodes[2, j]
+        p0, d0, c0 = nodes[i, 0], nodes[i, 1], nodes[i, 2]
+        dp = nodes[j, 0] - p0
+        d1, c1 = nodes[j, 1], nodes[j, 2]
         # power-form coefficients of the quintic matching (p, d, c) at t = 0 and t = 1
         a2 = 0.5 * c0
         a3 = 10.0 * dp - 6.0 * d0 - 4.0 * d1 - 1.5 * c0 + 0.5 * c1
         a4 = -15.0 * dp + 8.0 * d0 + 7.0 * d1 + 1.5 * c0 - c1
         a5 = 6.0 * dp - 3.0 * (d0 + d1) + 0.5 * (c1 - c0)
-        out[0, k] = p0 + t * (d0 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
-        out[1, k] = (d0 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) / h
-        out[2, k] = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) / (h * h)
+        g0 = p0 + t * (d0 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
+        g1 = (d0 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) * inv_h
+        g2 = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) * (inv_h * inv_h)
+        if fade_m >= 0.0 and s[k] <= fade_m:  # beyond the fade f = 1: the sum itself
+            if s[k] <= 0.0:
+                g0 = g1 = g2 = 0.0
+            else:
+                u = s[k] / fade_m
+                om = 1.0 - u
+                f = u * u * u * (10.0 + u * (6.0 * u - 15.0))
+                df = 30.0 * (u * om) * (u * om) / fade_m
+                d2f = 60.0 * u * om * (1.0 - 2.0 * u) / (fade_m * fade_m)
+                g0, g1, g2 = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
+        out[0, k] = scale * g0
+        out[1, k] = scale * g1
+        out[2, k] = scale * g2
 
 
 class RandomIrregularity(Irregularity):
@@ -359,11 +378,10 @@ class RandomIrregularity(Irregularity):
         np.add.at(spectrum, m, 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase))
         i_omega = np.zeros(n_grid // 2 + 1, dtype=complex)
         i_omega[m] = 1j * self.omega
-        nodes = np.empty((3, n_grid))
-        nodes[0] = scipy.fft.irfft(spectrum, n_grid)
-        nodes[1] = scipy.fft.irfft(spectrum * i_omega, n_grid) * h
-        nodes[2] = scipy.fft.irfft(spectrum * i_omega * i_omega, n_grid) * (h * h)
-        self._nodes = nodes
+        nodes = scipy.fft.irfft(np.vstack([spectrum, spectrum * i_omega, spectrum * i_omega * i_omega]), n_grid)
+        nodes[1] *= h
+        nodes[2] *= h * h
+        self._nodes = np.ascontiguousarray(nodes.T)  # interleaved (N, 3): see _faded_hermite5_into
         self.grid_step_m = h
 
         if scaling == "spectrum":
@@ -389,34 +407,52 @@ class RandomIrregularity(Irregularity):
         r0[k], r1[k], r2[k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
         return r0, r1, r2
 
+    def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
+        out = np.empty((3, s.size))
+        _faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, scale,
+                             np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
+        return out
+
     def _evaluate_unscaled(self, s: np.ndarray):
-        return self._faded(s, *_hermite5(self._nodes, self.grid_step_m, s))
+        g, dg, d2g = self._evaluate_scaled(s, 1.0)
+        return g, dg, d2g
 
     def _evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        g, dg, d2g = self._evaluate_unscaled(s)
-        return self.K * g, self.K * dg, self.K * d2g
+        g, dg, d2g = self._evaluate_scaled(s, self.K)
+        return g, dg, d2g
+
+    def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
+        _faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
+                             np.ascontiguousarray(s, dtype=np.float64), out)
 
     def _peak_unscaled(self) -> float:
         """max |f sum| over [0, length_m]: the nodes, then refined around the highest ones."""
         h = self.grid_step_m
         n = np.arange(int(self.length_m / h) + 1)
         s = n * h
-        g = np.abs(self._faded(s, *(self._nodes[:, n % self._nodes.shape[1]]))[0])
+        g = self._nodes[n % self._nodes.shape[0], 0]  # the node values: the sum itself
+        k = np.flatnonzero(s <= self.fade_in_m)
+        f = quintic_fade(s[k], self.fade_in_m)[0]
+        f[s[k] <= 0.0] = 0.0
+        g[k] *= f
+        g = np.abs(g)
         peak = float(g.max())
         if peak == 0.0:
             return 0.0
-        # a maximum between nodes exceeds the node value by O((Omega h)^2): refine every node near the top
+        # a maximum between nodes exceeds the node value by O((Omega h)^2): refine every node near the
+        # top on 21 points across its two intervals, then one Newton step on g' = 0 from the best point
         near = np.flatnonzero(g >= (1.0 - 1e-2) * peak)
-        offsets = np.linspace(-h, h, 21)
-        for k in near:
-            sk = np.clip(s[k] + offsets, 0.0, self.length_m)
-            gk, dgk, d2gk = self._evaluate_unscaled(sk)
-            best = int(np.argmax(np.abs(gk)))
-            peak = max(peak, abs(float(gk[best])))
-            if d2gk[best] != 0.0:  # one Newton step on g' = 0 from the best sample
-                s_star = np.clip(sk[best] - dgk[best] / d2gk[best],
-                                 max(0.0, s[k] - h), min(self.length_m, s[k] + h))
-                peak = max(peak, abs(float(self._evaluate_unscaled(np.array([s_star]))[0][0])))
+        sk = np.clip(s[near, None] + np.linspace(-h, h, 21), 0.0, self.length_m)  # (near, 21)
+        gk, dgk, d2gk = (a.reshape(sk.shape) for a in self._evaluate_unscaled(sk.ravel()))
+        rows = np.arange(near.size)
+        best = np.argmax(np.abs(gk), axis=1)
+        peak = max(peak, float(np.abs(gk[rows, best]).max()))
+        newton = d2gk[rows, best] != 0.0
+        if newton.any():
+            r, b, sn = rows[newton], best[newton], s[near[newton]]
+            s_star = np.clip(sk[r, b] - dgk[r, b] / d2gk[r, b], np.maximum(0.0, sn - h),
+                             np.minimum(self.length_m, sn + h))
+            peak = max(peak, float(np.abs(self._evaluate_unscaled(s_star)[0]).max()))
         return peak
 
     def evaluate_direct(self, s: np.ndarray, block: int = 512) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
