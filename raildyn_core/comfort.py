@@ -282,17 +282,22 @@ def sperling_wz(acc: np.ndarray, fs: float, method: str = "energy") -> float | N
     n = x.size
     if n < 4:
         return None
-    spectrum = scipy.fft.rfft(x - x.mean())  # scipy's: 1.5x numpy's on lengths with a large prime factor
-    f = np.fft.rfftfreq(n, d=1.0 / fs)
+    if method not in ("energy", "sum10"):
+        raise ValueError(f"unknown method {method!r}; use 'energy' or 'sum10'")
+    # "energy" is a sum over the band of |X|^2 B^2 per unit frequency: on a record whose length has a large
+    # prime factor (60001 samples = 29 x 2069, 10x the FFT time of 60000) it is taken on the spectrum
+    # zero-padded to the next FFT-friendly length L (< 1 % longer here), a finer Riemann sum of the same
+    # band energy (each line weighted n / L; Parseval holds exactly). "sum10" needs the record's own lines.
+    n_fft = scipy.fft.next_fast_len(n, real=True) if method == "energy" else n
+    spectrum = scipy.fft.rfft(x - x.mean(), n_fft)
+    f = np.fft.rfftfreq(n_fft, d=1.0 / fs)
     amp = 2.0 * np.abs(spectrum) / n  # peak amplitude per line, m/s^2 (the Nyquist line is out of band)
     lo, hi = SPERLING_BAND_HZ
     band = (f >= lo) & (f <= min(hi, fs / 2 * 0.999))
     weighted = _CM_PER_M * amp[band] * sperling_weighting_lateral(f[band])
     if method == "energy":
-        return float(np.sum(weighted**2) ** 0.15)
-    if method == "sum10":
-        return float(np.sum(weighted**3) ** 0.1)
-    raise ValueError(f"unknown method {method!r}; use 'energy' or 'sum10'")
+        return float((np.sum(weighted**2) * n / n_fft) ** 0.15)
+    return float(np.sum(weighted**3) ** 0.1)
 
 
 def _percentile_or_none(values: np.ndarray) -> float | None:

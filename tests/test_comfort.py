@@ -155,6 +155,24 @@ def test_sperling_two_components_combine_by_the_summation_rule():
         c.sperling_wz(x, FS, method="other")
 
 
+def _sperling_energy_on_own_lines(x, fs):
+    # the definition on the record's own n FFT lines, written out here (no padding)
+    X = np.fft.rfft(x - x.mean())
+    f = np.fft.rfftfreq(x.size, 1.0 / fs)
+    band = (f >= 0.5) & (f <= 30.0)
+    return float(np.sum((100.0 * 2.0 * np.abs(X[band]) / x.size * c.sperling_weighting_lateral(f[band])) ** 2)
+                 ** 0.15)
+
+
+@pytest.mark.parametrize("n", [6001, 60001])  # 17 x 353 and 29 x 2069: padded to an FFT-friendly length
+def test_sperling_energy_on_a_padded_spectrum_equals_the_own_line_sum(n):
+    rng = np.random.default_rng(11)
+    t = np.arange(n) / FS
+    broadband = np.convolve(rng.normal(size=n), np.ones(20) / 20, mode="same")
+    for x in (broadband, 0.1 * np.sin(2 * np.pi * 1.37 * t) + 0.02 * np.sin(2 * np.pi * 7.1 * t)):
+        assert c.sperling_wz(x, FS) == pytest.approx(_sperling_energy_on_own_lines(x, FS), rel=2e-4)
+
+
 def test_sperling_ignores_content_outside_0_5_to_30_hz():
     x = _sine(0.2, 0.5, 50.0) + _sine(40.0, 0.5, 50.0)
     assert c.sperling_wz(x, FS) == pytest.approx(0.0, abs=1e-3)
