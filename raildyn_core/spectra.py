@@ -9,7 +9,7 @@ known to within that width.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import find_peaks, welch
+from scipy.signal import find_peaks, get_window
 
 from .timeseries import POINTS, TimeSeries
 
@@ -87,9 +87,21 @@ def welch_psd(x: np.ndarray, fs: float, nperseg_s: float = DEFAULT_NPERSEG_S) ->
         raise ValueError("nperseg_s must be positive")
     x = np.asarray(x, dtype=float)
     nperseg = int(min(x.shape[-1], max(8, round(nperseg_s * fs))))  # along the last axis
-    f, p = welch(x, fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
-                 detrend="constant", scaling="density", return_onesided=True)
-    return f, p, fs / nperseg
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), _welch_hann(x, fs, nperseg), fs / nperseg
+
+
+def _welch_hann(x: np.ndarray, fs: float, nperseg: int) -> np.ndarray:
+    """scipy.signal.welch(x, fs, "hann", nperseg, nperseg // 2, detrend="constant", scaling="density")
+    with every segment in one batched FFT: scipy's runs a Python loop over the segments, which took half
+    the time of a whole 300 s linear run's post-processing; tests/test_spectra.py checks the two agree."""
+    step = nperseg - nperseg // 2
+    seg = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=-1)[..., ::step, :]
+    win = get_window("hann", nperseg)
+    seg = (seg - seg.mean(axis=-1, keepdims=True)) * win
+    spec = np.fft.rfft(seg, axis=-1)
+    p = (spec.real ** 2 + spec.imag ** 2).mean(axis=-2) / (fs * float(win @ win))
+    p[..., 1:nperseg // 2 + (nperseg % 2)] *= 2.0  # one-sided: every line but 0 and an even Nyquist twice
+    return p
 
 
 def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,

@@ -89,3 +89,17 @@ def test_sample_rate_rejects_non_uniform_time():
     assert sample_rate_hz(np.arange(10) / 50.0) == pytest.approx(50.0)
     with pytest.raises(ValueError):
         sample_rate_hz(np.array([0.0, 0.1, 0.3]))
+
+
+@pytest.mark.parametrize("n,nperseg_s", [(60001, 10.0), (3001, 10.0), (1999, 2.005)])  # many, one, odd segments
+def test_batched_welch_equals_scipys(n, nperseg_s):
+    from scipy.signal import welch
+
+    x = np.random.default_rng(4).normal(size=(3, n)) + 0.3  # a mean for the detrend to remove
+    f, p, res = welch_psd(x, FS, nperseg_s)
+    nperseg = int(min(n, round(nperseg_s * FS)))
+    f_ref, p_ref = welch(x, fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2, detrend="constant",
+                         scaling="density")
+    np.testing.assert_allclose(f, f_ref, rtol=1e-15)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-11, atol=1e-14 * p_ref.max())
+    assert res == pytest.approx(FS / nperseg)
