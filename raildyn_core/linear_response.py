@@ -112,9 +112,13 @@ class LinearSystem:
     diag: np.ndarray  # modal: Phi[r, r]
     off: np.ndarray  # modal: Phi[r, partner[r]] (0 for a real eigenvalue)
     partner: np.ndarray  # modal: the other row of r's 2 x 2 block, or r itself
+    n_pairs: int  # modal: complex pairs, rows (2p, 2p + 1) for p < n_pairs; real modes after them
     G0: np.ndarray  # input part of a step in the march coordinates: G0 u_k + G1 u_k+1
     G1: np.ndarray
     Cm: np.ndarray  # C T: outputs from the march coordinates
+    G1m: np.ndarray  # G1 in the march coordinates: x~ = x - G1m u
+    Gt: np.ndarray  # Phi G1 + G0 in the march coordinates: the input part of a step of x~
+    Ca: np.ndarray  # [Cm, Cm G1m + D, y0]: outputs from [x~; u; 1]
 
 
 def _real_modal_basis(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -177,17 +181,25 @@ def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
         rest = Phi_m.copy()
         rest[idx, idx] = 0.0
         rest[idx, partner] = 0.0
-        modal = bool(np.abs(rest).max() <= BLOCK_TOLERANCE * np.abs(Phi_m).max())
+        n_pairs = int(np.count_nonzero(lam.imag > 0))
+        pairs_first = bool(np.all(partner[0:2 * n_pairs:2] == np.arange(1, 2 * n_pairs, 2))
+                           and np.all(partner[2 * n_pairs:] == idx[2 * n_pairs:]))
+        modal = pairs_first and bool(np.abs(rest).max() <= BLOCK_TOLERANCE * np.abs(Phi_m).max())
+        Phi_step = Phi_m - rest  # the block-diagonal step the march applies
     if not modal:
         lam = np.linalg.eigvals(A)
         T = T_inv = np.eye(N_STATE)
         Phi_m, partner = Phi, np.arange(N_STATE)
+        Phi_step = Phi
         diag, off = np.diag(Phi).copy(), np.zeros(N_STATE)
+        n_pairs = 0
     sys_ = LinearSystem(A=A, B=B, eigenvalues=lam, h=h, n_sub=n_sub, names=names, slices=slices, C=C, D=D, y0=y0,
                         modal=modal, T=T, T_inv=T_inv, Phi=np.ascontiguousarray(Phi_m), diag=diag, off=off,
-                        partner=partner.astype(np.int64), G0=T_inv @ G0, G1=T_inv @ G1, Cm=C @ T)
+                        partner=partner.astype(np.int64), n_pairs=n_pairs, G0=T_inv @ G0, G1=T_inv @ G1,
+                        Cm=C @ T, G1m=T_inv @ G1, Gt=np.ascontiguousarray(Phi_step @ (T_inv @ G1) + T_inv @ G0),
+                        Ca=np.ascontiguousarray(np.hstack([C @ T, C @ T @ (T_inv @ G1) + D, y0[:, None]])))
     _readonly(sys_.A, sys_.B, sys_.eigenvalues, sys_.C, sys_.D, sys_.y0, sys_.T, sys_.T_inv, sys_.Phi, sys_.diag,
-              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm)
+              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm, sys_.G1m, sys_.Gt, sys_.Ca)
     return sys_
 
 
@@ -197,21 +209,24 @@ def linear_system(P: np.ndarray, dt_out: float) -> LinearSystem:
 
 
 @njit(cache=True, nogil=True)
-def modal_run(x, diag, off, partner, W, n_sub, n_out, X):
-    """March x+ = Phi x + W[i] with Phi block diagonal: Phi[r, r] = diag[r], Phi[r, partner[r]] = off[r].
-    Time-major arrays: W (n_sub n_out, n) the input part of each step, X (n_out, n) the state at each
-    sample start. Returns (status, failing sample)."""
+def modal_run(x, n_pairs, diag, off, W, n_sub, n_out, X):
+    """March x+ = Phi x + W[:, i] in modal coordinates: complex pairs first, as rows (2p, 2p + 1) with the
+    2 x 2 step block [[diag[a], off[a]], [off[b], diag[b]]], then real modes with step diag[r].
+    State-major arrays: W (n, n_sub n_out) the input part of each step, X (>= n, n_out) the state at each
+    sample start in its first n rows. Returns (status, failing sample)."""
     n = x.shape[0]
-    xn = np.empty(n)
     for s in range(n_out):
         for r in range(n):
-            X[s, r] = x[r]
+            X[r, s] = x[r]
         for m in range(n_sub):
             i = s * n_sub + m
-            for r in range(n):
-                xn[r] = diag[r] * x[r] + off[r] * x[partner[r]] + W[i, r]
-            for r in range(n):
-                x[r] = xn[r]
+            for p in range(n_pairs):
+                a = 2 * p
+                xa, xb = x[a], x[a + 1]
+                x[a] = diag[a] * xa + off[a] * xb + W[a, i]
+                x[a + 1] = off[a + 1] * xa + diag[a + 1] * xb + W[a + 1, i]
+            for r in range(2 * n_pairs, n):
+                x[r] = diag[r] * x[r] + W[r, i]
         for r in range(n):
             if not math.isfinite(x[r]):
                 return DIVERGED, s
@@ -225,45 +240,65 @@ def _chunk(n_sub: int) -> int:
 def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt: float,
           progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(Y, U): every output row and the input u = [zeta, zeta'] at the n samples, from state x0 at t = 0,
-    by the exact discretisation (modal march, or the original coordinates if not ``sys_.modal``)."""
+    by the exact discretisation (modal march, or the original coordinates if not ``sys_.modal``).
+
+    The march runs on x~ = x - G1 u, for which the first-order-hold step needs one input product,
+    x~+ = Phi x~ + (Phi G1 + G0) u_k, and the outputs take x = x~ + G1 u inside their own map
+    (``LinearSystem.Ca``): the same exact discretisation with half the input arithmetic."""
     Y = np.empty((sys_.C.shape[0], n))
     U_out = np.empty((8, n))
-    xm = np.ascontiguousarray(sys_.T_inv @ x0)
     chunk = _chunk(sys_.n_sub)
+    buffers = _Buffers(chunk, sys_.n_sub)
+    z0, zd0, _ = excitation(np.zeros(1))
+    xm = np.ascontiguousarray(sys_.T_inv @ x0 - sys_.G1m @ np.concatenate([z0[:, 0], zd0[:, 0]]))
     with few_blas_threads():
         for s0 in range(0, n, chunk):
-            _march_chunk(sys_, excitation, xm, s0, min(chunk, n - s0), dt, Y, U_out)
+            _march_chunk(sys_, excitation, xm, s0, min(chunk, n - s0), dt, Y, U_out, buffers)
             if progress:
                 progress(min(s0 + chunk, n) / n)
     return Y, U_out
 
 
+class _Buffers:
+    """Work arrays of one march, allocated once and reused by every chunk: fresh memory is faulted in page
+    by page, which cost more than the arithmetic on it (measured on the development VM)."""
+
+    def __init__(self, chunk: int, n_sub: int):
+        self.U = np.empty((8, chunk * n_sub + 1))  # u at every step
+        self.W = np.empty((N_STATE, chunk * n_sub))  # input part of every step
+        self.Xa = np.empty((N_STATE + 9, chunk))  # [x~; u; 1] at each sample start
+        self.Xa[N_STATE + 8] = 1.0
+
+
 def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0: int, m: int, dt: float,
-                 Y: np.ndarray, U_out: np.ndarray) -> None:
-    """Samples s0 .. s0 + m - 1 into Y and U_out; advances the march state xm in place."""
+                 Y: np.ndarray, U_out: np.ndarray, buf: _Buffers) -> None:
+    """Samples s0 .. s0 + m - 1 into Y and U_out; advances the march state xm (of x~) in place.
+
+    Two products carry the arithmetic (BLAS): the input part of every step, (Phi G1 + G0) u_k, and every
+    output, [Cm, Cm G1 + D, y0] [x~; u; 1] (the march writes x~ into that stacked array). All arrays are
+    state-major (a row per state or output over time), as the excitation comes and Y goes: no transposes,
+    and each product has contiguous operands (a transposed one made the output product 1.6x slower)."""
     n_sub = sys_.n_sub
-    t = (s0 + np.arange(m * n_sub + 1) / n_sub) * dt
+    steps = m * n_sub
+    t = (s0 + np.arange(steps + 1) / n_sub) * dt
     z, zd, _ = excitation(t)
-    Ut = np.empty((m * n_sub + 1, 8))  # time-major: contiguous per step for the compiled loop
-    Ut[:, :4] = z.T
-    Ut[:, 4:] = zd.T
-    W = Ut[:-1] @ sys_.G0.T  # input part of every step: two products for the whole chunk
-    W += Ut[1:] @ sys_.G1.T
+    U = buf.U[:, :steps + 1]
+    U[:4] = z
+    U[4:] = zd
+    W = buf.W[:, :steps]
+    np.matmul(sys_.Gt, U[:, :steps], out=W)
+    n_x = N_STATE
+    Xa = buf.Xa[:, :m]
+    Xa[n_x:n_x + 8] = U[:, 0:steps:n_sub]
     if sys_.modal:
-        Xm = np.empty((m, N_STATE))
-        st, _ = modal_run(xm, sys_.diag, sys_.off, sys_.partner, W, n_sub, m, Xm)
-        Xm = Xm.T
+        st, _ = modal_run(xm, sys_.n_pairs, sys_.diag, sys_.off, W, n_sub, m, Xa)
     else:
-        Xm = np.empty((N_STATE, m))
-        st, _ = linear_run(xm, sys_.Phi, np.ascontiguousarray(W.T), n_sub, m, Xm)
+        st, _ = linear_run(xm, sys_.Phi, W, n_sub, m, Xa[:n_x])
     if st != OK:
         raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + m) * dt:.3f} s")
-    Us = Ut[0:m * n_sub:n_sub].T
     sl = slice(s0, s0 + m)
-    Y[:, sl] = sys_.Cm @ Xm
-    Y[:, sl] += sys_.D @ Us
-    Y[:, sl] += sys_.y0[:, None]
-    U_out[:, sl] = Us
+    U_out[:, sl] = Xa[n_x:n_x + 8]
+    np.matmul(sys_.Ca, Xa, out=Y[:, sl])
 
 
 def harmonic(sys_: LinearSystem, excitation: Excitation, omega: float, x_hat: np.ndarray, n: int, dt: float,
