@@ -33,7 +33,7 @@ import numpy as np
 from ..contact.geometry import creepages
 from ..contact.normal_load import load_transfer_moment
 from .params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, mass_diagonal, wheelset_index
-from .suspension import suspension_forces, suspension_forces_into
+from .suspension import suspension_forces_into
 
 N_INPUT = 8
 # the plain-Python bodies of compiled kernels: they take arrays (a batch of states as columns) and
@@ -86,19 +86,6 @@ def _contact_into(f, spin, q, qd, om, u, P: Params) -> None:
         spin[j] = sp
 
 
-def linear_rates(x: np.ndarray, u: np.ndarray, P: ParamsLike) -> np.ndarray:
-    """x' of the linear model at state x and input u (both 1-D), through the compiled suspension kernel."""
-    P = as_params(P)
-    q, qd, om = x[:N_Q], x[N_Q:2 * N_Q], x[2 * N_Q:]
-    f = suspension_forces(np.ascontiguousarray(q), np.ascontiguousarray(qd), P)
-    xdot = np.empty(N_STATE)
-    _contact_into(f, xdot[2 * N_Q:], q, qd, om, u, P)
-    xdot[2 * N_Q:] /= P.J_yw
-    xdot[:N_Q] = qd
-    xdot[N_Q:2 * N_Q] = f / mass_diagonal(P)
-    return xdot
-
-
 def linear_rates_batch(X: np.ndarray, U: np.ndarray, P: ParamsLike) -> np.ndarray:
     """x' of the linear model for every column of X (38, n) and U (8, n), in one vectorised pass."""
     P = as_params(P)
@@ -111,6 +98,11 @@ def linear_rates_batch(X: np.ndarray, U: np.ndarray, P: ParamsLike) -> np.ndarra
     xdot[:N_Q] = qd
     xdot[N_Q:2 * N_Q] = f / mass_diagonal(P)[:, None]
     return xdot
+
+
+def linear_rates(x: np.ndarray, u: np.ndarray, P: ParamsLike) -> np.ndarray:
+    """x' of the linear model at state x and input u (both 1-D)."""
+    return linear_rates_batch(x[:, None], u[:, None], P)[:, 0]
 
 
 def _unit_batch() -> tuple[np.ndarray, np.ndarray]:
