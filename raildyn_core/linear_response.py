@@ -117,7 +117,7 @@ class LinearSystem:
     G1: np.ndarray
     Cm: np.ndarray  # C T: outputs from the march coordinates
     G1m: np.ndarray  # G1 in the march coordinates: x~ = x - G1m u
-    Gt: np.ndarray  # Phi G1 + G0 in the march coordinates: the input part of a step of x~
+    GtT: np.ndarray  # (Phi G1 + G0)^T in the march coordinates (8, n): the input part of a step of x~
     Ca: np.ndarray  # [Cm, Cm G1m + D, y0]: outputs from [x~; u; 1]
 
 
@@ -196,10 +196,10 @@ def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
     sys_ = LinearSystem(A=A, B=B, eigenvalues=lam, h=h, n_sub=n_sub, names=names, slices=slices, C=C, D=D, y0=y0,
                         modal=modal, T=T, T_inv=T_inv, Phi=np.ascontiguousarray(Phi_m), diag=diag, off=off,
                         partner=partner.astype(np.int64), n_pairs=n_pairs, G0=T_inv @ G0, G1=T_inv @ G1,
-                        Cm=C @ T, G1m=T_inv @ G1, Gt=np.ascontiguousarray(Phi_step @ (T_inv @ G1) + T_inv @ G0),
+                        Cm=C @ T, G1m=T_inv @ G1, GtT=np.ascontiguousarray((Phi_step @ (T_inv @ G1) + T_inv @ G0).T),
                         Ca=np.ascontiguousarray(np.hstack([C @ T, C @ T @ (T_inv @ G1) + D, y0[:, None]])))
     _readonly(sys_.A, sys_.B, sys_.eigenvalues, sys_.C, sys_.D, sys_.y0, sys_.T, sys_.T_inv, sys_.Phi, sys_.diag,
-              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm, sys_.G1m, sys_.Gt, sys_.Ca)
+              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm, sys_.G1m, sys_.GtT, sys_.Ca)
     return sys_
 
 
@@ -210,23 +210,24 @@ def linear_system(P: np.ndarray, dt_out: float) -> LinearSystem:
 
 @njit(cache=True, nogil=True)
 def modal_run(x, n_pairs, diag, off, W, n_sub, n_out, X):
-    """March x+ = Phi x + W[:, i] in modal coordinates: complex pairs first, as rows (2p, 2p + 1) with the
+    """March x+ = Phi x + W[i] in modal coordinates: complex pairs first, as rows (2p, 2p + 1) with the
     2 x 2 step block [[diag[a], off[a]], [off[b], diag[b]]], then real modes with step diag[r].
-    State-major arrays: W (n, n_sub n_out) the input part of each step, X (>= n, n_out) the state at each
-    sample start in its first n rows. Returns (status, failing sample)."""
+    Time-major arrays (a row per step, measured 2x faster here than a row per state): W (n_sub n_out, n)
+    the input part of each step, X (n_out, >= n) the state at each sample start in its first n columns.
+    Returns (status, failing sample)."""
     n = x.shape[0]
     for s in range(n_out):
         for r in range(n):
-            X[r, s] = x[r]
+            X[s, r] = x[r]
         for m in range(n_sub):
             i = s * n_sub + m
             for p in range(n_pairs):
                 a = 2 * p
                 xa, xb = x[a], x[a + 1]
-                x[a] = diag[a] * xa + off[a] * xb + W[a, i]
-                x[a + 1] = off[a + 1] * xa + diag[a + 1] * xb + W[a + 1, i]
+                x[a] = diag[a] * xa + off[a] * xb + W[i, a]
+                x[a + 1] = off[a + 1] * xa + diag[a + 1] * xb + W[i, a + 1]
             for r in range(2 * n_pairs, n):
-                x[r] = diag[r] * x[r] + W[r, i]
+                x[r] = diag[r] * x[r] + W[i, r]
         for r in range(n):
             if not math.isfinite(x[r]):
                 return DIVERGED, s
@@ -260,45 +261,45 @@ def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt
 
 
 class _Buffers:
-    """Work arrays of one march, allocated once and reused by every chunk: fresh memory is faulted in page
-    by page, which cost more than the arithmetic on it (measured on the development VM)."""
+    """Work arrays of one march, allocated once and reused by every chunk (fresh memory is faulted in page
+    by page, at a cost comparable to the arithmetic on it). Time-major: a row per step or sample."""
 
     def __init__(self, chunk: int, n_sub: int):
-        self.U = np.empty((8, chunk * n_sub + 1))  # u at every step
-        self.W = np.empty((N_STATE, chunk * n_sub))  # input part of every step
-        self.Xa = np.empty((N_STATE + 9, chunk))  # [x~; u; 1] at each sample start
-        self.Xa[N_STATE + 8] = 1.0
+        self.U = np.empty((chunk * n_sub + 1, 8))  # u at every step
+        self.W = np.empty((chunk * n_sub, N_STATE))  # input part of every step
+        self.Xa = np.empty((chunk, N_STATE + 9))  # [x~, u, 1] at each sample start
+        self.Xa[:, N_STATE + 8] = 1.0
 
 
 def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0: int, m: int, dt: float,
                  Y: np.ndarray, U_out: np.ndarray, buf: _Buffers) -> None:
     """Samples s0 .. s0 + m - 1 into Y and U_out; advances the march state xm (of x~) in place.
 
-    Two products carry the arithmetic (BLAS): the input part of every step, (Phi G1 + G0) u_k, and every
-    output, [Cm, Cm G1 + D, y0] [x~; u; 1] (the march writes x~ into that stacked array). All arrays are
-    state-major (a row per state or output over time), as the excitation comes and Y goes: no transposes,
-    and each product has contiguous operands (a transposed one made the output product 1.6x slower)."""
+    Two products carry the arithmetic (BLAS): the input part of every step, u_k (Phi G1 + G0)^T, and every
+    output, [Cm, Cm G1 + D, y0] [x~; u; 1] (the march writes x~ into that stacked array). Of the layouts
+    measured (time- or state-major march, output product with or without a transposed operand) this one
+    was fastest."""
     n_sub = sys_.n_sub
     steps = m * n_sub
     t = (s0 + np.arange(steps + 1) / n_sub) * dt
     z, zd, _ = excitation(t)
-    U = buf.U[:, :steps + 1]
-    U[:4] = z
-    U[4:] = zd
-    W = buf.W[:, :steps]
-    np.matmul(sys_.Gt, U[:, :steps], out=W)
+    U = buf.U[:steps + 1]
+    U[:, :4] = z.T
+    U[:, 4:] = zd.T
+    W = buf.W[:steps]
+    np.matmul(U[:steps], sys_.GtT, out=W)
     n_x = N_STATE
-    Xa = buf.Xa[:, :m]
-    Xa[n_x:n_x + 8] = U[:, 0:steps:n_sub]
+    Xa = buf.Xa[:m]
+    Xa[:, n_x:n_x + 8] = U[0:steps:n_sub]
     if sys_.modal:
         st, _ = modal_run(xm, sys_.n_pairs, sys_.diag, sys_.off, W, n_sub, m, Xa)
     else:
-        st, _ = linear_run(xm, sys_.Phi, W, n_sub, m, Xa[:n_x])
+        st, _ = linear_run(xm, sys_.Phi, W.T, n_sub, m, Xa[:, :n_x].T)
     if st != OK:
         raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + m) * dt:.3f} s")
     sl = slice(s0, s0 + m)
-    U_out[:, sl] = Xa[n_x:n_x + 8]
-    np.matmul(sys_.Ca, Xa, out=Y[:, sl])
+    U_out[:, sl] = Xa[:, n_x:n_x + 8].T
+    np.matmul(sys_.Ca, Xa.T, out=Y[:, sl])
 
 
 def harmonic(sys_: LinearSystem, excitation: Excitation, omega: float, x_hat: np.ndarray, n: int, dt: float,
