@@ -154,7 +154,8 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
 
 def linear_limit_rtf() -> float:
     """Real-time factor if a linear run cost only the modal recursion and one product of the output map
-    (every output row) over all samples of the 300 s run."""
+    over all samples of the 300 s run (the march's own two products and kernel, no track, no
+    post-processing)."""
     from raildyn_core import linear_response as lr
     from raildyn_core.models.params import N_STATE
     from raildyn_core.scenario import Scenario
@@ -164,12 +165,13 @@ def linear_limit_rtf() -> float:
     lin = lr.linear_system(s.P, s.dt_out)
     n = int(DURATION_S * s.scenario.sample_rate_hz) + 1
     W = np.random.default_rng(0).normal(size=(n * lin.n_sub, N_STATE)) * 1e-9
-    Xm = np.empty((n, N_STATE))
+    Xa = np.ones((n, lin.Ca.shape[1]))
+    Y = np.empty((lin.Ca.shape[0], n))
 
     def core():
-        lr.modal_run(np.zeros(N_STATE), lin.diag, lin.off, lin.partner, W, lin.n_sub, n, Xm)
+        lr.modal_run(np.zeros(N_STATE), lin.n_pairs, lin.diag, lin.off, W, lin.n_sub, n, Xa)
         with lr.few_blas_threads():
-            lin.Cm @ Xm.T
+            np.matmul(lin.Ca, Xa.T, out=Y)
     core()
     return DURATION_S / timed(core)[1]  # CPU time
 
