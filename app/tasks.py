@@ -55,10 +55,26 @@ def scenario_timeout_s(scenario: Scenario, settings: Settings) -> int:
 
 
 def domain_timeout_s(request, settings: Settings) -> int:
-    """Job timeout of an applicability-domain analysis, s, from the core's estimate like a scenario's."""
-    from raildyn_core.analysis.domain import estimate_wall_time_s
+    """Job timeout of an applicability-domain analysis, s, from the core's estimate like a scenario's.
 
-    return math.ceil(settings.job_timeout_factor * estimate_wall_time_s(request) + settings.job_timeout_margin_s)
+    Refuses (422) what a scenario's admission refuses in one of its runs (``app.admission``): a vehicle
+    with no meaningful linear model, a run of more than ``max_work_steps`` integration steps.
+    """
+    from raildyn_core.analysis.domain import estimate_wall_time_s, planned_work
+
+    from .problems import unprocessable
+
+    try:
+        work = planned_work(request)
+    except (ValueError, ArithmeticError) as e:  # each parameter in range, the vehicle as a whole is not
+        raise unprocessable("vehicle", f"the vehicle has no meaningful linear model: {e}") from None
+    worst = max((w.total_steps for w, _ in work), default=0)
+    if worst > settings.max_work_steps:
+        field = "vehicle" if request.vehicle else "duration_s"  # what sets the step, or the number of steps
+        raise unprocessable(field, f"a run of this analysis takes {worst} integration steps, above the limit of "
+                                   f"{settings.max_work_steps} steps per run: shorten the runs (duration_s), raise the "
+                                   "lowest speed or check the vehicle's parameters", "work_budget")
+    return math.ceil(settings.job_timeout_factor * estimate_wall_time_s(request, work) + settings.job_timeout_margin_s)
 
 
 def scenario_task(scenario: Scenario, queue: str, settings: Settings) -> NewTask:

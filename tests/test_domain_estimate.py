@@ -48,3 +48,11 @@ def test_estimate_grows_with_the_runs_it_will_do():
     assert dom.estimate_wall_time_s({**base, "duration_s": 120.0}) > one  # longer runs
     # a linear search costs fewer steps than a non-linear one of the same runs
     assert dom.estimate_wall_time_s({**base, "model": "linear"}) < one
+
+
+def test_a_vehicle_without_a_meaningful_linear_model_is_estimated_as_a_refused_run():
+    # its steps cannot be chosen (the linear model overflows): the analysis fails at once
+    req = {"speeds_kmh": [100.0], "track": {"type": "harmonic", "frequencies_hz": [1.0]}, "vehicle": {"b_b": 1e300}}
+    with pytest.raises(ArithmeticError):
+        dom.planned_work(req)
+    assert dom.estimate_wall_time_s(req) == 5.0

@@ -58,7 +58,7 @@ import time
 from typing import Any
 
 from ..models.params import SIGMA
-from ..simulate import estimate_wall_time_s as run_wall_time_s
+from ..simulate import WorkEstimate, estimate_work
 from .domain_context import uic518_table
 from .domain_rows import Progress, harmonic_rows, isolated_rows, planned_runs, random_rows
 from .domain_schema import DomainRequest, HarmonicDomainTrack, IsolatedDomainTrack, RandomDomainTrack
@@ -108,11 +108,25 @@ def domain(request: dict | DomainRequest, progress: Progress | None = None) -> d
     }
 
 
-def estimate_wall_time_s(request: dict | DomainRequest) -> float:
-    """A generous estimate of ``domain``'s wall time (for job timeouts), s: the sum of ``simulate``'s
-    step-based estimate over every run the rows may make (``domain_rows.planned_runs``)."""
+def planned_work(request: dict | DomainRequest) -> list[tuple[WorkEstimate, int]]:
+    """``simulate``'s work estimate of each run the rows may make, with how often it runs
+    (``domain_rows.planned_runs``). Raises ValueError or ArithmeticError for a vehicle with no meaningful
+    linear model (its steps cannot be chosen)."""
     req = request if isinstance(request, DomainRequest) else DomainRequest.model_validate(request)
-    return sum(n * run_wall_time_s(sc) for sc, n in planned_runs(req))
+    return [(estimate_work(sc), n) for sc, n in planned_runs(req)]
 
 
-__all__ = ["domain", "DomainRequest", "largest_valid_amplitude", "estimate_wall_time_s"]
+def estimate_wall_time_s(request: dict | DomainRequest, work: list[tuple[WorkEstimate, int]] | None = None) -> float:
+    """A generous estimate of ``domain``'s wall time (for job timeouts), s: the sum of ``simulate``'s
+    step-based estimate over every run the rows may make (``work``: ``planned_work(request)`` if known).
+    A vehicle with no meaningful linear model fails the analysis at once: 5 s, like a refused run."""
+    req = request if isinstance(request, DomainRequest) else DomainRequest.model_validate(request)
+    if work is None:
+        try:
+            work = planned_work(req)
+        except (ValueError, ArithmeticError):
+            return 5.0
+    return sum(n * w.wall_time_s() for w, n in work)
+
+
+__all__ = ["domain", "DomainRequest", "largest_valid_amplitude", "estimate_wall_time_s", "planned_work"]
