@@ -36,7 +36,7 @@ from numba import njit
 from .errors import SimulationError
 from .integrate import DIVERGED, OK, foh_discretisation, linear_run
 from .models import linear
-from .models.params import N_STATE
+from .models.params import N_STATE, Params, as_params
 
 #: Largest step of the exact discretisation: it only limits the first-order hold of the track input;
 #: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms.
@@ -58,7 +58,8 @@ Excitation = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Progress = Callable[[float], None]
 
 
-def output_blocks(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+def output_blocks(P: Params | np.ndarray, A: np.ndarray,
+                  B: np.ndarray) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
     """(name, C, D, y0) of every output y = C x + D u + y0 of a linear run: reference-point accelerations
     (3), creepages nu_x1, nu_x2, nu_y per wheelset (12), wheelset displacement relative to the track
     y_w - zeta (4), wheel forces Y (8) then Q (8) per contact (``safety.linear_force_rows``)."""
@@ -156,8 +157,7 @@ def _readonly(*arrays: np.ndarray) -> None:
 
 
 @lru_cache(maxsize=256)
-def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
-    P = np.frombuffer(P_bytes, dtype=np.float64).copy()
+def _system(P: Params, dt_out: float) -> LinearSystem:
     A, B = linear.state_space(P)
     h, n_sub = linear_step(dt_out)
     Phi, G0, G1 = foh_discretisation(A, B, h)
@@ -203,9 +203,9 @@ def _system(P_bytes: bytes, dt_out: float) -> LinearSystem:
     return sys_
 
 
-def linear_system(P: np.ndarray, dt_out: float) -> LinearSystem:
+def linear_system(P: Params | np.ndarray, dt_out: float) -> LinearSystem:
     """The (cached) linear model for parameters P (speed included) and output step dt_out."""
-    return _system(np.ascontiguousarray(P, dtype=np.float64).tobytes(), float(dt_out))
+    return _system(as_params(P), float(dt_out))  # Params is hashable: the cache key as it is
 
 
 @njit(cache=True, nogil=True)

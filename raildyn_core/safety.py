@@ -50,34 +50,10 @@ from numba import njit
 
 from .contact.flange import flange_force
 from .contact.geometry import contact_angles, creepages
+from .contact.normal_load import load_transfer_moment
 from .contact.polach import creep_forces
 from .models.linear import N_INPUT, kalker_constants
-from .models.params import (
-    A0,
-    B0,
-    B_B,
-    C11,
-    C22,
-    C23,
-    C_ZB,
-    E_W,
-    EPS_R,
-    EPS_W,
-    G_MOD,
-    GAMMA_E,
-    GAMMA_W,
-    J_YW,
-    K_YR,
-    K_ZB,
-    LAM,
-    MU,
-    N_Q,
-    N_STATE,
-    Q_W,
-    R_W,
-    SIGMA,
-    SPEED,
-)
+from .models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from .scenario import Safety
 from .timeseries import WHEEL_SIDES, TimeSeries
 
@@ -117,23 +93,23 @@ def sliding_mean(x: np.ndarray, n: int) -> np.ndarray:
 
 @njit(cache=True)
 def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
-    V, r, e, Qw = P[SPEED], P[R_W], P[E_W], P[Q_W]
+    V, r, e, Qw = P.V, P.r_w, P.e_w, P.Q_w
     for k in range(X.shape[1]):
         for j in range(4):
-            w = 9 + 2 * j
+            w = wheelset_index(j)
             d = X[w, k] - z[j, k]
-            gr1, gr2, gw1, gw2 = contact_angles(d, P[GAMMA_W], P[EPS_R], P[EPS_W], e)
+            gr1, gr2, gw1, gw2 = contact_angles(d, P.gamma_w, P.eps_r, P.eps_w, e)
             nx1, nx2, ny, ns1, ns2 = creepages(d, X[N_Q + w, k], X[w + 1, k], X[N_Q + w + 1, k],
-                                               X[2 * N_Q + j, k], zd[j, k], gw1, gw2, V, r, e, P[GAMMA_E], P[LAM])
+                                               X[2 * N_Q + j, k], zd[j, k], gw1, gw2, V, r, e, P.gamma_e, P.lam)
             N1, N2 = loads[2 * j, k], loads[2 * j + 1, k]
             f1 = (N1 / Qw) ** (1.0 / 3.0)  # ellipse semi-axes grow as N^(1/3) (Hertz), as in normal_load
             f2 = (N2 / Qw) ** (1.0 / 3.0)
-            _, ty1 = creep_forces(N1, P[A0] * f1, P[B0] * f1, nx1, ny, ns1, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
-            _, ty2 = creep_forces(N2, P[A0] * f2, P[B0] * f2, nx2, ny, ns2, P[MU], P[G_MOD], P[C11], P[C22], P[C23])
+            _, ty1 = creep_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
+            _, ty2 = creep_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
             c1, s1, c2, s2 = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
             y1 = ty1 * c1 - N1 * s1  # (14), upper sign
             y2 = ty2 * c2 + N2 * s2
-            ysig = flange_force(d, P[SIGMA], P[K_YR])
+            ysig = flange_force(d, P.sigma, P.k_yr)
             if ysig > 0.0:  # the flange of the wheel on the side the wheelset moved to takes it
                 y1 -= ysig
             elif ysig < 0.0:
@@ -145,32 +121,33 @@ def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
 
 
 def nonlinear_wheel_forces(X: np.ndarray, z: np.ndarray, zd: np.ndarray, loads: np.ndarray,
-                           P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                           P: Params | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(Y, Q), each shape (8, n), N, from the non-linear run's recorded states X (38, n), track
     zeta and zeta' (4, n) and normal loads (8, n) of the load-transfer iteration."""
     n = X.shape[1]
     Y, Q = np.empty((8, n)), np.empty((8, n))
     _nonlinear_forces(np.ascontiguousarray(X), np.ascontiguousarray(z), np.ascontiguousarray(zd),
-                      np.ascontiguousarray(loads), P, Y, Q)
+                      np.ascontiguousarray(loads), as_params(P), Y, Q)
     return Y, Q
 
 
 # ---------------------------------------------------------------- linear model
 
 
-def _linear_forces(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
+def _linear_forces(x: np.ndarray, u: np.ndarray, params: Params | np.ndarray) -> np.ndarray:
     """[Y (8), Q (8)] of the linear model at state x, input u = [zeta (4), zeta' (4)]: affine."""
-    V, r, e, Qw, gw = P[SPEED], P[R_W], P[E_W], P[Q_W], P[GAMMA_W]
+    P = as_params(params)
+    V, r, e, Qw, gw = P.V, P.r_w, P.e_w, P.Q_w, P.gamma_w
     _, chi_y, chi_s = kalker_constants(P)
     out = np.empty(16)
     for j in range(4):
-        w, k = 9 + 2 * j, 3 + 3 * (j // 2)
+        w, k = wheelset_index(j), bogie_of_wheelset(j)
         d, dy, al, dal = x[w] - u[j], x[N_Q + w], x[w + 1], x[N_Q + w + 1]
-        nu_y = ((1.0 + P[LAM]) * dy - P[LAM] * u[4 + j]) / V - al  # (20), as linear_creepages
-        c_j = -P[J_YW] * V / r * dal - 2.0 * P[B_B] ** 2 * (P[C_ZB] * x[N_Q + k + 1] + P[K_ZB] * x[k + 1])  # (48)
+        nu_y = ((1.0 + P.lam) * dy - P.lam * u[4 + j]) / V - al  # (20), as linear_creepages
+        c_j = load_transfer_moment(dal, x[k + 1], x[N_Q + k + 1], P)  # (48)
         dN = c_j / (2.0 * (e - r * gw))  # (47)
-        creep = chi_y * nu_y + chi_s * (r * dal / V - P[EPS_W] * d / e)
-        lat = -Qw * (creep + P[EPS_R] * d / e)
+        creep = chi_y * nu_y + chi_s * (r * dal / V - P.eps_w * d / e)
+        lat = -Qw * (creep + P.eps_r * d / e)
         out[2 * j] = lat - (Qw + dN) * gw * (1.0 - chi_s)
         out[2 * j + 1] = lat + (Qw - dN) * gw * (1.0 - chi_s)
         # (11) and the roll balance (12) without the roll inertia: Q_1 - Q_2 = (c_j - r_w sum Y) / e_w
@@ -180,7 +157,7 @@ def _linear_forces(x: np.ndarray, u: np.ndarray, P: np.ndarray) -> np.ndarray:
     return out
 
 
-def linear_force_rows(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linear_force_rows(P: Params | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C (16, 38), D (16, 8), y0 (16,)) with [Y; Q] = C x + D u + y0 for the linear model: rows 0-7
     Y, rows 8-15 Q, per contact in CONTACT_LABELS order. Read off the affine function column by column."""
     x0, u0 = np.zeros(N_STATE), np.zeros(N_INPUT)
@@ -270,10 +247,11 @@ def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz
     }
 
 
-def safety_of(ts: TimeSeries, start_s: float, P: np.ndarray) -> Safety | None:
+def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray) -> Safety | None:
     """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
     if ts.wheel_y_n is None or ts.wheel_q_n is None:
         return None
     w = slice(int(np.searchsorted(ts.t_s, start_s - 1e-9)), ts.t_s.size)  # t >= start_s (sorted times)
     fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
-    return Safety.model_validate(safety_summary(ts.wheel_y_n[:, w], ts.wheel_q_n[:, w], P[SPEED], fs, P[Q_W]))
+    p = as_params(P)
+    return Safety.model_validate(safety_summary(ts.wheel_y_n[:, w], ts.wheel_q_n[:, w], p.V, fs, p.Q_w))
