@@ -155,6 +155,21 @@ def test_numba_cache_directory_follows_every_kernel_source(tmp_path, monkeypatch
     assert kc.configure() != first
 
 
+def test_every_module_with_a_compiled_kernel_keys_the_cache():
+    # a kernel file missing from KERNEL_SOURCES would load stale machine code after an edit of it
+    import re
+    from pathlib import Path
+
+    import raildyn_core
+    from raildyn_core import _kernel_cache as kc
+
+    root = Path(raildyn_core.__file__).parent
+    decorator = re.compile(r"^@(njit|register_jitable)\b", re.MULTILINE)
+    with_kernels = {f.relative_to(root).as_posix() for f in root.rglob("*.py") if decorator.search(f.read_text())}
+    assert "track/hermite.py" in with_kernels  # the scan finds kernels
+    assert with_kernels <= set(kc.KERNEL_SOURCES), sorted(with_kernels - set(kc.KERNEL_SOURCES))
+
+
 @pytest.mark.parametrize("track,speed", [({"type": "random", "quality": "QN2", "seed": 4}, 200),
                                          ({"type": "isolated", "amplitude_mm": 6.0}, 200),
                                          ({"type": "random", "quality": "QN1", "seed": 1}, 60)],

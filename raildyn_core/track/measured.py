@@ -16,7 +16,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .base import Irregularity
-from .random import quintic_fade
+from .hermite import quintic_fade
 
 #: Longest fade-in at the start of a measured record, m (see the module docstring).
 MEASURED_FADE_IN_M = 50.0

@@ -49,59 +49,22 @@ import math
 
 import numpy as np
 import scipy.fft
-from numba import njit
 
 from .base import Irregularity
-
-# ------------------------------------------------------------------ published constants
-
-#: ORE B176 lateral alignment PSD, S(Omega) = A Omega_c^2 / ((Omega^2 + Omega_r^2)(Omega^2 + Omega_c^2)),
-#: S in m^2/(rad/m) (one-sided), Omega in rad/m, A in m rad; "low" and "high" are the two published
-#: levels. Source: ORE B 176, "Bogies with steered or steering wheelsets", Report No. 1, Utrecht 1989
-#: (the ERRI B176 spectra). The same constants appear throughout the vehicle-dynamics literature and
-#: software; e.g. the GENSYS TRC_IPSD manual (gensys.se, doc_html/trc_ipsd.html) tabulates the
-#: "ORE B176 high level" lateral PSD as 2.3194e-4, 6.1608e-6, 7.3333e-7 m^2/(1/m) at 50, 10, 5 m,
-#: which 2 pi S(2 pi / lambda) with these numbers reproduces to 5 digits (tests/test_track.py).
-ORE_B176_ALIGNMENT = {
-    "A_low": 2.119e-7,   # m rad, low level
-    "A_high": 6.125e-7,  # m rad, high level
-    "omega_c": 0.8246,   # rad/m
-    "omega_r": 0.0206,   # rad/m
-}
-
-#: ORE level used for each UIC 518 quality. K rescales the sum to zeta_adm (eq. 61), so the level sets
-#: only the reported K (how far the track is from the ORE level), not the generated track.
-QUALITY_SPECTRUM_LEVEL = {"QN1": "low", "QN2": "high"}
-
-#: UIC 518 lateral alignment limits for the track quality levels QN1 and QN2: maximum (mean-to-peak)
-#: value of isolated defects in the 3-25 m band, mm, by speed band keyed by its upper bound, km/h.
-#: Source: UIC Code 518 (3rd ed. 2005, 4th ed. 2009), appendix on the track geometric quality of test
-#: sections (the same classification as EN 14363:2005), as reproduced in public track-quality
-#: evaluation code; only one reproduction could be found, so confirm against the leaflet.
-UIC518_ALIGNMENT_LIMITS_MM = {
-    80.0: {"QN1": 12.0, "QN2": 14.0},
-    120.0: {"QN1": 8.0, "QN2": 10.0},
-    160.0: {"QN1": 6.0, "QN2": 8.0},
-    200.0: {"QN1": 5.0, "QN2": 7.0},
-    300.0: {"QN1": 4.0, "QN2": 6.0},
-}
-
-#: The paper's reading of UIC 518 (section 5 b): up to 200 km/h, 4 mm for QN1 and 6 mm for QN2. The
-#: leaflet's table above gives these values for 200-300 km/h only; for 200-300 km/h both agree.
-PAPER_ALIGNMENT_LIMITS_MM = {
-    200.0: {"QN1": 4.0, "QN2": 6.0},
-    300.0: {"QN1": 4.0, "QN2": 6.0},
-}
-
-#: Table behind zeta_adm when a RandomTrack gives no amplitude_limit_mm. The paper's reading, since the
-#: paper's Tables 5-6 are this project's reference; rebind to UIC518_ALIGNMENT_LIMITS_MM to follow
-#: the leaflet's speed bands instead (this doubles zeta_adm at 100 km/h).
-ALIGNMENT_LIMITS_MM = PAPER_ALIGNMENT_LIMITS_MM
-
-#: ``RandomTrack.amplitude_table`` name -> table
-AMPLITUDE_TABLES = {"paper": PAPER_ALIGNMENT_LIMITS_MM, "uic518": UIC518_ALIGNMENT_LIMITS_MM}
-#: ``RandomTrack.scaling`` values
-SCALINGS = ("paper", "spectrum")
+from .hermite import faded_hermite5_into, quintic_fade
+from .spectrum import (
+    ALIGNMENT_LIMITS_MM,
+    AMPLITUDE_TABLES,
+    ORE_B176_ALIGNMENT,
+    PAPER_ALIGNMENT_LIMITS_MM,
+    QUALITY_SPECTRUM_LEVEL,
+    SCALINGS,
+    UIC518_ALIGNMENT_LIMITS_MM,
+    alignment_limit_mm,
+    ore_b176_alignment_integral,
+    ore_b176_alignment_psd,
+    zeta_adm_mm,
+)
 
 # ------------------------------------------------------------------ numerical choices
 
@@ -118,167 +81,6 @@ MIN_COMPONENTS = 500
 
 #: Grid nodes per shortest wavelength: 0.1 m spacing for 3 m, interpolation error below 1e-6.
 DEFAULT_POINTS_PER_WAVELENGTH = 30
-
-
-def ore_b176_alignment_psd(omega: np.ndarray, level: str = "low") -> np.ndarray:
-    """One-sided ORE B176 lateral alignment PSD.
-
-    Parameters
-    ----------
-    omega : array_like
-        Spatial angular frequency Omega = 2 pi / wavelength, rad/m.
-    level : {"low", "high"}
-
-    Returns
-    -------
-    ndarray, shape of ``omega``
-        S(Omega), m^2/(rad/m). Per cycle/m (n = Omega / 2 pi) the density is 2 pi S.
-    """
-    if level not in ("low", "high"):
-        raise ValueError(f"level must be 'low' or 'high', got {level!r}")
-    c = ORE_B176_ALIGNMENT
-    a, wc, wr = c[f"A_{level}"], c["omega_c"], c["omega_r"]
-    w2 = np.square(np.asarray(omega, dtype=float))
-    return a * wc * wc / ((w2 + wr * wr) * (w2 + wc * wc))
-
-
-def ore_b176_alignment_integral(omega_a: float | np.ndarray, omega_b: float | np.ndarray,
-                                level: str = "low") -> np.ndarray:
-    """Integral of :func:`ore_b176_alignment_psd` from omega_a to omega_b (rad/m), m^2, in closed form.
-
-    By partial fractions, S = A Omega_c^2 / (Omega_c^2 - Omega_r^2) [1 / (Omega^2 + Omega_r^2) -
-    1 / (Omega^2 + Omega_c^2)], whose primitive is that factor times atan(Omega / Omega_r) / Omega_r -
-    atan(Omega / Omega_c) / Omega_c. Differences of arctangents are taken as one arctangent,
-    atan(b / r) - atan(a / r) = atan(r (b - a) / (r^2 + a b)) for a, b >= 0, so a narrow cell keeps its
-    digits.
-    """
-    if level not in ("low", "high"):
-        raise ValueError(f"level must be 'low' or 'high', got {level!r}")
-    c = ORE_B176_ALIGNMENT
-    amp, wc, wr = c[f"A_{level}"], c["omega_c"], c["omega_r"]
-    lo, hi = np.asarray(omega_a, dtype=float), np.asarray(omega_b, dtype=float)
-    if np.any(lo < 0) or np.any(hi < 0):
-        raise ValueError("omega_a and omega_b must be >= 0")
-
-    def d_atan(r):
-        return np.arctan(r * (hi - lo) / (r * r + lo * hi)) / r
-
-    return amp * wc * wc / (wc * wc - wr * wr) * (d_atan(wr) - d_atan(wc))
-
-
-def alignment_limit_mm(quality: str, speed_kmh: float, table: dict | None = None) -> float:
-    """zeta_adm, mm, for a track quality at a speed.
-
-    Parameters
-    ----------
-    quality : {"QN1", "QN2"}
-    speed_kmh : float
-        Vehicle speed, km/h; the band is the first whose upper bound is >= the speed. Above the last
-        band (UIC 518 stops at 300 km/h, the scenarios allow 400) the last band applies.
-    table : dict, optional
-        ``{upper speed km/h: {"QN1": mm, "QN2": mm}}``; default :data:`ALIGNMENT_LIMITS_MM`.
-    """
-    table = ALIGNMENT_LIMITS_MM if table is None else table
-    if quality not in ("QN1", "QN2"):
-        raise ValueError(f"quality must be 'QN1' or 'QN2', got {quality!r}")
-    bands = sorted(table)
-    for v_max in bands:
-        if speed_kmh <= v_max:
-            return float(table[v_max][quality])
-    return float(table[bands[-1]][quality])
-
-
-def quintic_fade(u: np.ndarray, length_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fade-in f of eq. (62) and its derivatives, u metres after the fade start.
-
-    f = 6 x^5 - 15 x^4 + 10 x^3 with x = u / L_0 on [0, L_0], 0 before, 1 after: C2 at both ends.
-    L_0 = 0 gives the bare step H(u) with f = 0 at u = 0 (eq. 63: zeta = 0 for s <= 0).
-
-    Parameters
-    ----------
-    u : ndarray
-        Distance from the fade start, m.
-    length_m : float
-        L_0, m.
-
-    Returns
-    -------
-    f, df_du, d2f_du2 : ndarray, shape of ``u``
-        f (-), df/du (1/m), d2f/du2 (1/m^2).
-    """
-    if length_m <= 0.0:
-        return (u > 0.0).astype(float), np.zeros_like(u), np.zeros_like(u)
-    x = np.clip(u / length_m, 0.0, 1.0)
-    one_minus = 1.0 - x
-    f = x * x * x * (10.0 + x * (6.0 * x - 15.0))
-    df = 30.0 * np.square(x * one_minus) / length_m
-    d2f = 60.0 * x * one_minus * (1.0 - 2.0 * x) / (length_m * length_m)
-    return f, df, d2f
-
-
-def _hermite5(nodes: np.ndarray, h: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Periodic quintic Hermite interpolation on the uniform grid s_n = n h, n = 0..N-1.
-
-    Parameters
-    ----------
-    nodes : ndarray, shape (N, 3)
-        Value g, h g' and h^2 g'' at each node (derivatives pre-scaled by the spacing).
-    h : float
-        Node spacing, m.
-    s : ndarray, shape (n,)
-        Abscissae, m; taken modulo N h.
-
-    Returns
-    -------
-    g, dg_ds, d2g_ds2 : ndarray, shape (n,)
-    """
-    out = np.empty((3, s.size))
-    _faded_hermite5_into(nodes, h, -1.0, 1.0, np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
-    return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
-
-
-@njit(cache=True, nogil=True)
-def _faded_hermite5_into(nodes, h, fade_m, scale, s, out):
-    """out[:, k] = scale x (g, g', g'') at s[k] of the interpolated sum, times the quintic fade f(s) of
-    eq. (62)-(63) over [0, fade_m] by the product rule (zero for s <= 0); fade_m < 0: no fade.
-
-    Compiled, one pass per abscissa: the excitation of a run is evaluated at every step. Nodes are
-    interleaved (N, 3), so one abscissa reads two adjacent rows."""
-    n_nodes = nodes.shape[0]
-    inv_h = 1.0 / h
-    for k in range(s.size):
-        x = s[k] * inv_h
-        if x < 0.0 or x >= n_nodes:
-            x = np.mod(x, n_nodes)
-        i = min(int(x), n_nodes - 1)  # x can round to n_nodes itself
-        t = x - i
-        j = i + 1
-        if j == n_nodes:
-            j = 0
-        p0, d0, c0 = nodes[i, 0], nodes[i, 1], nodes[i, 2]
-        dp = nodes[j, 0] - p0
-        d1, c1 = nodes[j, 1], nodes[j, 2]
-        # power-form coefficients of the quintic matching (p, d, c) at t = 0 and t = 1
-        a2 = 0.5 * c0
-        a3 = 10.0 * dp - 6.0 * d0 - 4.0 * d1 - 1.5 * c0 + 0.5 * c1
-        a4 = -15.0 * dp + 8.0 * d0 + 7.0 * d1 + 1.5 * c0 - c1
-        a5 = 6.0 * dp - 3.0 * (d0 + d1) + 0.5 * (c1 - c0)
-        g0 = p0 + t * (d0 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
-        g1 = (d0 + t * (2.0 * a2 + t * (3.0 * a3 + t * (4.0 * a4 + t * 5.0 * a5)))) * inv_h
-        g2 = (2.0 * a2 + t * (6.0 * a3 + t * (12.0 * a4 + t * 20.0 * a5))) * (inv_h * inv_h)
-        if fade_m >= 0.0 and s[k] <= fade_m:  # beyond the fade f = 1: the sum itself
-            if s[k] <= 0.0:
-                g0 = g1 = g2 = 0.0
-            else:
-                u = s[k] / fade_m
-                om = 1.0 - u
-                f = u * u * u * (10.0 + u * (6.0 * u - 15.0))
-                df = 30.0 * (u * om) * (u * om) / fade_m
-                d2f = 60.0 * u * om * (1.0 - 2.0 * u) / (fade_m * fade_m)
-                g0, g1, g2 = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
-        out[0, k] = scale * g0
-        out[1, k] = scale * g1
-        out[2, k] = scale * g2
 
 
 class RandomIrregularity(Irregularity):
@@ -381,7 +183,7 @@ class RandomIrregularity(Irregularity):
         nodes = scipy.fft.irfft(np.vstack([spectrum, spectrum * i_omega, spectrum * i_omega * i_omega]), n_grid)
         nodes[1] *= h
         nodes[2] *= h * h
-        self._nodes = np.ascontiguousarray(nodes.T)  # interleaved (N, 3): see _faded_hermite5_into
+        self._nodes = np.ascontiguousarray(nodes.T)  # interleaved (N, 3): see hermite.faded_hermite5_into
         self.grid_step_m = h
 
         if scaling == "spectrum":
@@ -409,7 +211,7 @@ class RandomIrregularity(Irregularity):
 
     def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
         out = np.empty((3, s.size))
-        _faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, scale,
+        faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, scale,
                              np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
         return out
 
@@ -422,7 +224,7 @@ class RandomIrregularity(Irregularity):
         return g, dg, d2g
 
     def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
-        _faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
+        faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
                              np.ascontiguousarray(s, dtype=np.float64), out)
 
     def _peak_unscaled(self) -> float:
@@ -485,16 +287,15 @@ class RandomIrregularity(Irregularity):
         return self.K * g, self.K * dg, self.K * d2g
 
 
-def zeta_adm_mm(spec, speed_kmh: float) -> float:
-    """zeta_adm, mm, of a ``scenario.RandomTrack`` at a speed: its ``amplitude_limit_mm`` if given, else
-    its ``amplitude_table`` preset for its quality."""
-    if spec.amplitude_limit_mm is not None:
-        return float(spec.amplitude_limit_mm)
-    return alignment_limit_mm(spec.quality, speed_kmh, AMPLITUDE_TABLES[spec.amplitude_table])
-
-
 def from_spec(spec, speed_ms: float, length_m: float) -> RandomIrregularity:
     """The irregularity of a ``scenario.RandomTrack`` (every option of the spec applied)."""
     return RandomIrregularity(zeta_adm_mm(spec, speed_ms * 3.6) * 1e-3, length_m, seed=spec.seed,
                               fade_in_m=spec.fade_in_m, level=QUALITY_SPECTRUM_LEVEL[spec.quality],
                               wavelength_band_m=tuple(spec.wavelength_band_m), scaling=spec.scaling)
+
+
+# re-exported: the published tables and the interpolation lived here before they had modules of their own
+__all__ = ["ALIGNMENT_LIMITS_MM", "AMPLITUDE_TABLES", "DEFAULT_POINTS_PER_WAVELENGTH", "DEFAULT_WAVELENGTH_BAND_M",
+           "MIN_COMPONENTS", "ORE_B176_ALIGNMENT", "PAPER_ALIGNMENT_LIMITS_MM", "QUALITY_SPECTRUM_LEVEL",
+           "RandomIrregularity", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm", "from_spec",
+           "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
