@@ -117,18 +117,8 @@ def _wd_sections() -> list[tuple[np.ndarray, np.ndarray, float]]:
 
 
 def wd_gain(f_hz: np.ndarray | float) -> np.ndarray:
-    """Magnitude of the analog Wd weighting, |H_h H_l H_t|(j 2 pi f), as ISO 2631-1 Annex A defines it.
-
-    Parameters
-    ----------
-    f_hz : float or ndarray
-        Frequency, Hz.
-
-    Returns
-    -------
-    ndarray
-        Weighting factor, dimensionless.
-    """
+    """Magnitude of the analog Wd weighting, |H_h H_l H_t|(j 2 pi f), as ISO 2631-1 Annex A defines it:
+    the dimensionless factor at frequencies ``f_hz`` (Hz)."""
     s = 2j * math.pi * np.asarray(f_hz, dtype=float)
     h = np.ones_like(s)
     for b, a, _ in _wd_sections():
@@ -229,18 +219,8 @@ def continuous_comfort(a_weighted: np.ndarray, fs: float, window_s: float = CC_W
 
 
 def sperling_weighting_lateral(f_hz: np.ndarray | float) -> np.ndarray:
-    """Sperling's lateral frequency weighting B(f) = 1.25 B_vertical(f) (Garg & Dukkipati 1984).
-
-    Parameters
-    ----------
-    f_hz : float or ndarray
-        Frequency, Hz.
-
-    Returns
-    -------
-    ndarray
-        B(f), dimensionless.
-    """
+    """Sperling's lateral frequency weighting B(f) = 1.25 B_vertical(f) (Garg & Dukkipati 1984),
+    dimensionless, at frequencies ``f_hz`` (Hz)."""
     f = np.asarray(f_hz, dtype=float)
     num = SPERLING_B_N1 * f**2 + (SPERLING_B_N2 * f**2) ** 2
     den = (1 - SPERLING_B_D1 * f**2) ** 2 + (SPERLING_B_D2 * f - SPERLING_B_D3 * f**3) ** 2
