@@ -40,19 +40,20 @@ def install(app: FastAPI, docs_url: str = "/docs", redoc_url: str = "/redoc") ->
     app.mount(ASSETS_URL, StaticFiles(directory=ASSETS_DIR), name="docs-assets")
     oauth2_redirect = app.swagger_ui_oauth2_redirect_url or "/docs/oauth2-redirect"
 
-    def base(request: Request) -> str:
-        return request.scope.get("root_path", "").rstrip("/")
+    def urls(request: Request) -> dict[str, str]:
+        """What a page links to, under the root path a proxy serves the app at: the OpenAPI document, the
+        OAuth2 redirect and each of ``ASSETS`` by its name (so a page can load only what is listed there)."""
+        root = request.scope.get("root_path", "").rstrip("/")
+        return {"openapi": f"{root}{app.openapi_url}", "oauth2_redirect": f"{root}{oauth2_redirect}",
+                **{name: f"{root}{ASSETS_URL}/{name}" for name in ASSETS}}
 
     @app.get(docs_url, include_in_schema=False)
     def swagger_ui(request: Request) -> HTMLResponse:
-        root = base(request)
+        u = urls(request)
         return get_swagger_ui_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - Swagger UI",
-            oauth2_redirect_url=f"{root}{oauth2_redirect}",
-            swagger_js_url=f"{root}{ASSETS_URL}/swagger-ui-bundle.js",
-            swagger_css_url=f"{root}{ASSETS_URL}/swagger-ui.css",
-            swagger_favicon_url=f"{root}{ASSETS_URL}/favicon.png",
-            swagger_ui_parameters=app.swagger_ui_parameters)
+            openapi_url=u["openapi"], title=f"{app.title} - Swagger UI", oauth2_redirect_url=u["oauth2_redirect"],
+            swagger_js_url=u["swagger-ui-bundle.js"], swagger_css_url=u["swagger-ui.css"],
+            swagger_favicon_url=u["favicon.png"], swagger_ui_parameters=app.swagger_ui_parameters)
 
     @app.get(oauth2_redirect, include_in_schema=False)
     def swagger_ui_redirect() -> HTMLResponse:
@@ -60,8 +61,7 @@ def install(app: FastAPI, docs_url: str = "/docs", redoc_url: str = "/redoc") ->
 
     @app.get(redoc_url, include_in_schema=False)
     def redoc(request: Request) -> HTMLResponse:
-        root = base(request)
-        return get_redoc_html(
-            openapi_url=f"{root}{app.openapi_url}", title=f"{app.title} - ReDoc",
-            redoc_js_url=f"{root}{ASSETS_URL}/redoc.standalone.js",
-            redoc_favicon_url=f"{root}{ASSETS_URL}/favicon.png", with_google_fonts=False)
+        u = urls(request)
+        return get_redoc_html(openapi_url=u["openapi"], title=f"{app.title} - ReDoc",
+                              redoc_js_url=u["redoc.standalone.js"], redoc_favicon_url=u["favicon.png"],
+                              with_google_fonts=False)
