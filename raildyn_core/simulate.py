@@ -16,7 +16,7 @@ import numpy as np
 from . import linear_response, safety
 from . import track as trackmod
 from .comfort import comfort, comfort_compare
-from .errors import SimulationError
+from .errors import SimulationError, UnstableModelError
 from .fidelity import simulate_auto
 from .integrate import choose_step, failure_message, rk4_run
 from .models import linear
@@ -125,7 +125,7 @@ def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
             from .analysis.modes import describe
 
             name = f"the {describe(P, worst, vec[:, k])['label']} mode"
-        raise SimulationError(
+        raise UnstableModelError(
             f"the linear model is unstable at this speed (above the critical speed): {name} at "
             f"{abs(worst.imag) / (2 * np.pi):.2f} Hz grows without bound (eigenvalue "
             f"{worst.real:.3g} {worst.imag:+.3g}j 1/s)")
