@@ -14,8 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SimulationError
-from .integrate import failure_message, rk4_run
+from .integrate import failure, rk4_run
 from .models.params import N_STATE, mass_diagonal
 
 #: Integration steps per call of the compiled loop at most: bounds the memory of its inputs at half steps.
@@ -55,8 +54,9 @@ class Chunk:
         return a[:, 0:2 * self.m * self.n_sub:2 * self.n_sub]
 
     def raise_on_failure(self, dt_out: float) -> None:
+        """Raise the error of the failure's kind (``integrate.failure``), at its time, if the chunk failed."""
         if self.status != 0:
-            raise SimulationError(failure_message(self.status, self.failed_at * dt_out))
+            raise failure(self.status, self.failed_at * dt_out)
 
 
 def default_chunk(n_sub: int) -> int:

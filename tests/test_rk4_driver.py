@@ -44,5 +44,7 @@ def test_a_failed_chunk_is_the_last_and_says_when():
     P, h, n_sub, x = _setup(160.0, 0.5)  # half a metre off the track: outside the model at once
     chunks = list(rk4_chunks(x, h, n_sub, 4000, DT, P, chunk=100))
     assert len(chunks) == 1 and chunks[0].status != 0
-    with pytest.raises(SimulationError, match=r"t = 0\.000 s"):
+    with pytest.raises(SimulationError, match=r"t = 0\.000 s") as e:
         chunks[0].raise_on_failure(DT)
+    assert type(e.value) is not SimulationError and e.value.status == chunks[0].status  # its kind
+    assert e.value.t_s == 0.0
