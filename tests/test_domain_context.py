@@ -79,12 +79,12 @@ def test_random_rows_give_the_run_quantities_and_the_leaflet_limit():
 
 
 def test_domain_map_figure(linear_rows):
-    from raildyn_core.figures import DPI
-    from raildyn_core.figures_analysis import DOMAIN_MAP_SIZE_IN, render_domain_map
+    from raildyn_core.figures_analysis import render_domain_map
 
     png = render_domain_map(linear_rows, "png")
     w, h = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
-    assert png[:4] == b"\x89PNG" and (w, h) == (int(DOMAIN_MAP_SIZE_IN[0] * DPI), int(DOMAIN_MAP_SIZE_IN[1] * DPI))
+    # the size users get, stated here (not read from the code's table): 8 x 5.5 in at 100 dpi
+    assert png[:4] == b"\x89PNG" and (w, h) == (800, 550)
     svg = render_domain_map(linear_rows, "svg").decode()
     assert "UIC 518 alignment limit QN1" in svg and "UIC 518 alignment limit QN2" in svg
     with pytest.raises(ValueError, match="no rows"):

@@ -128,13 +128,12 @@ def test_comfort_is_null_above_the_critical_speed_and_bad_speed_is_refused():
 
 
 def test_tornado_figure_is_an_image_of_the_promised_size(sens):
-    from raildyn_core.figures import DPI
-    from raildyn_core.figures_analysis import TORNADO_SIZE_IN, render_tornado
+    from raildyn_core.figures_analysis import render_tornado
 
     png = render_tornado(sens, "png")
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     w, h = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
-    assert (w, h) == (int(TORNADO_SIZE_IN[0] * DPI), int(TORNADO_SIZE_IN[1] * DPI))
+    assert (w, h) == (1100, 600)  # stated here, not read from the code's table: 11 x 6 in at 100 dpi
     svg = render_tornado(sens, "svg").decode()
     # the largest critical-speed elasticity is drawn and labelled
     assert "<svg" in svg and sens["rows"][0]["parameter"] in svg
