@@ -41,9 +41,10 @@ from .models.params import N_STATE, Params, as_params
 #: Largest step of the exact discretisation: it only limits the first-order hold of the track input;
 #: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms.
 LINEAR_MAX_STEP_S = 5.0e-3
-#: Output samples per chunk (bounds the memory of the step inputs to about 10 MB).
-CHUNK_SAMPLES = 8192
-CHUNK_STEPS = 32768
+#: Output samples and steps per chunk: the work arrays of a chunk (about 1 MB) stay in the 2 MB L2 cache
+#: of the development machine; 2048 samples ran the input product 2.5x faster than 8192.
+CHUNK_SAMPLES = 2048
+CHUNK_STEPS = 4096
 #: The modal march is used when the eigenbasis's condition number is below this (rounding of the march
 #: grows with it: 1e8 still leaves 1e-8 relative) and the step matrix is block diagonal in it to this
 #: relative accuracy.
