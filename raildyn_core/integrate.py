@@ -18,7 +18,7 @@ from scipy.linalg import expm
 from .contact.normal_load import AUX_CREEP_1, AUX_CREEP_2, AUX_FLANGE, AUX_N_1, AUX_N_2, N_AUX
 from .errors import SimulationError, StepTooLargeError, StepTooSmallError, error_for
 from .models.nonlinear import rhs
-from .models.params import K_YR, M_W, N_Q, N_STATE, SIGMA, wheelset_index
+from .models.params import N_Q, N_STATE, SIGMA, Params, as_params, wheelset_index
 from .status import DIVERGED, NO_CONVERGENCE, NON_FINITE, OK, WHEEL_LIFT
 
 #: A user step below this fraction of the automatic one is refused: it buys no accuracy the RK4 error
@@ -55,17 +55,19 @@ def _step_limit(A_bytes: bytes, flange_rad_s: float) -> float:
     return stable_step_limit(np.linalg.eigvals(A), (flange_rad_s,))
 
 
-def choose_step(A: np.ndarray, P: np.ndarray, dt_out: float, step_s: float | None) -> tuple[float, int]:
+def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None) -> tuple[float, int]:
     """(h, substeps per output sample) for the RK4 integration of the non-linear model."""
-    h_max = _step_limit(np.ascontiguousarray(A).tobytes(), math.sqrt(P[K_YR] / P[M_W]))
+    P = as_params(P)
+    h_max = _step_limit(np.ascontiguousarray(A).tobytes(), math.sqrt(P.k_yr / P.m_w))
     if step_s is not None:
         if step_s > h_max:
             raise StepTooLargeError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "
-                                  f"{h_max:.3g} s at this speed; use a smaller step or omit step_s")
-        if step_s < MIN_STEP_FRACTION * SAFETY * h_max:
+                                    f"{h_max:.3g} s at this speed; use a smaller step or omit step_s")
+        lo = MIN_STEP_FRACTION * SAFETY * h_max
+        if step_s < lo:
             raise StepTooSmallError(f"step_s = {step_s:.3g} s is below {MIN_STEP_FRACTION:g} x the automatic step "
-                                  f"{SAFETY * h_max:.3g} s at this speed ({MIN_STEP_FRACTION * SAFETY * h_max:.3g} s): "
-                                  "a smaller step adds no accuracy; use a larger step or omit step_s")
+                                    f"{SAFETY * h_max:.3g} s at this speed ({lo:.3g} s): "
+                                    "a smaller step adds no accuracy; use a larger step or omit step_s")
         h_target = step_s
     else:
         h_target = SAFETY * h_max
