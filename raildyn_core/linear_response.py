@@ -33,10 +33,11 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from .errors import SimulationError
-from .integrate import DIVERGED, OK, foh_discretisation, linear_run
+from .errors import NonFiniteError
+from .integrate import foh_discretisation, linear_run
 from .models import linear
 from .models.params import N_STATE, Params, as_params
+from .status import NON_FINITE, OK
 
 #: Largest step of the exact discretisation: it only limits the first-order hold of the track input;
 #: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms.
@@ -231,7 +232,7 @@ def modal_run(x, n_pairs, diag, off, W, n_sub, n_out, X):
                 x[r] = diag[r] * x[r] + W[i, r]
         for r in range(n):
             if not math.isfinite(x[r]):
-                return DIVERGED, s
+                return NON_FINITE, s
     return OK, n_out
 
 
@@ -293,11 +294,12 @@ def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0:
     Xa = buf.Xa[:m]
     Xa[:, n_x:n_x + 8] = U[0:steps:n_sub]
     if sys_.modal:
-        st, _ = modal_run(xm, sys_.n_pairs, sys_.diag, sys_.off, W, n_sub, m, Xa)
+        st, k = modal_run(xm, sys_.n_pairs, sys_.diag, sys_.off, W, n_sub, m, Xa)
     else:
-        st, _ = linear_run(xm, sys_.Phi, W.T, n_sub, m, Xa[:, :n_x].T)
+        st, k = linear_run(xm, sys_.Phi, W.T, n_sub, m, Xa[:, :n_x].T)
     if st != OK:
-        raise SimulationError(f"linear model produced a non-finite state near t = {(s0 + m) * dt:.3f} s")
+        t_fail = (s0 + k + 1) * dt  # the state after sample k's steps
+        raise NonFiniteError(f"linear model produced a non-finite state at t = {t_fail:.3f} s", t_s=t_fail)
     sl = slice(s0, s0 + m)
     U_out[:, sl] = Xa[:, n_x:n_x + 8].T
     np.matmul(sys_.Ca, Xa.T, out=Y[:, sl])
@@ -338,8 +340,9 @@ def reference_march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, 
     W = np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:])
     W = np.hstack([W, np.zeros((N_STATE, n_sub))])
     X = np.empty((N_STATE, n))
-    st, _ = linear_run(np.array(x0, dtype=float), Phi, W, n_sub, n, X)
+    st, k = linear_run(np.array(x0, dtype=float), Phi, W, n_sub, n, X)
     if st != OK:
-        raise SimulationError("reference march produced a non-finite state")
+        raise NonFiniteError(f"reference march produced a non-finite state at t = {(k + 1) * dt:.3f} s",
+                             t_s=(k + 1) * dt)
     Us = U[:, ::n_sub]
     return sys_.C @ X + sys_.D @ Us + sys_.y0[:, None], Us

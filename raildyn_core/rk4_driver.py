@@ -17,8 +17,11 @@ import numpy as np
 from .integrate import failure, rk4_run
 from .models.params import N_STATE, mass_diagonal
 
-#: Integration steps per call of the compiled loop at most: bounds the memory of its inputs at half steps.
+#: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
+#: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
 CHUNK_STEPS = 50_000
+#: Output samples per call at most: a chunk's inputs (about 0.4 MB at one step per sample) stay in cache.
+CHUNK_SAMPLES = 2000
 
 #: (Z, Zd, Zdd) of the four wheelsets, each (4, len(t)), at times t (s)
 Excitation = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -60,8 +63,8 @@ class Chunk:
 
 
 def default_chunk(n_sub: int) -> int:
-    """Output samples per call: as many as CHUNK_STEPS integration steps allow."""
-    return max(1, CHUNK_STEPS // n_sub)
+    """Output samples per call: CHUNK_SAMPLES, fewer when CHUNK_STEPS integration steps allow fewer."""
+    return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
 
 
 def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: np.ndarray,
@@ -93,4 +96,4 @@ def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P
             return
 
 
-__all__ = ["CHUNK_STEPS", "Chunk", "Excitation", "default_chunk", "rk4_chunks"]
+__all__ = ["CHUNK_SAMPLES", "CHUNK_STEPS", "Chunk", "Excitation", "default_chunk", "rk4_chunks"]

@@ -18,26 +18,22 @@ from . import track as trackmod
 from .comfort import comfort, comfort_compare
 from .errors import SimulationError, UnstableModelError
 from .fidelity import simulate_auto
-from .integrate import choose_step, failure_message, rk4_run
+from .integrate import choose_step
 from .models import linear
 from .models.params import (
     A_B,
     A_C,
     N_STATE,
     SIGMA,
-    mass_diagonal,
     pack,
 )
 from .results import compare, model_summary, validity
+from .rk4_driver import rk4_chunks
 from .scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
 from .spectra import psd
 from .timeseries import TimeSeries
 from .vehicle import DEFAULT_VEHICLE, contact_constants, derived_dict
 
-CHUNK_SAMPLES = 2000  # output samples integrated per call of the compiled loop (bounds memory)
-#: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
-#: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
-CHUNK_STEPS = 50_000
 #: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's
 #: rates, measured about 100k (RK4) and 650k (exact step) per s on one core of the development machine.
 RK4_STEPS_PER_S = 40_000.0
@@ -131,11 +127,6 @@ def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
             f"{worst.real:.3g} {worst.imag:+.3g}j 1/s)")
 
 
-def chunk_samples(n_sub: int) -> int:
-    """Output samples per call of a compiled loop: CHUNK_SAMPLES, fewer when each takes many steps."""
-    return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
-
-
 def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     """The linear run by linear_response: closed form on a harmonic track, modal march of the exact
     discretisation otherwise; every output row of one linear map of state and input."""
@@ -167,32 +158,22 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s)
-    minv = 1.0 / mass_diagonal(setup.P)
-    x = initial_state(setup)
     n = setup.n_out
-    dt = setup.dt_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
-    chunk = chunk_samples(n_sub)
-    for s0 in range(0, n, chunk):
-        m = min(chunk, n - s0)
-        t = (s0 + np.arange(2 * m * n_sub + 1) / (2 * n_sub)) * dt
-        Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(setup, t))
-        sl = slice(s0, s0 + m)
-        a_, c_, y_, f_ = np.empty((3, m)), np.empty((8, m)), np.empty((4, m)), np.empty((4, m))
-        x_, n_ = np.empty((N_STATE, m)), np.empty((8, m))
-        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, setup.P, minv, a_, c_, y_, f_, x_, n_)
-        if st != 0:
-            raise SimulationError(failure_message(st, (s0 + k) * dt))
-        acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = a_, c_, y_, f_
-        zeta[:, sl] = Z[:, 0:2 * m * n_sub:2 * n_sub]
-        wy[:, sl], wq[:, sl] = safety.nonlinear_wheel_forces(x_, zeta[:, sl], Zd[:, 0:2 * m * n_sub:2 * n_sub],
-                                                             n_, setup.P)
+    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
+                        lambda t: excitation(setup, t)):
+        c.raise_on_failure(setup.dt_out)
+        sl = c.samples
+        acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = c.acc, c.creep, c.yrel, c.yflange
+        zeta[:, sl] = c.at_samples(c.Z)
+        wy[:, sl], wq[:, sl] = safety.nonlinear_wheel_forces(c.state, zeta[:, sl], c.at_samples(c.Zd), c.loads,
+                                                             setup.P)
         if progress:
-            progress((s0 + m) / n)
-    ts = TimeSeries(t_s=np.arange(n) * dt, acc=linear.reference_points(setup.P) @ acc, creepage=creep,
+            progress((c.start + c.m) / n)
+    ts = TimeSeries(t_s=np.arange(n) * setup.dt_out, acc=linear.reference_points(setup.P) @ acc, creepage=creep,
                     zeta_mm=zeta * 1e3, y_rel_mm=yrel * 1e3, flange_force_n=yfl, wheel_y_n=wy, wheel_q_n=wq)
     return ts, h
 

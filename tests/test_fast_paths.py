@@ -195,3 +195,20 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
     for fast, ref in zip(*runs, strict=True):
         peak = np.abs(ref).max(axis=1, keepdims=True)
         assert np.all(np.abs(fast - ref) <= 1e-6 * peak + 1e-300)
+
+
+def test_a_non_finite_input_fails_the_linear_march_with_its_kind_and_time():
+    from raildyn_core.errors import NonFiniteError
+
+    s = _setup({"type": "random", "quality": "QN1", "seed": 2}, duration=20)
+    lin = lr.linear_system(s.P, s.dt_out)
+
+    def poisoned(t):  # the track input turns infinite from t = 12 s on
+        z, zd, zdd = excitation(s, t)
+        z[:, t >= 12.0] = np.inf
+        return z, zd, zdd
+
+    with pytest.raises(NonFiniteError) as e, np.errstate(invalid="ignore"):  # inf x 0 in the products
+        lr.march(lin, poisoned, initial_state(s), s.n_out, s.dt_out)
+    assert e.value.t_s == pytest.approx(12.0, abs=2 * s.dt_out)
+    assert "12.0" in str(e.value)
