@@ -62,7 +62,9 @@ def load_transfer_moment(dal, phib, dphib, P):
     """c_j of (34) and (48) without the roll inertia and flange terms: the gyroscopic moment of the
     yawing wheelset and the primary vertical suspension's roll moment, N m. Plain Python outside a
     kernel, so the linear model calls it with arrays and phasors."""
-    return -P.J_yw * P.V / P.r_w * dal - 2.0 * P.b_b ** 2 * (P.c_zb * dphib + P.k_zb * phib)
+    # b_b * b_b, not b_b ** 2: a Python float's ** raises OverflowError on absurd inputs where * gives inf,
+    # which the eigenvalue solver refuses (the API answers 422 naming the vehicle)
+    return -P.J_yw * P.V / P.r_w * dal - 2.0 * P.b_b * P.b_b * (P.c_zb * dphib + P.k_zb * phib)
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
