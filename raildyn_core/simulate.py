@@ -111,14 +111,14 @@ def harmonic_steady_state(setup: Setup) -> tuple[float, np.ndarray] | None:
 
 def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
     """A linear run above the critical speed only grows without bound: refuse it, naming the mode
-    (its label from ``analysis.modes`` when the parameters ``P`` are given)."""
+    (its label from ``models.modal`` when the parameters ``P`` are given)."""
     ev, vec = np.linalg.eig(A)
     k = int(np.argmax(ev.real))
     worst = ev[k]
     if worst.real > 0:
         name = "a mode"
         if P is not None:
-            from .analysis.modes import describe
+            from .models.modal import describe
 
             name = f"the {describe(P, worst, vec[:, k])['label']} mode"
         raise UnstableModelError(

@@ -120,17 +120,17 @@ def package_graph(graph: dict[str, set[str]], package: str) -> dict[str, set[str
     return folded
 
 
-def test_no_package_level_cycle_among_contact_models_and_vehicle():
-    # vehicle -> contact -> models.params -> vehicle was one: the contact kernels now read the
-    # parameter record by field name and import nothing of models. Other pairs (analysis <-> simulate)
-    # are not this test's subject.
-    names = {f"raildyn_core.{n}" for n in ("contact", "models", "vehicle")}
+def test_no_package_level_cycle_in_raildyn_core():
+    # two there were: vehicle -> contact -> models.params -> vehicle (the contact kernels now read the
+    # parameter record by field name and import nothing of models), and simulate -> analysis.modes ->
+    # ... -> simulate (the mode labels now live in models.modal)
     folded = package_graph(import_graph(CORE, "raildyn_core"), "raildyn_core")
-    assert names <= set(folded)
-    sub = {m: folded[m] & names for m in names}
-    assert "raildyn_core.contact" in sub["raildyn_core.vehicle"]  # the walk sees the edges it checks
-    found = cycles(sub)
-    assert not found, f"package-level import cycles: {found} ({ {m: sorted(d) for m, d in sub.items()} })"
+    for name in ("contact", "models", "vehicle", "analysis", "simulate"):
+        assert f"raildyn_core.{name}" in folded
+    assert "raildyn_core.contact" in folded["raildyn_core.vehicle"]  # the walk sees the edges it checks
+    assert "raildyn_core.simulate" in folded["raildyn_core.analysis"]
+    found = cycles(folded)
+    assert not found, f"package-level import cycles: {found}"
 
 
 def test_the_package_level_check_sees_a_cycle_between_subpackages(tmp_path):
