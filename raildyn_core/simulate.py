@@ -16,7 +16,7 @@ import numpy as np
 from . import linear_response, safety
 from . import track as trackmod
 from .comfort import comfort, comfort_compare
-from .errors import SimulationError, UnstableModelError
+from .errors import InputError, SimulationError, UnstableModelError
 from .fidelity import simulate_auto
 from .integrate import choose_step
 from .models import linear
@@ -265,7 +265,11 @@ def _linear_system(speed_kmh: float, vehicle: tuple[tuple[str, float], ...]) -> 
     """(A, P) of the linear model at a speed (cached: a batch sweep repeats a few speeds many times)."""
     v = DEFAULT_VEHICLE.with_overrides(dict(vehicle))
     P = pack(v, speed_kmh / 3.6, contact_constants(v))
-    A = linear.state_space(P)[0]
+    with np.errstate(over="ignore", invalid="ignore"):  # judged below, in words
+        A = linear.state_space(P)[0]
+    if not np.all(np.isfinite(A)):
+        raise InputError("vehicle: these parameters give the linear model non-finite coefficients (each value "
+                         "may be in range, the vehicle as a whole is not): check the vehicle's parameters")
     A.setflags(write=False)
     return A, P
 

@@ -51,8 +51,10 @@ def test_estimate_grows_with_the_runs_it_will_do():
 
 
 def test_a_vehicle_without_a_meaningful_linear_model_is_estimated_as_a_refused_run():
-    # its steps cannot be chosen (the linear model overflows): the analysis fails at once
+    # its steps cannot be chosen (the linear model overflows): the analysis is refused at once, naming the vehicle
+    from raildyn_core.errors import InputError
+
     req = {"speeds_kmh": [100.0], "track": {"type": "harmonic", "frequencies_hz": [1.0]}, "vehicle": {"b_b": 1e300}}
-    with pytest.raises(ArithmeticError):
+    with pytest.raises(InputError, match="vehicle"):
         dom.planned_work(req)
     assert dom.estimate_wall_time_s(req) == 5.0
