@@ -132,6 +132,7 @@ def test_stiffer_primary_yaw_changes_the_critical_speed_and_overrides_are_used()
     assert soft["critical_speed_kmh"] is not None and soft["critical_speed_kmh"] != pytest.approx(base, rel=1e-3)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_nonlinear_ramp_critical_speed():
     """Decreasing-speed sweep: hunting (a limit cycle near the flange) persists down to the ramp value;
     above the speed where small disturbances grow, the rest state is unstable and hunting cannot die

@@ -14,6 +14,7 @@ def _run(args, stdin=None):
                           text=True, timeout=300)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_run_prints_the_result_document_from_stdin():
     sc = {"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.1, "frequency_hz": 0.78},
           "duration_s": 10}
@@ -50,6 +51,7 @@ def test_numerical_failure_exits_3_with_the_reason(tmp_path, capsys):
     assert "stability limit" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_report_writes_a_page_with_its_figures(tmp_path):
     sc = tmp_path / "s.json"
     sc.write_text(json.dumps({"speed_kmh": 100, "track": {"type": "isolated", "amplitude_mm": 2.0}, "duration_s": 4}))

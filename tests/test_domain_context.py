@@ -78,6 +78,7 @@ def test_random_rows_give_the_run_quantities_and_the_leaflet_limit():
     assert ("UIC 518 limit 8 mm" in row["uic518_verdict"]) and row["secondary_stroke_mm"] > 0
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_domain_map_figure(linear_rows):
     from raildyn_core.figures_analysis import render_domain_map
 

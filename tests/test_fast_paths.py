@@ -53,6 +53,7 @@ def test_modal_march_equals_the_original_coordinate_march(track, rate):
     _assert_rows_agree(Y, Y_ref, 1e-6)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_march_in_original_coordinates_when_the_eigenbasis_is_refused(monkeypatch):
     s = _setup({"type": "random", "quality": "QN2", "seed": 5}, duration=10)
 
@@ -174,6 +175,7 @@ def test_every_module_with_a_compiled_kernel_keys_the_cache():
                                          ({"type": "isolated", "amplitude_mm": 6.0}, 200),
                                          ({"type": "random", "quality": "QN1", "seed": 1}, 60)],
                          ids=["random-200", "isolated-flange", "random-60-substeps"])
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, speed):
     """The k2/k4 stages start the normal-load iteration from extrapolated loads: the iteration ends at
     the same loads to its tolerance, so every output agrees with the run started from the last stage's."""

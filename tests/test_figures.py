@@ -58,12 +58,14 @@ def test_every_figure_name_has_a_stated_size():
 
 
 @pytest.mark.parametrize("name", figures.FIGURE_NAMES)
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_every_figure_name_renders_png_of_the_stated_size(name):
     data = figures.render(name, SERIES, "100 km/h, harmonic 1 mm, 0.46 Hz", "png")
     assert _png_size(data) == PX_TWO_MODELS[name]
 
 
 @pytest.mark.parametrize("name", figures.FIGURE_NAMES)
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_every_figure_name_renders_well_formed_svg(name):
     data = figures.render(name, SERIES, "100 km/h, harmonic 1 mm", "svg")
     _check_svg(data, PX_TWO_MODELS[name])
@@ -75,6 +77,7 @@ def test_single_model_figure_has_its_own_stated_size(name):
     assert _png_size(data) == PX_ONE_MODEL[name]
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_domain_sweep_and_root_locus_render_png_and_svg():
     png = figures.render_domain_sweep(SWEEP, "png", title="100 km/h harmonic 0.46 Hz")
     assert _png_size(png) == PX_DOMAIN_SWEEP
@@ -84,6 +87,7 @@ def test_domain_sweep_and_root_locus_render_png_and_svg():
     _check_svg(figures.render_root_locus(LOCUS, "svg"), PX_ROOT_LOCUS)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_titles_labels_and_limit_appear_in_the_figure():
     # SVG keeps text as glyph paths, but matplotlib writes each string in a comment next to it
     raw = figures.render("creepage", SERIES, "Scenario X42", "svg", creepage_limit=0.002).decode()
@@ -93,6 +97,7 @@ def test_titles_labels_and_limit_appear_in_the_figure():
     assert "Scenario X42" in raw and "carbody centre" in raw and "above rear bogie" in raw
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_output_is_deterministic():
     a = figures.render("track", SERIES, "t", "svg")
     b = figures.render("track", SERIES, "t", "svg")

@@ -26,6 +26,7 @@ def _jacobian(P, eps=1e-7):
 
 
 @pytest.mark.parametrize("speed_kmh", [100, 200])
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_nonlinear_jacobian_at_rest_matches_state_space(speed_kmh):
     """With a friction coefficient so large that Polach's law stays in its linear range, the
     non-linear model linearised at rest on ideal track must be the state-space model, up to the

@@ -115,6 +115,7 @@ def test_report_shows_comfort_values_from_the_result():
     assert 'id="comfort"' not in batch_report_html(rows[:1], "t")
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_embedded_figures_are_the_given_bytes():
     rows = _rows()
     study = {"domain sweep": figures.render_domain_sweep(
@@ -127,6 +128,7 @@ def test_embedded_figures_are_the_given_bytes():
     assert srcs[0].startswith("data:image/png;base64,") and srcs[2].startswith("data:image/svg+xml;base64,")
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_write_report_writes_index_and_linked_figure_files(tmp_path):
     rows = _rows()
     study = {"sweep/1": b"\x89PNG\r\n\x1a\nfake-a", "sweep 1": b"\x89PNG\r\n\x1a\nfake-b"}

@@ -36,6 +36,7 @@ def test_one_row_per_parameter_ranked_by_critical_speed_elasticity(sens):
     assert sens["critical_speed_kmh"] == pytest.approx(_v_cr({}), abs=1e-9)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_critical_speed_elasticities_match_central_differences_of_the_search(sens):
     # 1 % central differences of critical_speed (brentq to 1e-3 km/h): the search tolerance adds at most
     # 1e-3 / (0.02 x 254) = 2e-4 to an elasticity and the O(h^2) truncation about 1e-4 relative, so the two
@@ -68,6 +69,7 @@ def test_zero_wheel_load_is_taken_at_the_derived_load():
     assert row["critical_speed_elasticity"] == pytest.approx(fd, rel=0.02, abs=1e-3)
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_zero_valued_parameter_gets_a_derivative_and_no_elasticity():
     s = sensitivity({"h_b2": 0.0}, SPEED)
     row = _rows(s)["h_b2"]
@@ -127,6 +129,7 @@ def test_comfort_is_null_above_the_critical_speed_and_bad_speed_is_refused():
         sensitivity({"sigma": 5e-324})
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_tornado_figure_is_an_image_of_the_promised_size(sens):
     from raildyn_core.figures_analysis import render_tornado
 
@@ -141,6 +144,7 @@ def test_tornado_figure_is_an_image_of_the_promised_size(sens):
         render_tornado(sens, "gif")
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_cli_sensitivity_prints_the_contract_document_and_writes_the_figure(tmp_path, capsys):
     import json
 

@@ -17,6 +17,7 @@ from .utils import poll_status, short_scenario, wait_until
 POINTS = ("centre", "front", "rear")
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_submit_poll_result_compare_timeseries(client, workers, redis: Redis):
     workers.start(1)
     r = client.post("/scenarios", json=short_scenario())
@@ -112,6 +113,7 @@ def test_same_scenario_twice_runs_once(client, workers, redis: Redis, settings: 
     assert not redis.exists(f"rq:job:scenario-{first['id']}-2")
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_models_run_alone_and_compare_needs_both(client, workers):
     workers.start(1)
     sid = client.post("/scenarios", json=short_scenario(models=["linear"])).json()["id"]

@@ -8,6 +8,7 @@ from redis import Redis
 from .utils import poll_status
 
 
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_sensitivity_is_served_ranked_and_cached(client, redis: Redis):
     r = client.get("/analysis/sensitivity", params={"speed_kmh": 160})
     assert r.status_code == 200, r.text
