@@ -113,15 +113,12 @@ class LinearSystem:
     T_inv: np.ndarray
     Phi: np.ndarray  # step matrix in the march coordinates (block diagonal if modal)
     diag: np.ndarray  # modal: Phi[r, r]
-    off: np.ndarray  # modal: Phi[r, partner[r]] (0 for a real eigenvalue)
-    partner: np.ndarray  # modal: the other row of r's 2 x 2 block, or r itself
+    off: np.ndarray  # modal: the other entry of r's row in its 2 x 2 block (0 for a real eigenvalue)
     n_pairs: int  # modal: complex pairs, rows (2p, 2p + 1) for p < n_pairs; real modes after them
-    G0: np.ndarray  # input part of a step in the march coordinates: G0 u_k + G1 u_k+1
-    G1: np.ndarray
-    Cm: np.ndarray  # C T: outputs from the march coordinates
-    G1m: np.ndarray  # G1 in the march coordinates: x~ = x - G1m u
+    G1: np.ndarray  # FOH input matrix of u_k+1 in the march coordinates (x+ = Phi x + G0 u_k + G1 u_k+1):
+    # the march runs on x~ = x - G1 u
     GtT: np.ndarray  # (Phi G1 + G0)^T in the march coordinates (8, n): the input part of a step of x~
-    Ca: np.ndarray  # [Cm, Cm G1m + D, y0]: outputs from [x~; u; 1]
+    Ca: np.ndarray  # [C T, C T G1 + D, y0]: outputs from [x~; u; 1]
 
 
 def _real_modal_basis(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -191,17 +188,16 @@ def _system(P: Params, dt_out: float) -> LinearSystem:
     if not modal:
         lam = np.linalg.eigvals(A)
         T = T_inv = np.eye(N_STATE)
-        Phi_m, partner = Phi, np.arange(N_STATE)
-        Phi_step = Phi
+        Phi_m = Phi_step = Phi
         diag, off = np.diag(Phi).copy(), np.zeros(N_STATE)
         n_pairs = 0
+    G0_m, G1_m, C_m = T_inv @ G0, T_inv @ G1, C @ T  # in the march coordinates
     sys_ = LinearSystem(A=A, B=B, eigenvalues=lam, h=h, n_sub=n_sub, names=names, slices=slices, C=C, D=D, y0=y0,
                         modal=modal, T=T, T_inv=T_inv, Phi=np.ascontiguousarray(Phi_m), diag=diag, off=off,
-                        partner=partner.astype(np.int64), n_pairs=n_pairs, G0=T_inv @ G0, G1=T_inv @ G1,
-                        Cm=C @ T, G1m=T_inv @ G1, GtT=np.ascontiguousarray((Phi_step @ (T_inv @ G1) + T_inv @ G0).T),
-                        Ca=np.ascontiguousarray(np.hstack([C @ T, C @ T @ (T_inv @ G1) + D, y0[:, None]])))
+                        n_pairs=n_pairs, G1=G1_m, GtT=np.ascontiguousarray((Phi_step @ G1_m + G0_m).T),
+                        Ca=np.ascontiguousarray(np.hstack([C_m, C_m @ G1_m + D, y0[:, None]])))
     _readonly(sys_.A, sys_.B, sys_.eigenvalues, sys_.C, sys_.D, sys_.y0, sys_.T, sys_.T_inv, sys_.Phi, sys_.diag,
-              sys_.off, sys_.partner, sys_.G0, sys_.G1, sys_.Cm, sys_.G1m, sys_.GtT, sys_.Ca)
+              sys_.off, sys_.G1, sys_.GtT, sys_.Ca)
     return sys_
 
 
@@ -253,7 +249,7 @@ def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt
     chunk = _chunk(sys_.n_sub)
     buffers = _Buffers(chunk, sys_.n_sub)
     z0, zd0, _ = excitation(np.zeros(1))
-    xm = np.ascontiguousarray(sys_.T_inv @ x0 - sys_.G1m @ np.concatenate([z0[:, 0], zd0[:, 0]]))
+    xm = np.ascontiguousarray(sys_.T_inv @ x0 - sys_.G1 @ np.concatenate([z0[:, 0], zd0[:, 0]]))
     with few_blas_threads():
         for s0 in range(0, n, chunk):
             _march_chunk(sys_, excitation, xm, s0, min(chunk, n - s0), dt, Y, U_out, buffers)
