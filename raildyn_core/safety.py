@@ -55,6 +55,7 @@ from .contact.polach import creep_forces
 from .models.linear import N_INPUT, kalker_constants
 from .models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from .scenario import Safety
+from .spectra import window_indices
 from .timeseries import WHEEL_SIDES, TimeSeries
 
 #: EN 14363:2016, derailment quotient limit (Y/Q)_lim.
@@ -251,7 +252,7 @@ def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray) -> Safety 
     """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
     if ts.wheel_y_n is None or ts.wheel_q_n is None:
         return None
-    w = slice(int(np.searchsorted(ts.t_s, start_s - 1e-9)), ts.t_s.size)  # t >= start_s (sorted times)
+    w = window_indices(ts.t_s, start_s)  # the window of the other summaries
     fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
     p = as_params(P)
     return Safety.model_validate(safety_summary(ts.wheel_y_n[:, w], ts.wheel_q_n[:, w], p.V, fs, p.Q_w))

@@ -197,13 +197,19 @@ class RandomIrregularity(Irregularity):
         """Memory held by the grid and the component arrays, bytes."""
         return self._nodes.nbytes + self.omega.nbytes + self.amplitude.nbytes + self.phase.nbytes
 
-    def _faded(self, s: np.ndarray, r0: np.ndarray, r1: np.ndarray, r2: np.ndarray):
-        """f(s) times the sum, with derivatives by the product rule; zero for s <= 0 (eq. 63)."""
-        k = np.flatnonzero(s <= self.fade_in_m)  # beyond the fade f = 1, f' = f'' = 0: the sum itself
-        if k.size == 0:
-            return r0, r1, r2
+    def _fade(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(k, f, f', f''): the indices of s within the fade and the fade there, zero for s <= 0 (eq. 63);
+        beyond the fade f = 1, f' = f'' = 0: the sum itself."""
+        k = np.flatnonzero(s <= self.fade_in_m)
         f, df, d2f = quintic_fade(s[k], self.fade_in_m)
         f[s[k] <= 0.0] = 0.0
+        return k, f, df, d2f
+
+    def _faded(self, s: np.ndarray, r0: np.ndarray, r1: np.ndarray, r2: np.ndarray):
+        """f(s) times the sum, with derivatives by the product rule (the numpy form, for evaluate_direct)."""
+        k, f, df, d2f = self._fade(s)
+        if k.size == 0:
+            return r0, r1, r2
         g0, g1, g2 = r0[k], r1[k], r2[k]
         r0, r1, r2 = r0.copy(), r1.copy(), r2.copy()
         r0[k], r1[k], r2[k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
@@ -233,9 +239,7 @@ class RandomIrregularity(Irregularity):
         n = np.arange(int(self.length_m / h) + 1)
         s = n * h
         g = self._nodes[n % self._nodes.shape[0], 0]  # the node values: the sum itself
-        k = np.flatnonzero(s <= self.fade_in_m)
-        f = quintic_fade(s[k], self.fade_in_m)[0]
-        f[s[k] <= 0.0] = 0.0
+        k, f, _, _ = self._fade(s)
         g[k] *= f
         g = np.abs(g)
         peak = float(g.max())
