@@ -42,8 +42,8 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft
-from scipy.signal import bilinear, sosfilt, sosfreqz, tf2sos
 
+from .iir import sosfilt
 from .results import pct
 from .spectra import sample_rate_hz, window_indices
 from .timeseries import POINTS, TimeSeries
@@ -126,12 +126,32 @@ def wd_gain(f_hz: np.ndarray | float) -> np.ndarray:
     return np.abs(h)
 
 
-def _bilinear_prewarped(b: np.ndarray, a: np.ndarray, fs: float, f_warp: float) -> tuple[np.ndarray, np.ndarray]:
-    # bilinear() maps s = 2 fs (z-1)/(z+1); using fs' = w / (2 tan(w / 2 fs)) instead makes the digital
-    # response equal the analog one exactly at f_warp
+def _bilinear_biquad(b: np.ndarray, a: np.ndarray, fs: float, f_warp: float) -> np.ndarray:
+    """One analog section b(s) / a(s) (degree <= 2) as one digital SOS row, bilinear prewarped at f_warp.
+
+    scipy.signal's ``tf2sos(bilinear(...))`` did this at the price of importing scipy.signal on every run
+    (0.5 s of a 2.3-3.0 s fresh start-up); a biquad maps to a biquad in closed form. With the coefficients
+    padded to b(s) = b0 s^2 + b1 s + b2, a(s) = a0 s^2 + a1 s + a2, substitute
+
+        s = K (1 - z^-1) / (1 + z^-1),   K = 2 fs',   fs' = w / (2 tan(w / (2 fs))),   w = 2 pi f_warp
+
+    (the prewarped rate makes the digital response equal the analog one exactly at f_warp) and multiply
+    numerator and denominator by (1 + z^-1)^2:
+
+        b0 K^2 (1 - z^-1)^2 + b1 K (1 - z^-1)(1 + z^-1) + b2 (1 + z^-1)^2
+          = (b0 K^2 + b1 K + b2) + 2 (b2 - b0 K^2) z^-1 + (b0 K^2 - b1 K + b2) z^-2,
+
+    and the same for a(s). Dividing both by a's z^0 coefficient, a0 K^2 + a1 K + a2, gives the row
+    ``[B0, B1, B2, 1, A1, A2]``: one section in, one section out.
+    """
     w = 2 * math.pi * f_warp
-    fs_warped = w / (2.0 * math.tan(w / (2.0 * fs)))
-    return bilinear(b, a, fs=fs_warped)
+    k = w / math.tan(w / (2.0 * fs))  # K = 2 fs'
+    b0, b1, b2 = np.concatenate((np.zeros(3 - len(b)), b))
+    a0, a1, a2 = np.concatenate((np.zeros(3 - len(a)), a))
+    k2 = k * k
+    num = (b0 * k2 + b1 * k + b2, 2.0 * (b2 - b0 * k2), b0 * k2 - b1 * k + b2)
+    den = (a0 * k2 + a1 * k + a2, 2.0 * (a2 - a0 * k2), a0 * k2 - a1 * k + a2)
+    return np.array([num[0], num[1], num[2], den[0], den[1], den[2]]) / den[0]
 
 
 def wd_sos(fs: float) -> np.ndarray:
@@ -150,7 +170,8 @@ def wd_sos(fs: float) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_sections, 6)
-        Second-order sections for :func:`scipy.signal.sosfilt`.
+        Second-order sections ``[b0, b1, b2, 1, a1, a2]`` (for :func:`raildyn_core.iir.sosfilt` or
+        :func:`scipy.signal.sosfilt`).
     """
     if fs <= 4 * WD_F4_HZ:
         raise ValueError(f"sample rate {fs} Hz is too low for the Wd weighting (needs > {4 * WD_F4_HZ} Hz)")
@@ -164,13 +185,14 @@ def _wd_sos_designed(fs: float) -> np.ndarray:
     for b, a, f_warp in _wd_sections():
         if f_warp >= _LOWPASS_MAX_NYQUIST_FRACTION * fs / 2:
             continue
-        bz, az = _bilinear_prewarped(b, a, fs, f_warp)
-        sos.append(tf2sos(bz, az))
+        sos.append(_bilinear_biquad(b, a, fs, f_warp))
     return np.vstack(sos)
 
 
 def wd_digital_gain(f_hz: np.ndarray | float, fs: float) -> np.ndarray:
     """Magnitude of the digital Wd filter of :func:`wd_sos` at the given frequencies, dimensionless."""
+    from scipy.signal import sosfreqz  # not on the run path: scipy.signal's import is a third of start-up
+
     _, h = sosfreqz(wd_sos(fs), worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=fs)
     return np.abs(h)
 
@@ -180,17 +202,17 @@ def wd_weighted(acc: np.ndarray, fs: float) -> np.ndarray:
 
     Parameters
     ----------
-    acc : ndarray, shape (..., n)
+    acc : ndarray, shape (n,) or (m, n)
         Lateral acceleration, m/s^2.
     fs : float
         Sample rate, Hz.
 
     Returns
     -------
-    ndarray, shape (..., n)
+    ndarray, same shape
         Weighted acceleration a_y^Wd, m/s^2.
     """
-    return sosfilt(wd_sos(fs), np.asarray(acc, dtype=float), axis=-1)
+    return sosfilt(wd_sos(fs), acc)  # compiled (raildyn_core.iir): scipy.signal stays off the run path
 
 
 def continuous_comfort(a_weighted: np.ndarray, fs: float, window_s: float = CC_WINDOW_S) -> np.ndarray:

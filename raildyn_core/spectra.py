@@ -9,8 +9,9 @@ known to within that width.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import find_peaks, get_window
 
+# no scipy.signal here: its import (all of scipy.signal, scipy.stats with it) was 0.5 s of a 2.3-3.0 s
+# fresh start-up, for a window and a peak search that numpy does in a few lines
 from .timeseries import POINTS, TimeSeries
 
 #: Default Welch segment length, s. 10 s gives 0.1 Hz resolution, fine enough to separate the paper's
@@ -96,7 +97,7 @@ def _welch_hann(x: np.ndarray, fs: float, nperseg: int) -> np.ndarray:
     the time of a whole 300 s linear run's post-processing; tests/test_spectra.py checks the two agree."""
     step = nperseg - nperseg // 2
     seg = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=-1)[..., ::step, :]
-    win = get_window("hann", nperseg)
+    win = np.hanning(nperseg + 1)[:-1]  # the periodic Hann window, = scipy.signal.get_window("hann", nperseg)
     seg = (seg - seg.mean(axis=-1, keepdims=True)) * win
     spec = np.fft.rfft(seg, axis=-1)
     p = (spec.real ** 2 + spec.imag ** 2).mean(axis=-2) / (fs * float(win @ win))
@@ -123,7 +124,12 @@ def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,
     -------
     list of float
         Peak frequencies, Hz, highest peak first; known to within the spectrum's resolution. The first
-        bin (0 Hz) is never reported.
+        bin (0 Hz) is never reported; the last one is when it is above its neighbour.
+
+    A peak is a strict local maximum, ``p[i - 1] < p[i] > p[i + 1]``, at least ``rel_height * max(p)``
+    high: what ``scipy.signal.find_peaks(p, height=...)`` finds (tests/test_spectra.py compares them),
+    except on a plateau. A flat top of two or more exactly equal bins is not reported (find_peaks would
+    report its middle bin); exact ties between neighbouring bins of an estimated PSD are not expected.
     """
     p = np.asarray(p, dtype=float)
     f = np.asarray(f, dtype=float)
@@ -132,8 +138,10 @@ def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,
     # a zero after the last bin lets a maximum there count; the first bin (0 Hz, a constant) never is a
     # peak: after mean removal it only holds window leakage of low-frequency motion
     padded = np.concatenate((p, [0.0]))
-    idx, props = find_peaks(padded, height=rel_height * float(p.max()))
-    order = np.argsort(props["peak_heights"])[::-1][:n]
+    mid = padded[1:-1]
+    is_peak = (mid > padded[:-2]) & (mid > padded[2:]) & (mid >= rel_height * float(p.max()))
+    idx = np.flatnonzero(is_peak) + 1
+    order = np.argsort(padded[idx])[::-1][:n]
     return [float(f[i]) for i in idx[order]]
 
 

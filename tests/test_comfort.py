@@ -81,6 +81,71 @@ def test_wd_rejects_too_low_sample_rate():
         c.wd_sos(5.0)
 
 
+# ---------------------------------------------------------------------------------------------- no scipy.signal
+# The run path designs and applies Wd without scipy.signal (its import was a third of start-up); scipy.signal
+# is the reference here.
+
+
+@pytest.mark.parametrize("fs", [50.0, 200.0, 500.0, 1000.0])
+def test_closed_form_bilinear_rows_equal_scipys_tf2sos_of_bilinear(fs):
+    from scipy.signal import bilinear, tf2sos
+
+    ref = []
+    for b, a, f_warp in c._wd_sections():
+        if f_warp >= c._LOWPASS_MAX_NYQUIST_FRACTION * fs / 2:
+            continue
+        w = 2 * math.pi * f_warp
+        bz, az = bilinear(b, a, fs=w / (2.0 * math.tan(w / (2.0 * fs))))
+        ref.append(tf2sos(bz, az))
+    ref_sos = np.vstack(ref)
+    sos = c.wd_sos(fs)
+    assert sos.shape == ref_sos.shape == ((3 if fs >= 500.0 else 2), 6)  # the 100 Hz low pass from 500 Hz up
+    np.testing.assert_allclose(sos, ref_sos, rtol=1e-12, atol=1e-12)
+
+
+def _records(n: int = 12001) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    t = np.arange(n) / FS
+    broadband = np.convolve(rng.normal(size=n), np.ones(5) / 5, mode="same") + 0.2  # with a mean to carry
+    harmonic = 0.1 * np.sin(2 * np.pi * 0.78 * t + 0.4) + 0.03 * np.sin(2 * np.pi * 6.3 * t)
+    return {"broadband": broadband, "harmonic": harmonic}
+
+
+@pytest.mark.parametrize("kind", ["broadband", "harmonic"])
+@pytest.mark.parametrize("fs", [200.0, 500.0])
+def test_compiled_wd_filter_equals_scipys_sosfilt_1d_and_2d(kind, fs):
+    from scipy.signal import sosfilt
+
+    x = _records()[kind]
+    sos = c.wd_sos(fs)
+    ref = sosfilt(sos, x)
+    y = c.wd_weighted(x, fs)
+    assert y.shape == x.shape
+    np.testing.assert_allclose(y, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    rows = np.vstack([x, -0.5 * x[::-1], np.zeros_like(x)])  # rows filtered independently, each from rest
+    ref2 = sosfilt(sos, rows, axis=-1)
+    y2 = c.wd_weighted(rows, fs)
+    assert y2.shape == rows.shape
+    np.testing.assert_allclose(y2, ref2, rtol=1e-12, atol=1e-12 * np.abs(ref2).max())
+    np.testing.assert_array_equal(y2[0], y)  # the first row is the 1-D record's own filtering
+
+
+def test_compiled_sosfilt_takes_any_rows_and_refuses_bad_input():
+    from scipy.signal import butter, sosfilt
+
+    from raildyn_core import iir
+
+    sos = butter(4, [0.05, 0.3], btype="band", output="sos")  # 4 sections, not Wd's
+    x = np.random.default_rng(3).normal(size=(2, 3000))[:, ::2]  # a strided view
+    np.testing.assert_allclose(iir.sosfilt(sos, x), sosfilt(sos, x), rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError):
+        iir.sosfilt(sos[:, :5], x)
+    with pytest.raises(ValueError):
+        iir.sosfilt(2 * sos, x)  # a0 != 1
+    with pytest.raises(ValueError):
+        iir.sosfilt(sos, x.reshape(2, 3, -1))
+
+
 # ---------------------------------------------------------------------------------------------- EN 12299
 
 

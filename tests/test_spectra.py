@@ -85,6 +85,48 @@ def test_dominant_frequencies_ignores_tiny_peaks_and_orders_by_height():
     assert dominant_frequencies(f, np.exp(f))[0] == 10.0
 
 
+def _find_peaks_reference(f, p, n=3, rel_height=1e-3):
+    # the former implementation, on scipy.signal.find_peaks
+    from scipy.signal import find_peaks
+
+    idx, props = find_peaks(np.concatenate((p, [0.0])), height=rel_height * float(p.max()))
+    return [float(f[i]) for i in idx[np.argsort(props["peak_heights"])[::-1][:n]]]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_dominant_frequencies_equal_find_peaks_on_distinct_peaks(seed):
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(60 * FS)) / FS
+    freqs = np.array([0.46, 1.21, 4.0, 9.5]) + rng.uniform(-0.2, 0.2, size=4)  # distinct peaks
+    x = sum(rng.uniform(0.01, 0.1) * np.sin(2 * np.pi * f0 * t + rng.uniform(0, 6)) for f0 in freqs)
+    x = x + 0.002 * rng.normal(size=t.size)  # a noise floor full of small local maxima
+    f, p, _ = welch_psd(x, FS, nperseg_s=10.0)
+    for n, rel in ((3, 1e-3), (6, 1e-3), (50, 1e-9)):  # the last: the noise floor's maxima, ordered alike
+        assert dominant_frequencies(f, p, n=n, rel_height=rel) == _find_peaks_reference(f, p, n=n, rel_height=rel)
+    assert len(dominant_frequencies(f, p, n=50, rel_height=1e-9)) == 50
+    top4 = dominant_frequencies(f, p, n=4)
+    assert np.all(np.abs(np.sort(top4) - np.sort(freqs)) <= 0.05 + 1e-9)  # each within half the resolution
+    # a last bin above its neighbour counts, in both
+    p_up = p.copy()
+    p_up[-1] = 2 * p.max()
+    assert dominant_frequencies(f, p_up)[0] == f[-1] == _find_peaks_reference(f, p_up)[0]
+
+
+def test_dominant_frequencies_plateau_is_not_a_peak():
+    # documented difference from find_peaks: a flat top of equal bins is not a strict maximum
+    f = np.arange(7.0)
+    p = np.array([0.0, 1.0, 3.0, 3.0, 1.0, 2.0, 0.5])
+    assert dominant_frequencies(f, p) == [5.0]
+    assert _find_peaks_reference(f, p) == [2.0, 5.0]
+
+
+def test_hann_window_is_scipys_periodic_hann():
+    from scipy.signal import get_window
+
+    for n in (8, 11, 2000, 2001):
+        np.testing.assert_allclose(np.hanning(n + 1)[:-1], get_window("hann", n), rtol=0, atol=1e-15)
+
+
 def test_sample_rate_rejects_non_uniform_time():
     assert sample_rate_hz(np.arange(10) / 50.0) == pytest.approx(50.0)
     with pytest.raises(ValueError):
