@@ -102,7 +102,8 @@ def _rows(http: httpx.Client, kind: str, accepted: dict, state: dict) -> list[di
         r = http.get(f"/batches/{accepted['id']}/results")
         r.raise_for_status()
         return r.json()
-    return [table.row(0, state["id"], state["status"], state["scenario"], state.get("result"), state.get("error"))]
+    return [table.row(0, state["id"], state["status"], state["scenario"], state.get("result"), state.get("error"),
+                      failure_kind=state.get("failure_kind"))]
 
 
 def _write(rows: list[dict], out: str | None) -> None:

@@ -25,7 +25,7 @@ from raildyn_core.analysis import DomainRequest
 from raildyn_core.ensemble import EnsembleSpec
 from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
 
-from .storage import Record, Status
+from .storage import FailureKind, Record, Status
 from .table import COLUMNS
 
 
@@ -62,6 +62,12 @@ class TaskAccepted(BaseModel):
                                            "are shared instead of running again")
 
 
+#: the failure fields of every status document that has an ``error``
+FAILURE_KIND_DESCRIPTION = ("what made the run fail, when a worker failed it (null otherwise, and on records "
+                            "older than the field): the core's failure status, timeout or internal")
+FAILURE_T_DESCRIPTION = "time into the simulated run at which it failed, s; null when not known"
+
+
 class ScenarioPublic(BaseModel):
     id: str
     status: Status
@@ -69,6 +75,8 @@ class ScenarioPublic(BaseModel):
     scenario: Scenario = Field(description="the normalised scenario (defaults filled in)")
     result: Result | None = Field(default=None, description="result document, when finished")
     error: str | None = Field(default=None, description="reason of the failure, when failed")
+    failure_kind: FailureKind | None = Field(default=None, description=FAILURE_KIND_DESCRIPTION)
+    failure_t_s: float | None = Field(default=None, description=FAILURE_T_DESCRIPTION)
     attempts: int = Field(description="jobs enqueued for this scenario (more than 1 after a lost job)")
     created_at: datetime
     started_at: datetime | None = None
@@ -79,8 +87,9 @@ class ScenarioPublic(BaseModel):
         """This document, serialised straight from the stored JSON (validated when it was stored):
         the status poll is the hottest path of the API."""
         head = {"id": rec.id, "status": rec.status.value, "progress": rec.progress, "error": rec.error,
-                "attempts": rec.attempts, "created_at": iso(rec.created_at), "started_at": iso(rec.started_at),
-                "finished_at": iso(rec.finished_at)}
+                "failure_kind": rec.failure_kind.value if rec.failure_kind is not None else None,
+                "failure_t_s": rec.failure_t_s, "attempts": rec.attempts, "created_at": iso(rec.created_at),
+                "started_at": iso(rec.started_at), "finished_at": iso(rec.finished_at)}
         result = result_json if rec.status == Status.FINISHED and result_json is not None else b"null"
         return (json.dumps(head)[:-1] + ', "scenario": ' + rec.request + ', "result": ').encode() + result + b"}"
 
@@ -360,5 +369,7 @@ class DomainPublic(BaseModel):
     request: DomainRequest = Field(description="the normalised request")
     result: DomainResult | None = Field(default=None, description="the rows, when finished")
     error: str | None = None
+    failure_kind: FailureKind | None = Field(default=None, description=FAILURE_KIND_DESCRIPTION)
+    failure_t_s: float | None = Field(default=None, description=FAILURE_T_DESCRIPTION)
     created_at: datetime
     finished_at: datetime | None = None

@@ -55,6 +55,7 @@ from .storage_records import (
     LIGHT_FIELDS,
     TERMINAL,
     Batch,
+    FailureKind,
     NewTask,
     Record,
     Status,
@@ -72,8 +73,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 # the names other modules import from here
-__all__ = ["LIGHT_FIELDS", "TERMINAL", "Batch", "DocCache", "NewTask", "Record", "Status", "Storage", "job_id_for",
-           "new_blob_token", "split_psd", "token_age_s"]
+__all__ = ["LIGHT_FIELDS", "TERMINAL", "Batch", "DocCache", "FailureKind", "NewTask", "Record", "Status", "Storage",
+           "job_id_for", "new_blob_token", "split_psd", "token_age_s"]
 
 
 class Storage(ResultsAndBatches, Maintenance):
@@ -276,11 +277,15 @@ class Storage(ResultsAndBatches, Maintenance):
             self.blobs.delete(folder)
         return ok
 
-    def fail(self, kind: str, task_id: str, reason: str, job_id: str = "") -> bool:
-        """Mark failed with a readable reason (only if ``job_id`` still owns it, when given)."""
+    def fail(self, kind: str, task_id: str, reason: str, job_id: str = "", *,
+             failure_kind: FailureKind | None = None, failure_t_s: float | None = None) -> bool:
+        """Mark failed with a readable reason (only if ``job_id`` still owns it, when given) and, when
+        known, the failure's kind and simulated time."""
+        fk = "" if failure_kind is None else failure_kind.value
+        ft = "" if failure_t_s is None else repr(float(failure_t_s))
         failed = bool(self._fail(keys=[self.key(kind, task_id), self.pending_key, self.key(kind, task_id, "doc")],
                                  args=[job_id, f"{kind}:{task_id}", repr(time.time()), reason,
-                                       self.invalidation_channel]))
+                                       self.invalidation_channel, fk, ft]))
         self.doc_cache.evict(f"{kind}:{task_id}")
         return failed
 

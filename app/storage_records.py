@@ -22,6 +22,26 @@ class Status(StrEnum):
 TERMINAL = frozenset({Status.FINISHED, Status.FAILED})
 
 
+class FailureKind(StrEnum):
+    """What made a run fail, for counting failures without reading the message. A numerical failure of
+    the core is its status: ``diverged`` (a wheelset left the track), ``non_finite`` (a NaN or infinite
+    state), ``wheel_lift`` (a wheel unloaded completely), ``no_convergence`` (the normal-load iteration),
+    ``unstable`` (the linear model above its critical speed), ``step_too_large`` / ``step_too_small``
+    (a user step out of range), ``failed`` (a core failure not classified further); ``timeout``: the
+    job time-out; ``internal``: any other exception (a bug: see the worker's log)."""
+
+    DIVERGED = "diverged"
+    NON_FINITE = "non_finite"
+    WHEEL_LIFT = "wheel_lift"
+    NO_CONVERGENCE = "no_convergence"
+    UNSTABLE = "unstable"
+    STEP_TOO_LARGE = "step_too_large"
+    STEP_TOO_SMALL = "step_too_small"
+    FAILED = "failed"
+    TIMEOUT = "timeout"
+    INTERNAL = "internal"
+
+
 def job_id_for(kind: str, task_id: str, attempt: int) -> str:
     """RQ job id of the ``attempt``-th job (1-based) enqueued for a task."""
     return f"{kind}-{task_id}-{attempt}"
@@ -46,6 +66,9 @@ class Record:
     heartbeat_at: float | None = None
     finished_at: float | None = None
     error: str | None = None
+    # set by a worker that stored the failure (None on older records and on the API's own failures)
+    failure_kind: FailureKind | None = None
+    failure_t_s: float | None = None
     requeue_reason: str | None = None
     blobs: str | None = None
     timeseries_dropped_at: float | None = None
@@ -77,7 +100,9 @@ class Record:
             attempts=int(s["attempts"]), created_at=float(s["created_at"]),
             enqueued_at=float(s["enqueued_at"]), progress=float(s.get("progress") or 0.0),
             started_at=opt("started_at"), heartbeat_at=opt("heartbeat_at"), finished_at=opt("finished_at"),
-            error=s.get("error") or None, requeue_reason=s.get("requeue_reason") or None,
+            error=s.get("error") or None,
+            failure_kind=FailureKind(s["failure_kind"]) if s.get("failure_kind") else None,
+            failure_t_s=opt("failure_t_s"), requeue_reason=s.get("requeue_reason") or None,
             blobs=s.get("blobs") or None, timeseries_dropped_at=opt("timeseries_dropped_at"),
         )
 
@@ -89,8 +114,8 @@ def reply_text(v: bytes | str) -> str:
 
 #: Every record field but the request: what a batch poll needs of each of its thousands of records.
 LIGHT_FIELDS = ("kind", "id", "status", "job_id", "queue", "timeout_s", "attempts", "created_at", "enqueued_at",
-                "progress", "started_at", "heartbeat_at", "finished_at", "error", "requeue_reason", "blobs",
-                "timeseries_dropped_at")
+                "progress", "started_at", "heartbeat_at", "finished_at", "error", "failure_kind", "failure_t_s",
+                "requeue_reason", "blobs", "timeseries_dropped_at")
 
 
 def new_blob_token() -> str:

@@ -35,7 +35,7 @@ FINISH = """
 if redis.call('HGET', KEYS[1], 'job_id') ~= ARGV[1] then return 0 end
 redis.call('SET', KEYS[3], ARGV[4])
 redis.call('HSET', KEYS[1], 'status', 'finished', 'finished_at', ARGV[3], 'progress', '1')
-redis.call('HDEL', KEYS[1], 'error', 'timeseries_dropped_at')
+redis.call('HDEL', KEYS[1], 'error', 'failure_kind', 'failure_t_s', 'timeseries_dropped_at')
 if ARGV[5] ~= '' then
   redis.call('HSET', KEYS[1], 'blobs', ARGV[5])
   redis.call('ZADD', KEYS[5], ARGV[3], ARGV[2])
@@ -65,12 +65,17 @@ redis.call('HSET', KEYS[1], 'timeseries_dropped_at', ARGV[3])
 return 1
 """
 
-# KEYS: record, pending, doc. ARGV: job id ('' for whichever job), pending member, now, reason, channel.
+# KEYS: record, pending, doc. ARGV: job id ('' for whichever job), pending member, now, reason, channel,
+# failure kind, failure time ('' each when not known: the field is removed, so no stale value is left).
 FAIL = """
 local job_id = redis.call('HGET', KEYS[1], 'job_id')
 if not job_id then return 0 end
 if ARGV[1] ~= '' and job_id ~= ARGV[1] then return 0 end
 redis.call('HSET', KEYS[1], 'status', 'failed', 'finished_at', ARGV[3], 'error', ARGV[4])
+for i, name in ipairs({'failure_kind', 'failure_t_s'}) do
+  if ARGV[5 + i] ~= '' then redis.call('HSET', KEYS[1], name, ARGV[5 + i])
+  else redis.call('HDEL', KEYS[1], name) end
+end
 redis.call('SREM', KEYS[2], ARGV[2])
 redis.call('DEL', KEYS[3])
 redis.call('PUBLISH', ARGV[5], ARGV[2])

@@ -15,6 +15,8 @@ import numpy as np
 
 from raildyn_core.timeseries import POINTS
 
+from .storage_records import FailureKind
+
 MODELS = ("linear", "nonlinear")
 
 #: (name, type, description) of every column, in order.
@@ -52,16 +54,18 @@ COLUMNS += [("max_creepage", float, "largest creepage of the validity check, -")
 for _p in POINTS:
     COLUMNS += [(f"max_diff_pct_{_p}", float, f"(linear - nonlinear) / nonlinear max acceleration {_p}, %"),
                 (f"rms_diff_pct_{_p}", float, f"(linear - nonlinear) / nonlinear RMS acceleration {_p}, %")]
-COLUMNS += [("error", str, "reason of a failure")]
+COLUMNS += [("error", str, "reason of a failure"),
+            ("failure_kind", FailureKind, "what made the run fail (FailureKind); empty when not known")]
 
 COLUMN_NAMES = [c[0] for c in COLUMNS]
 
 
 def row(index: int, scenario_id: str, status: str, scenario: dict | None, result: dict | None,
-        error: str | None = None, duration_s: float | None = None) -> dict[str, Any]:
+        error: str | None = None, duration_s: float | None = None, failure_kind: str | None = None) -> dict[str, Any]:
     """One table row from a scenario (as JSON) and its result document (None until finished)."""
     r: dict[str, Any] = dict.fromkeys(COLUMN_NAMES)
-    r.update(index=index, scenario_id=scenario_id, status=status, error=error)
+    r.update(index=index, scenario_id=scenario_id, status=status, error=error,
+             failure_kind=None if failure_kind is None else str(failure_kind))
     if scenario:
         track = scenario.get("track", {})
         r.update(speed_kmh=scenario.get("speed_kmh"), track_type=track.get("type"),

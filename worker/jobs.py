@@ -3,8 +3,9 @@ core and stores the outcome in the service's own keys (``app.storage``); the ret
 short JSON-serialisable summary for RQ.
 
 A simulation that fails (``SimulationError``, a time-out, any exception) is stored as ``failed`` with a
-readable reason and the job itself ends normally: retrying a deterministic failure cannot help. RQ's
-retries are thus left to jobs whose work horse died or lost Redis.
+readable reason, its kind and, when known, its simulated time (``failure_kind``), and the job itself ends
+normally: retrying a deterministic failure cannot help. RQ's retries are thus left to jobs whose work
+horse died or lost Redis.
 
 Liveness is not this module's business: the worker process (RQ) writes the job's ``last_heartbeat``
 every monitoring interval while the work horse runs, whatever the horse does (the compiled loops also
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from types import TracebackType
 
@@ -25,7 +27,7 @@ from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
 from app.core.config import get_settings
-from app.storage import Storage
+from app.storage import FailureKind, Storage
 
 log = logging.getLogger(__name__)
 
@@ -78,7 +80,8 @@ class TaskRun:
             log.warning("%s %s: Redis unreachable, leaving the job to be retried: %s", self.kind, self.task_id, exc)
             return False
         reason = failure_reason(exc, self.job.timeout)
-        self.store.fail(self.kind, self.task_id, reason, job_id=self.job.id)
+        kind, t_s = failure_kind(exc)
+        self.store.fail(self.kind, self.task_id, reason, job_id=self.job.id, failure_kind=kind, failure_t_s=t_s)
         self.outcome = "failed"
         log.log(logging.INFO if _expected(exc) else logging.ERROR, "%s %s failed: %s", self.kind,
                 self.task_id, reason, exc_info=not _expected(exc))
@@ -100,6 +103,24 @@ def failure_reason(exc: BaseException, timeout_s: float | None) -> str:
     if isinstance(exc, JobTimeoutException):
         return timeout_reason(timeout_s)
     return f"{type(exc).__name__}: {exc}"
+
+
+def failure_kind(exc: BaseException) -> tuple[FailureKind, float | None]:
+    """The kind of a failure and its time in the simulated run (None when not known), stored beside the
+    reason so that failures can be counted and filtered without reading it."""
+    from raildyn_core.errors import SimulationError
+
+    if isinstance(exc, SimulationError):
+        try:
+            kind = FailureKind(exc.status.name.lower())
+        except ValueError:  # OK, or a status newer than FailureKind (its test says so)
+            kind = FailureKind.FAILED
+        t_s = exc.t_s
+        # a NaN would make the status document invalid JSON
+        return kind, (float(t_s) if t_s is not None and math.isfinite(t_s) else None)
+    if isinstance(exc, JobTimeoutException):
+        return FailureKind.TIMEOUT, None
+    return FailureKind.INTERNAL, None
 
 
 def timeout_reason(timeout_s: float | None) -> str:
