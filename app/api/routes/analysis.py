@@ -108,7 +108,8 @@ def get_domain(analysis_id: str, store: StoreDep, tasks: TasksDep) -> DomainPubl
         raise ProblemError(404, f"no domain analysis with id {analysis_id!r}")
     return DomainPublic(id=rec.id, status=rec.status, progress=rec.progress, request=json.loads(rec.request),
                         result=store.result(KIND, rec.id) if rec.status == Status.FINISHED else None,
-                        error=rec.error, created_at=timestamp(rec.created_at),
+                        error=rec.error, failure_kind=rec.failure_kind, failure_t_s=rec.failure_t_s,
+                        created_at=timestamp(rec.created_at),
                         finished_at=timestamp(rec.finished_at))
 
 

@@ -64,9 +64,11 @@ class Entry:
     scenario: dict | None
     result: dict | None
     error: str | None
+    failure_kind: str | None = None
 
     def row(self) -> dict:
-        return table.row(self.index, self.scenario_id, self.status, self.scenario, self.result, self.error)
+        return table.row(self.index, self.scenario_id, self.status, self.scenario, self.result, self.error,
+                         failure_kind=self.failure_kind)
 
 
 #: Rows of GET /batches/{id} by default, and the most one page may have.
@@ -119,7 +121,8 @@ def _entries(store: Storage, batch: Batch, start: int, end: int) -> list[Entry]:
     for index, sid in enumerate(ids, start):
         rec = records[sid]
         out.append(Entry(index, sid, rec.status.value if rec is not None else "deleted",
-                         json.loads(rec.request) if rec else None, results.get(sid), rec.error if rec else None))
+                         json.loads(rec.request) if rec else None, results.get(sid), rec.error if rec else None,
+                         rec.failure_kind if rec else None))
     return out
 
 
