@@ -15,7 +15,18 @@ import numpy as np
 from numba import njit
 from scipy.linalg import expm
 
-from .contact.normal_load import AUX_CREEP_1, AUX_CREEP_2, AUX_FLANGE, AUX_N_1, AUX_N_2, N_AUX
+from .contact.normal_load import (
+    AUX_CREEP_1,
+    AUX_CREEP_2,
+    AUX_FLANGE,
+    AUX_N_1,
+    AUX_N_2,
+    AUX_Q_1,
+    AUX_Q_2,
+    AUX_Y_1,
+    AUX_Y_2,
+    N_AUX,
+)
 from .errors import SimulationError, StepTooLargeError, StepTooSmallError, error_for
 from .models.nonlinear import rhs
 from .models.params import N_Q, N_STATE, SIGMA, Params, as_params, wheelset_index
@@ -76,8 +87,8 @@ def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: fl
 
 
 @njit(cache=True)
-def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads):
-    # state and loads (N_1, N_2 per wheelset) let safety.py rebuild each wheel's Y and Q after the run
+def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads, wheel_y, wheel_q):
+    # state and loads (N_1, N_2 per wheelset) let safety.nonlinear_wheel_forces rebuild Y and Q (a test does)
     for r in range(x.shape[0]):
         state[r, k] = x[r]
     for i in range(3):  # carbody y_c'', phi_c'', alpha_c'' (models.linear.reference_points maps them)
@@ -89,6 +100,10 @@ def _outputs(xdot, aux, acc, creep, yrel, yflange, x, z, k, state, loads):
         yflange[j, k] = aux[j, AUX_FLANGE]
         loads[2 * j, k] = aux[j, AUX_N_1]
         loads[2 * j + 1, k] = aux[j, AUX_N_2]
+        wheel_y[2 * j, k] = aux[j, AUX_Y_1]
+        wheel_y[2 * j + 1, k] = aux[j, AUX_Y_2]
+        wheel_q[2 * j, k] = aux[j, AUX_Q_1]
+        wheel_q[2 * j + 1, k] = aux[j, AUX_Q_2]
 
 
 @njit(cache=True, nogil=True)
@@ -107,10 +122,12 @@ def _keep_loads(aux, into):
 
 
 @njit(cache=True, nogil=True)  # nogil: a worker's heartbeat and monitor threads run during a chunk
-def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, state, loads, predict=True):
+def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, state, loads, wheel_y, wheel_q,
+            predict=True):
     """Integrate n_out samples of n_sub RK4 steps; inputs Z* have shape (4, 2 n_sub n_out + 1) at
     half steps. Fills the output arrays at each sample start (acc: the carbody accelerations
-    y_c'', phi_c'', alpha_c''; state (38, n_out): x; loads (8, n_out): N_1, N_2 of each wheelset).
+    y_c'', phi_c'', alpha_c''; state (38, n_out): x; loads (8, n_out): N_1, N_2 of each wheelset;
+    wheel_y, wheel_q (8, n_out): each wheel's Y and Q, CONTACT_LABELS order).
     ``predict``: each stage starts its normal-load iteration from predicted loads instead of the
     last stage's: k2 and k4, half a step after k1 and k3, from the loads extrapolated linearly in
     time; k1 and k3, at the time of the stage before them, from that stage's loads plus the offset
@@ -135,7 +152,7 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, 
                 _start_loads(aux, n4, n1, n4_last, 1.0)
             st = rhs(x, Z[:, i], Zd[:, i], Zdd[:, i], P, minv, k1, aux)
             if m == 0:
-                _outputs(k1, aux, acc, creep, yrel, yflange, x, Z[:, i], s, state, loads)
+                _outputs(k1, aux, acc, creep, yrel, yflange, x, Z[:, i], s, state, loads, wheel_y, wheel_q)
             if st != OK:
                 return st, s
             if predict:

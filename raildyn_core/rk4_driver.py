@@ -44,6 +44,8 @@ class Chunk:
     yflange: np.ndarray
     state: np.ndarray
     loads: np.ndarray
+    wheel_y: np.ndarray
+    wheel_q: np.ndarray
     status: int
     failed_at: int
 
@@ -88,8 +90,9 @@ def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P
             Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(t))
         c = Chunk(start=s0, m=m, n_sub=n_sub, Z=Z, Zd=Zd, Zdd=Zdd, acc=np.empty((3, m)), creep=np.empty((8, m)),
                   yrel=np.empty((4, m)), yflange=np.empty((4, m)), state=np.empty((N_STATE, m)),
-                  loads=np.empty((8, m)), status=0, failed_at=0)
-        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, P, minv, c.acc, c.creep, c.yrel, c.yflange, c.state, c.loads)
+                  loads=np.empty((8, m)), wheel_y=np.empty((8, m)), wheel_q=np.empty((8, m)), status=0, failed_at=0)
+        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, P, minv, c.acc, c.creep, c.yrel, c.yflange, c.state, c.loads,
+                        c.wheel_y, c.wheel_q)
         c.status, c.failed_at = int(st), s0 + int(k)
         yield c
         if c.status != 0:

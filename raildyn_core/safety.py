@@ -123,8 +123,10 @@ def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
 
 def nonlinear_wheel_forces(X: np.ndarray, z: np.ndarray, zd: np.ndarray, loads: np.ndarray,
                            P: Params | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Y, Q), each shape (8, n), N, from the non-linear run's recorded states X (38, n), track
-    zeta and zeta' (4, n) and normal loads (8, n) of the load-transfer iteration."""
+    """(Y, Q), each shape (8, n), N, rebuilt from the non-linear run's recorded states X (38, n), track
+    zeta and zeta' (4, n) and normal loads (8, n) of the load-transfer iteration, with the creep forces
+    recomputed at those loads. The run takes Y and Q from the iteration itself (``normal_load.AUX_Y_1``);
+    this is the reference they are tested against."""
     n = X.shape[1]
     Y, Q = np.empty((8, n)), np.empty((8, n))
     _nonlinear_forces(np.ascontiguousarray(X), np.ascontiguousarray(z), np.ascontiguousarray(zd),

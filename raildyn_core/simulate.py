@@ -169,8 +169,7 @@ def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeS
         sl = c.samples
         acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = c.acc, c.creep, c.yrel, c.yflange
         zeta[:, sl] = c.at_samples(c.Z)
-        wy[:, sl], wq[:, sl] = safety.nonlinear_wheel_forces(c.state, zeta[:, sl], c.at_samples(c.Zd), c.loads,
-                                                             setup.P)
+        wy[:, sl], wq[:, sl] = c.wheel_y, c.wheel_q  # from the load iteration itself (normal_load.AUX_Y_1)
         if progress:
             progress((c.start + c.m) / n)
     ts = TimeSeries(t_s=np.arange(n) * setup.dt_out, acc=linear.reference_points(setup.P) @ acc, creepage=creep,

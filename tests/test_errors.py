@@ -33,7 +33,8 @@ def test_a_hunting_run_without_flange_diverges_and_raises_divergence_at_its_time
     x = np.zeros(N_STATE)
     x[wheelset_index(0)] = 0.003
     state = np.zeros((N_STATE, n))
-    outs = [np.empty((3, n)), np.empty((8, n)), np.empty((4, n)), np.empty((4, n)), state, np.empty((8, n))]
+    outs = [np.empty((3, n)), np.empty((8, n)), np.empty((4, n)), np.empty((4, n)), state, np.empty((8, n)),
+            np.empty((8, n)), np.empty((8, n))]
     st, k = rk4_run(x, h, n_sub, n, Z, Z, Z, P, 1.0 / mass_diagonal(P), *outs)
     err = failure(st, k * dt)
     assert isinstance(err, DivergenceError) and not isinstance(err, ValueError)

@@ -189,7 +189,7 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
     Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(s, t))
     runs = []
     for predict in (True, False):
-        outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8)]
+        outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8, 8, 8)]
         st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, 1.0 / mass_diagonal(s.P), *outs,
                         predict=predict)
         assert st == 0

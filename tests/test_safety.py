@@ -217,3 +217,31 @@ def test_safety_reaches_the_batch_table_and_the_report():
     for doc in ({"scenario": sc, "result": res}, r):  # nested result and flat table row
         page = batch_report_html([doc], "safety")
         assert "Running safety (EN 14363)" in page and f"{s.y_q.max:.3f}" in page
+
+
+@pytest.mark.parametrize("track", [_measured(+1.0), {"type": "isolated", "amplitude_mm": 8.0}],
+                         ids=["measured", "flange"])
+def test_wheel_forces_of_the_run_equal_their_rebuild_from_state_and_loads(track):
+    """The non-linear run takes Y and Q from the normal-load iteration itself: the last iteration's creep
+    forces at the final loads, which differ from the loads those forces were computed at by less than
+    TOL Q_w (1e-7). A creep force changes by at most about its own size times the relative load change, so
+    the rebuild (creep forces recomputed at the final loads, safety.nonlinear_wheel_forces) agrees to
+    1e-6 Q_w; the normal-force parts are the same numbers."""
+    from raildyn_core.integrate import choose_step
+    from raildyn_core.rk4_driver import rk4_chunks
+    from raildyn_core.safety import nonlinear_wheel_forces
+    from raildyn_core.simulate import excitation, initial_state, prepare
+
+    s = prepare(Scenario(speed_kmh=100.0, track=track, models=["nonlinear"], duration_s=4.0))
+    h, n_sub = choose_step(s.A, s.P, s.dt_out, None)
+    q0 = contact_constants(DEFAULT_VEHICLE).Q_w
+    flange = 0.0
+    for c in rk4_chunks(initial_state(s), h, n_sub, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t)):
+        assert c.status == 0
+        Y, Q = nonlinear_wheel_forces(c.state, c.at_samples(c.Z), c.at_samples(c.Zd), c.loads, s.P)
+        assert np.abs(Y).max() > 1e-3 * q0  # real lateral forces, not zeros
+        np.testing.assert_allclose(c.wheel_y, Y, rtol=0, atol=1e-6 * q0)
+        np.testing.assert_allclose(c.wheel_q, Q, rtol=0, atol=1e-6 * q0)
+        flange = max(flange, float(np.abs(c.yflange).max()))
+    if track["type"] == "isolated":
+        assert flange > 0.0  # this case runs into the flange, whose force goes to one wheel

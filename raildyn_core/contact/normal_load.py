@@ -52,7 +52,11 @@ AUX_N_1 = 5  # normal loads N_1, N_2, N
 AUX_N_2 = 6
 AUX_FLANGE = 7  # Y_sigma, N
 AUX_ITERATIONS = 8
-N_AUX = 9
+AUX_Y_1 = 9  # wheel forces Y_1, Y_2 (14, flange included) and Q_1, Q_2 (15), N: the EN 14363 quantities
+AUX_Y_2 = 10
+AUX_Q_1 = 11
+AUX_Q_2 = 12
+N_AUX = 13
 
 __all__ = ["NO_CONVERGENCE", "OK", "WHEEL_LIFT", "load_transfer_moment", "wheelset_forces"]
 
@@ -83,7 +87,7 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     # warm start from the loads left in ``out`` by the previous call (the last stage or step)
     N1 = out[AUX_N_1] if 0.0 < out[AUX_N_1] < 4.0 * Q else Q
     N2 = out[AUX_N_2] if 0.0 < out[AUX_N_2] < 4.0 * Q else Q
-    Tx1 = Tx2 = Y = 0.0
+    Tx1 = Tx2 = Ty1 = Ty2 = Y = 0.0
     status = NO_CONVERGENCE
     it = 0
     # what the loads do not change, once: creep coefficients of (28), the spin factor of (31) (a/b is
@@ -127,4 +131,17 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     out[AUX_N_2] = N2
     out[AUX_FLANGE] = y_sig
     out[AUX_ITERATIONS] = it + 1
+    # the wheel forces at the final loads, with the last iteration's creep forces: their loads differ
+    # from the final ones by less than TOL Q_w, so these are within about 1e-7 mu Q_w of a recomputation
+    # (which cost a tenth of the run as a pass of its own after it)
+    y1 = Ty1 * c1 - N1 * s1_  # (14), upper sign
+    y2 = Ty2 * c2 + N2 * s2_
+    if y_sig > 0.0:  # the flange of the wheel on the side the wheelset moved to takes it
+        y1 -= y_sig
+    elif y_sig < 0.0:
+        y2 -= y_sig
+    out[AUX_Y_1] = y1
+    out[AUX_Y_2] = y2
+    out[AUX_Q_1] = Ty1 * s1_ + N1 * c1  # (15)
+    out[AUX_Q_2] = -Ty2 * s2_ + N2 * c2
     return status
