@@ -7,7 +7,7 @@ import pytest
 
 from raildyn_core.contact import hertz, kalker
 from raildyn_core.contact.flange import flange_force
-from raildyn_core.contact.normal_load import OK, wheelset_forces
+from raildyn_core.contact.normal_load import N_AUX, OK, wheelset_forces
 from raildyn_core.contact.polach import creep_forces
 from raildyn_core.models.params import pack
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
@@ -107,7 +107,7 @@ def test_flange_force_is_zero_inside_clearance_and_stiff_outside():
 
 def _wheelset(d, dy=0.0, phib=0.0):
     P = pack(V0, 200 / 3.6)
-    out = np.zeros(9)  # zero loads: start from the static load (np.empty would hand it leftover memory)
+    out = np.zeros(N_AUX)  # zero loads: start from the static load (np.empty would hand it leftover memory)
     st = wheelset_forces(d, dy, 0.0, 0.0, 0.0, 0.0, 0.0, phib, 0.0, 0.0, P, out)
     return st, out
 
@@ -162,7 +162,7 @@ def test_flange_force_rolls_the_wheelset_like_a_lateral_force_at_rail_level():
     # moment), so the lateral acceleration and with it the roll inertia of phi_w = lambda y_w / r_w are
     # the same in both cases
     for name, p, f_susp in (("flange", P, V0.k_yr * penetration), ("none", P_no_flange, 0.0)):
-        out = np.zeros(9)
+        out = np.zeros(N_AUX)
         assert wheelset_forces(d, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f_susp, p, out) == OK
         gr1 = V0.gamma_w + C0.eps_r * d / V0.e_w  # contact angles (16) at this displacement
         gr2 = V0.gamma_w - C0.eps_r * d / V0.e_w
@@ -172,3 +172,9 @@ def test_flange_force_rolls_the_wheelset_like_a_lateral_force_at_rail_level():
     shift = (loads["flange"][0] - loads["flange"][1]) - (loads["none"][0] - loads["none"][1])
     # 2 %: the vertical components of the creep forces and the roll-inertia loop (0.3 %) move it a little
     assert shift == pytest.approx(V0.r_w * y_sigma / V0.e_w, rel=0.02)
+
+
+def test_wheelset_forces_refuses_an_output_row_too_short():
+    # numba does not check bounds: a row of the old width would have been written past its end
+    with pytest.raises(ValueError, match="N_AUX"):
+        wheelset_forces(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pack(V0, 200 / 3.6), np.zeros(N_AUX - 1))

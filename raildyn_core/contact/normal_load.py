@@ -78,6 +78,8 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     ``out[AUX_N_1]``, ``out[AUX_N_2]``, if they hold plausible loads, start the iteration. Fills ``out``
     (shape (N_AUX,), columns ``AUX_*``). Returns OK, WHEEL_LIFT or NO_CONVERGENCE (``status``).
     """
+    if out.shape[0] < N_AUX:  # compiled code does not check bounds: a short row would be overwritten past its end
+        raise ValueError("wheelset_forces: out needs N_AUX columns")
     V, r, e, Q = P.V, P.r_w, P.e_w, P.Q_w
     gr1, gr2, gw1, gw2 = contact_angles(d, P.gamma_w, P.eps_r, P.eps_w, e)
     nx1, nx2, ny, ns1, ns2 = creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r, e, P.gamma_e, P.lam)
