@@ -146,8 +146,20 @@ def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,
 
 
 def _compact(values: np.ndarray) -> list[float]:
-    # six significant digits: more than a PSD estimate can support, and it keeps the JSON small
-    return [float(f"{v:.6g}") for v in values]
+    """The values to six significant digits (more than a PSD estimate can support; it keeps the JSON
+    small), as float(f"{v:.6g}") gives them, without formatting and parsing each (3 ms of a 40 ms sweep
+    scenario): the integer round(v 10^k), k = 5 - floor(log10 |v|), divided (or multiplied) by the exact
+    power of ten is the double nearest the six-digit decimal, which is what parsing that decimal gives."""
+    v = np.asarray(values, dtype=float)
+    out = v.copy()
+    live = np.isfinite(v) & (v != 0.0)
+    x = v[live]
+    k = 5 - np.floor(np.log10(np.abs(x))).astype(np.int64)
+    up = k >= 0  # 10^|k| is exact for |k| <= 22: PSD and frequency values stay far inside that
+    scale = 10.0 ** np.abs(k)
+    out[live] = np.where(up, np.round(x * np.where(up, scale, 1.0)) / np.where(up, scale, 1.0),
+                         np.round(x / np.where(up, 1.0, scale)) * np.where(up, 1.0, scale))
+    return out.tolist()
 
 
 def psd(ts: TimeSeries, nperseg_s: float = DEFAULT_NPERSEG_S, fmax_hz: float = DEFAULT_FMAX_HZ,

@@ -145,3 +145,13 @@ def test_batched_welch_equals_scipys(n, nperseg_s):
     np.testing.assert_allclose(f, f_ref, rtol=1e-15)
     np.testing.assert_allclose(p, p_ref, rtol=1e-11, atol=1e-14 * p_ref.max())
     assert res == pytest.approx(FS / nperseg)
+
+
+def test_compact_gives_the_six_digit_values_that_formatting_gives():
+    from raildyn_core.spectra import _compact
+
+    rng = np.random.default_rng(0)
+    v = np.concatenate([10.0 ** rng.uniform(-14, 4, 50000), -(10.0 ** rng.uniform(-8, 3, 1000)),
+                        [0.0, 1e-5, 1.0, 10.0, 9.999995, 0.5, 2.5e-7, 123456.5, 0.1 + 0.2]])
+    assert _compact(v) == [float(f"{x:.6g}") for x in v]
+    assert max(len(repr(x).replace("-", "").replace(".", "").split("e")[0].strip("0")) for x in _compact(v)) <= 6
