@@ -142,7 +142,7 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     n = s.n_out
     t = np.arange(2 * n * n_sub + 1) / (2 * n_sub) * s.dt_out
     Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(s, t))
-    outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8)]
+    outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8, 8, 8)]  # rk4_run's outputs, in order
     rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, minv, *outs)
     X = np.ascontiguousarray(outs[4])
     evaluate_along(X[:, :4], Z, Zd, Zdd, s.P, minv, 2 * n_sub, 1)
