@@ -11,8 +11,10 @@
   ``raildyn run`` processes (a few timed, scaled to 100).
 - Start-up of a fresh process (import, load the compiled kernels, a tiny run).
 
-Run: ``.venv/bin/python bench/bench_core.py`` (about two minutes). The machine's load average is printed
-at the start and the end: on a shared machine compare the ratios of one run, not figures across runs.
+Run: ``.venv/bin/python bench/bench_core.py`` (about two minutes; ``--default-malloc`` to measure the
+in-process runs without the malloc settings that ``raildyn`` and the workers apply, raildyn_core/memory.py).
+The machine's load average is printed at the start and the end: on a shared machine compare the ratios of
+one run, not figures across runs.
 """
 
 from __future__ import annotations
@@ -221,9 +223,20 @@ def startup_s() -> tuple[float, float]:
 
 
 def main() -> None:
+    import argparse
+
+    from raildyn_core.memory import keep_freed_memory
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--default-malloc", action="store_true",
+                   help="leave glibc's malloc as it is, instead of the settings `raildyn` and the workers apply")
+    args = p.parse_args()
+    # the in-process runs stand for `raildyn run`, which keeps freed memory (raildyn_core/memory.py)
+    malloc = "glibc defaults" if args.default_malloc else (
+        "raildyn's (keep_freed_memory)" if keep_freed_memory() else "glibc defaults (mallopt unavailable)")
     load0 = os.getloadavg()
     print(f"random QN1 track, {SPEED_KMH:g} km/h, 200 Hz output; {os.cpu_count()} cores, "
-          f"load average {load0[0]:.2f} {load0[1]:.2f} at the start")
+          f"load average {load0[0]:.2f} {load0[1]:.2f} at the start; malloc settings: {malloc}")
     goals = {"linear": 10000, "nonlinear": 600}
     for model in ("linear", "nonlinear"):
         r = whole_run_rtf(model)

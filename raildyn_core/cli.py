@@ -218,6 +218,9 @@ def main(argv: list[str] | None = None) -> int:
 
         return int(submit_main(argv[1:]) or 0)
     args = build_parser().parse_args(argv)
+    from .memory import keep_freed_memory
+
+    keep_freed_memory()  # a run's arrays reuse mapped pages instead of faulting in fresh ones
     try:
         return args.func(args)
     except ValidationError as e:

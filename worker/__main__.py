@@ -93,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from raildyn_core.memory import keep_freed_memory
+
+    keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/memory.py)
     if not args.no_warmup:
         warm_up()
 
