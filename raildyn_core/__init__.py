@@ -12,12 +12,15 @@ _configure_kernel_cache()  # before any kernel is compiled or loaded (see _kerne
 
 
 def warmup() -> float:
-    """Compile (or load from numba's cache) every kernel by a tiny run of both models; returns seconds."""
+    """Compile (or load from numba's cache) every kernel by tiny runs of both models, on an isolated defect
+    and on a random track (its interpolation kernel); returns seconds. A worker calls it before forking,
+    so that no work horse loads a kernel of its own."""
     import time
 
-    from .scenario import IsolatedTrack, Scenario
+    from .scenario import IsolatedTrack, RandomTrack, Scenario
     from .simulate import simulate
 
     t0 = time.perf_counter()
-    simulate(Scenario(speed_kmh=100, track=IsolatedTrack(type="isolated", amplitude_mm=1.0), duration_s=0.05))
+    for track in (IsolatedTrack(type="isolated", amplitude_mm=1.0), RandomTrack(type="random", quality="QN1")):
+        simulate(Scenario(speed_kmh=100, track=track, duration_s=0.05))
     return time.perf_counter() - t0

@@ -224,7 +224,9 @@ def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz
     the two agree."""
     n_win = window_samples(speed_ms, sample_rate_hz)
     per_wheel, per_set = np.empty((8, 6)), np.empty((4, 2))
-    _extremes(np.asarray(Y, dtype=float), np.asarray(Q, dtype=float), n_win,
+    # contiguous copies: one compiled signature for every window, the one a worker loads before it forks
+    # (a column slice is another layout, which every work horse compiled anew: 18 % of a short job)
+    _extremes(np.ascontiguousarray(Y, dtype=float), np.ascontiguousarray(Q, dtype=float), n_win,
               per_wheel, per_set)
     yq, yq_m = per_wheel[:, 0], per_wheel[:, 1]
     sum_y, sum_y_m = per_set[:, 0] / 1e3, per_set[:, 1] / 1e3
