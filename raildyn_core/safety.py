@@ -50,7 +50,7 @@ from numba import njit
 
 from .contact.flange import flange_force
 from .contact.geometry import contact_angles, creepages
-from .contact.normal_load import load_transfer_moment
+from .contact.normal_load import load_transfer_moment, wheel_forces
 from .contact.polach import creep_forces
 from .models.linear import N_INPUT, kalker_constants
 from .models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
@@ -107,18 +107,9 @@ def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
             f2 = (N2 / Qw) ** (1.0 / 3.0)
             _, ty1 = creep_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
             _, ty2 = creep_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
-            c1, s1, c2, s2 = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
-            y1 = ty1 * c1 - N1 * s1  # (14), upper sign
-            y2 = ty2 * c2 + N2 * s2
-            ysig = flange_force(d, P.sigma, P.k_yr)
-            if ysig > 0.0:  # the flange of the wheel on the side the wheelset moved to takes it
-                y1 -= ysig
-            elif ysig < 0.0:
-                y2 -= ysig
-            Y[2 * j, k] = y1
-            Y[2 * j + 1, k] = y2
-            Q[2 * j, k] = ty1 * s1 + N1 * c1  # (15)
-            Q[2 * j + 1, k] = -ty2 * s2 + N2 * c2
+            Y[2 * j, k], Y[2 * j + 1, k], Q[2 * j, k], Q[2 * j + 1, k] = wheel_forces(
+                ty1, ty2, N1, N2, math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2),
+                flange_force(d, P.sigma, P.k_yr))
 
 
 def nonlinear_wheel_forces(X: np.ndarray, z: np.ndarray, zd: np.ndarray, loads: np.ndarray,

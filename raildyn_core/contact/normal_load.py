@@ -58,7 +58,7 @@ AUX_Q_1 = 11
 AUX_Q_2 = 12
 N_AUX = 13
 
-__all__ = ["NO_CONVERGENCE", "OK", "WHEEL_LIFT", "load_transfer_moment", "wheelset_forces"]
+__all__ = ["NO_CONVERGENCE", "OK", "WHEEL_LIFT", "load_transfer_moment", "wheel_forces", "wheelset_forces"]
 
 
 @register_jitable
@@ -136,14 +136,19 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     # the wheel forces at the final loads, with the last iteration's creep forces: their loads differ
     # from the final ones by less than TOL Q_w, so these are within about 1e-7 mu Q_w of a recomputation
     # (which cost a tenth of the run as a pass of its own after it)
-    y1 = Ty1 * c1 - N1 * s1_  # (14), upper sign
-    y2 = Ty2 * c2 + N2 * s2_
-    if y_sig > 0.0:  # the flange of the wheel on the side the wheelset moved to takes it
+    out[AUX_Y_1], out[AUX_Y_2], out[AUX_Q_1], out[AUX_Q_2] = wheel_forces(Ty1, Ty2, N1, N2, c1, s1_, c2, s2_, y_sig)
+    return status
+
+
+@njit(cache=True, nogil=True)
+def wheel_forces(Ty1, Ty2, N1, N2, c1, s1, c2, s2, y_sig):
+    """(Y_1, Y_2, Q_1, Q_2) of a wheelset, N, eqs. (14)-(15): from each wheel's lateral creep force Ty,
+    normal load N and contact angle (c, s = its cosine and sine), and the flange force Y_sigma, which the
+    flange of the wheel on the side the wheelset moved to takes."""
+    y1 = Ty1 * c1 - N1 * s1  # (14), upper sign
+    y2 = Ty2 * c2 + N2 * s2
+    if y_sig > 0.0:
         y1 -= y_sig
     elif y_sig < 0.0:
         y2 -= y_sig
-    out[AUX_Y_1] = y1
-    out[AUX_Y_2] = y2
-    out[AUX_Q_1] = Ty1 * s1_ + N1 * c1  # (15)
-    out[AUX_Q_2] = -Ty2 * s2_ + N2 * c2
-    return status
+    return y1, y2, Ty1 * s1 + N1 * c1, -Ty2 * s2 + N2 * c2  # (15)
