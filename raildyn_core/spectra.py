@@ -150,15 +150,15 @@ def _compact(values: np.ndarray) -> list[float]:
     small), as float(f"{v:.6g}") gives them, without formatting and parsing each (3 ms of a 40 ms sweep
     scenario): the integer round(v 10^k), k = 5 - floor(log10 |v|), divided (or multiplied) by the exact
     power of ten is the double nearest the six-digit decimal, which is what parsing that decimal gives."""
-    v = np.asarray(values, dtype=float)
-    out = v.copy()
-    live = np.isfinite(v) & (v != 0.0)
-    x = v[live]
-    k = 5 - np.floor(np.log10(np.abs(x))).astype(np.int64)
-    up = k >= 0  # 10^|k| is exact for |k| <= 22: PSD and frequency values stay far inside that
-    scale = 10.0 ** np.abs(k)
-    out[live] = np.where(up, np.round(x * np.where(up, scale, 1.0)) / np.where(up, scale, 1.0),
-                         np.round(x / np.where(up, 1.0, scale)) * np.where(up, 1.0, scale))
+    out = np.array(values, dtype=float)
+    live = np.flatnonzero(np.isfinite(out) & (out != 0.0))
+    k = 5 - np.floor(np.log10(np.abs(out[live]))).astype(np.int64)
+    # 10^|k| is exact for |k| <= 22: PSD and frequency values stay far inside that
+    small, large = live[k >= 0], live[k < 0]
+    scale = 10.0 ** k[k >= 0]
+    out[small] = np.round(out[small] * scale) / scale
+    scale = 10.0 ** -k[k < 0]
+    out[large] = np.round(out[large] / scale) * scale
     return out.tolist()
 
 
