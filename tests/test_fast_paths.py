@@ -178,9 +178,12 @@ def test_every_module_with_a_compiled_kernel_keys_the_cache():
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, speed):
     """The k2/k4 stages start the normal-load iteration from extrapolated loads: the iteration ends at
-    the same loads to its tolerance, so every output agrees with the run started from the last stage's."""
+    the same loads to its tolerance TOL (relative), so every output agrees with the run started from the
+    last stage's to about TOL relative (0.25 TOL measured), except the wheelsets' sliding speeds: small
+    states driven by the longitudinal creep forces alone, which feel the loads' tolerance most (9 TOL)."""
+    from raildyn_core.contact.normal_load import TOL
     from raildyn_core.integrate import choose_step, rk4_run
-    from raildyn_core.models.params import N_STATE, mass_diagonal
+    from raildyn_core.models.params import N_Q, N_STATE, mass_diagonal
 
     s = prepare(Scenario(speed_kmh=speed, track=track, models=["nonlinear"], duration_s=8))
     h, n_sub = choose_step(s.A, s.P, s.dt_out, None)
@@ -196,7 +199,10 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
         runs.append(outs)
     for fast, ref in zip(*runs, strict=True):
         peak = np.abs(ref).max(axis=1, keepdims=True)
-        assert np.all(np.abs(fast - ref) <= 1e-6 * peak + 1e-300)
+        bound = np.full_like(peak, TOL)
+        if ref.shape[0] == N_STATE:
+            bound[2 * N_Q:] = 10 * TOL  # the sliding speeds
+        assert np.all(np.abs(fast - ref) <= bound * peak + 1e-300)
 
 
 def test_a_non_finite_input_fails_the_linear_march_with_its_kind_and_time():

@@ -77,7 +77,9 @@ def test_linear_spin_equation_is_decoupled_and_stable():
                          ids=["small", "saturating", "flange"])
 def test_normal_loads_end_at_a_fixed_point_of_32_37(d_mm, dy, al):
     """The iteration stops once the loads change by < TOL Q_w; restarted from its own result it must stop
-    at once (one iteration) and move the loads by far less than that: they solve (32)-(37)."""
+    at once (one iteration) and move the loads by far less than that: they solve (32)-(37). The lateral
+    force then moves by less than TOL relative: the forces of the first call were computed at loads within
+    TOL Q_w of the final ones, and a creep force grows as N^(2/3)."""
     from raildyn_core.contact.normal_load import (
         AUX_ITERATIONS,
         AUX_LATERAL,
@@ -97,7 +99,7 @@ def test_normal_loads_end_at_a_fixed_point_of_32_37(d_mm, dy, al):
     assert wheelset_forces(*args, again) == OK
     assert again[AUX_ITERATIONS] == 1
     assert abs(again[AUX_N_1] - first[AUX_N_1]) + abs(again[AUX_N_2] - first[AUX_N_2]) < TOL * P.Q_w
-    assert abs(again[AUX_LATERAL] - first[AUX_LATERAL]) < 1e-6 * abs(first[AUX_LATERAL]) + 1e-6
+    assert abs(again[AUX_LATERAL] - first[AUX_LATERAL]) < TOL * abs(first[AUX_LATERAL]) + 1e-6
 
 
 @pytest.mark.parametrize("speed_kmh", [60, 160, 280])

@@ -24,7 +24,10 @@ def _setup(speed_kmh: float, disturbance_m: float) -> tuple[np.ndarray, float, i
 
 
 def test_the_run_does_not_depend_on_how_it_is_chunked():
-    # each call restarts only the normal-load iteration's starting guess: equal to its tolerance
+    # each call restarts only the normal-load iteration's starting guess: the same run to the iteration's
+    # tolerance TOL (relative load change), which the states feel at most at about TOL relative
+    from raildyn_core.contact.normal_load import TOL
+
     runs = []
     for chunk in (None, 7, 100):
         P, h, n_sub, x = _setup(300.0, 5e-3)
@@ -32,11 +35,11 @@ def test_the_run_does_not_depend_on_how_it_is_chunked():
         assert [c.start for c in chunks] == list(range(0, 400, chunk or 400))
         runs.append((np.hstack([c.yrel for c in chunks]), np.hstack([c.state for c in chunks]), x.copy()))
     for yrel, state, x_end in runs[1:]:
-        assert np.abs(yrel - runs[0][0]).max() < 1e-9 * np.abs(runs[0][0]).max()
-        # per state (positions, velocities, sliding speeds): the spin states feel the iteration most (3e-8)
+        assert np.abs(yrel - runs[0][0]).max() < 0.1 * TOL * np.abs(runs[0][0]).max()  # 0.05 TOL measured
+        # per state (positions, velocities, sliding speeds): 0.35 TOL at most measured, in the spin states
         scale = np.abs(runs[0][1]).max(axis=1) + 1e-12
-        assert (np.abs(state - runs[0][1]).max(axis=1) <= 1e-7 * scale).all()
-        assert (np.abs(x_end - runs[0][2]) <= 1e-7 * scale).all()  # the state is carried over in place
+        assert (np.abs(state - runs[0][1]).max(axis=1) <= TOL * scale).all()
+        assert (np.abs(x_end - runs[0][2]) <= TOL * scale).all()  # the state is carried over in place
     assert np.abs(runs[0][0]).max() > 1e-3  # it moved: at 300 km/h the disturbance does not just vanish
 
 

@@ -224,9 +224,10 @@ def test_safety_reaches_the_batch_table_and_the_report():
 def test_wheel_forces_of_the_run_equal_their_rebuild_from_state_and_loads(track):
     """The non-linear run takes Y and Q from the normal-load iteration itself: the last iteration's creep
     forces at the final loads, which differ from the loads those forces were computed at by less than
-    TOL Q_w (1e-7). A creep force changes by at most about its own size times the relative load change, so
-    the rebuild (creep forces recomputed at the final loads, safety.nonlinear_wheel_forces) agrees to
-    1e-6 Q_w; the normal-force parts are the same numbers."""
+    TOL Q_w. A creep force (at most mu N) changes by at most about its own size times the relative load
+    change, so the rebuild (creep forces recomputed at the final loads, safety.nonlinear_wheel_forces)
+    agrees to mu TOL Q_w; the normal-force parts are the same numbers."""
+    from raildyn_core.contact.normal_load import TOL
     from raildyn_core.integrate import choose_step
     from raildyn_core.rk4_driver import rk4_chunks
     from raildyn_core.safety import nonlinear_wheel_forces
@@ -240,8 +241,9 @@ def test_wheel_forces_of_the_run_equal_their_rebuild_from_state_and_loads(track)
         assert c.status == 0
         Y, Q = nonlinear_wheel_forces(c.state, c.at_samples(c.Z), c.at_samples(c.Zd), c.loads, s.P)
         assert np.abs(Y).max() > 1e-3 * q0  # real lateral forces, not zeros
-        np.testing.assert_allclose(c.wheel_y, Y, rtol=0, atol=1e-6 * q0)
-        np.testing.assert_allclose(c.wheel_q, Q, rtol=0, atol=1e-6 * q0)
+        atol = s.P.mu * TOL * q0
+        np.testing.assert_allclose(c.wheel_y, Y, rtol=0, atol=atol)
+        np.testing.assert_allclose(c.wheel_q, Q, rtol=0, atol=atol)
         flange = max(flange, float(np.abs(c.yflange).max()))
     if track["type"] == "isolated":
         assert flange > 0.0  # this case runs into the flange, whose force goes to one wheel

@@ -35,12 +35,14 @@ from .polach import FAST, creep_coefficient, creep_forces_prepared, spin_factor
 
 MAX_ITER = 50
 
-#: Relative change of the normal loads (N_1 and N_2, in units of Q_w) that ends the iteration. The loads
-#: left then are off by about the loop gain times that change (a few percent of it: the creep force
-#: varies as N^(2/3) at small creepage and the roll loop gain is 0.3 %), i.e. < 1e-8 Q_w: far below what the
-#: integration error shows, while a tighter 1e-10 cost two more creep-force evaluations per wheel
-#: and right-hand side (35 % of the non-linear run).
-TOL = 1e-7
+#: Change of the normal loads (|dN_1| + |dN_2|, in units of Q_w) that ends the iteration. The creep forces
+#: returned were computed at loads that far from the final ones, so they carry a relative error of about
+#: (2/3) TOL (the force grows as N^(2/3) at small creepage): 1e-4 keeps that at 1-2 % of the RK4 error
+#: the run accepts anyway. Measured on a 300 s 160 km/h QN1 run against 1e-7: maxima and RMS of creepage
+#: and Y move by <= 7e-6 relative, the accelerations by 5e-7, where halving the step moves them by
+#: 7.5e-4 and 3.6e-6; a good load prediction (integrate.rk4_run) then ends 95 % of the calls after one
+#: iteration instead of two, and the run is 1.36x faster.
+TOL = 1e-4
 
 #: Columns of ``wheelset_forces``'s output row (the kernels' ``aux``, one row per wheelset).
 AUX_LATERAL = 0  # Y_1 + Y_2 - Y_sigma, N
