@@ -132,3 +132,26 @@ def test_vectorised_state_space_equals_the_column_by_column_reading(speed_kmh):
     assert np.abs(B - B_old).max() <= 1e-12 * np.abs(B_old).max()
     # the same from the float array an old cache key rebuilds
     assert np.array_equal(linear.state_space(np.array(P))[0], A)
+
+
+def test_the_kernels_cube_root_is_numpys_to_rounding():
+    """The normal-load iteration's cube root (Halley steps near 1, np.cbrt beyond) within 8 ulp of np.cbrt
+    across the load ratios a run meets and beyond, in a kernel compiled with the contact kernels' flags."""
+    from numba import njit
+
+    from raildyn_core.contact.normal_load import cbrt_near_one
+    from raildyn_core.contact.polach import FAST
+
+    @njit(fastmath=FAST)
+    def roots(r):
+        out = np.empty_like(r)
+        for i in range(r.size):
+            out[i] = cbrt_near_one(r[i])
+        return out
+
+    rng = np.random.default_rng(3)
+    r = np.concatenate([rng.uniform(0.74, 1.26, 200_000), np.linspace(0.75, 1.25, 10_001), [1.0],
+                        10.0 ** rng.uniform(-6, 1, 10_000)])
+    ref = np.cbrt(r)
+    assert roots(np.array([1.0]))[0] == 1.0  # at rest exactly: the two wheels' forces cancel exactly
+    assert np.all(np.abs(roots(r) - ref) <= 8 * np.spacing(ref))  # 5 measured, near 0.8

@@ -31,7 +31,7 @@ from numba.extending import register_jitable
 from ..status import NO_CONVERGENCE, OK, WHEEL_LIFT
 from .flange import flange_force
 from .geometry import contact_angles, creepages
-from .polach import FAST, creep_coefficient, creep_forces_prepared, spin_factor
+from .polach import FAST, creep_coefficient, creep_forces_prepared
 
 MAX_ITER = 50
 
@@ -73,6 +73,22 @@ def load_transfer_moment(dal, phib, dphib, P):
     return -P.J_yw * P.V / P.r_w * dal - 2.0 * P.b_b * P.b_b * (P.c_zb * dphib + P.k_zb * phib)
 
 
+@register_jitable(inline="always")
+def cbrt_near_one(r):
+    """r^(1/3) for the load ratios N / Q_w: within 0.25 of 1, a cubic Taylor start and two Halley steps
+    (cubic convergence: the start's 4e-5 error falls below rounding), 3.5x faster than np.cbrt in the
+    kernel, where the cube roots were a quarter of the right-hand side; np.cbrt elsewhere.
+    Within 8 ulp of np.cbrt, 5 measured (tests/test_models.py)."""
+    d = r - 1.0
+    if not abs(d) <= 0.25:
+        return np.cbrt(r)
+    y = 1.0 + d * (1.0 / 3.0 - d * (1.0 / 9.0 - d * (5.0 / 81.0)))
+    y3 = y * y * y
+    y = y * (y3 + 2.0 * r) / (2.0 * y3 + r)
+    y3 = y * y * y
+    return y * (y3 + 2.0 * r) / (2.0 * y3 + r)
+
+
 @njit(cache=True, nogil=True, fastmath=FAST)
 def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P, out):
     """Non-linear contact of one wheelset.
@@ -83,11 +99,15 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     if out.shape[0] < N_AUX:  # compiled code does not check bounds: a short row would be overwritten past its end
         raise ValueError("wheelset_forces: out needs N_AUX columns")
     V, r, e, Q = P.V, P.r_w, P.e_w, P.Q_w
-    gr1, gr2, gw1, gw2 = contact_angles(d, P.gamma_w, P.eps_r, P.eps_w, e)
+    _, _, gw1, gw2 = contact_angles(d, P.gamma_w, P.eps_r, P.eps_w, e)
     nx1, nx2, ny, ns1, ns2 = creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r, e, P.gamma_e, P.lam)
     y_sig = flange_force(d, P.sigma, P.k_yr)
     c_fixed = load_transfer_moment(dal, phib, dphib, P) + r * y_sig
-    c1, s1_, c2, s2_ = math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2)
+    # cos and sin of gamma_r1,2 = gamma_w +- dr by the angle sum: two trigonometric calls, not four
+    dr = P.eps_r * d / e
+    cd, sd = math.cos(dr), math.sin(dr)
+    cc, ss, cs, sc = P.cos_gw * cd, P.sin_gw * sd, P.cos_gw * sd, P.sin_gw * cd
+    c1, s1_, c2, s2_ = cc - ss, sc + cs, cc + ss, sc - cs
     # warm start from the loads left in ``out`` by the previous call (the last stage or step)
     N1 = out[AUX_N_1] if 0.0 < out[AUX_N_1] < 4.0 * Q else Q
     N2 = out[AUX_N_2] if 0.0 < out[AUX_N_2] < 4.0 * Q else Q
@@ -97,12 +117,12 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     # what the loads do not change, once: creep coefficients of (28), the spin factor of (31) (a/b is
     # a0/b0 at every load), the constants of the semi-axes
     a0, b0, mu, G, c23 = P.a0, P.b0, P.mu, P.G, P.C23
-    k_spin = spin_factor(a0 / b0)
+    k_spin = P.k_spin
     c_ii1 = creep_coefficient(nx1, ny, P.C11, P.C22)
     c_ii2 = creep_coefficient(nx2, ny, P.C11, P.C22)
     for it in range(MAX_ITER):  # noqa: B007 (the count is reported)
-        f1 = np.cbrt(N1 / Q)  # the ellipse grows as N^(1/3)
-        f2 = np.cbrt(N2 / Q)
+        f1 = cbrt_near_one(N1 / Q)  # the ellipse grows as N^(1/3)
+        f2 = cbrt_near_one(N2 / Q)
         Tx1, Ty1 = creep_forces_prepared(N1, a0 * f1, b0 * f1, nx1, ny, ns1, mu, G, c_ii1, c23, k_spin)
         Tx2, Ty2 = creep_forces_prepared(N2, a0 * f2, b0 * f2, nx2, ny, ns2, mu, G, c_ii2, c23, k_spin)
         sA = -Ty1 / N1

@@ -1,6 +1,6 @@
 """Vehicle and contact constants of one run as a typed record, ``Params``, that the kernels compile.
 
-``Params`` is a named tuple of 50 floats: kernels and Python read fields by name (``P.m_c``, ``P.V``);
+``Params`` is a named tuple of 53 floats: kernels and Python read fields by name (``P.m_c``, ``P.V``);
 numba compiles it as a tuple, one compiled function serving every parameter set, and caches it. It is
 hashable (a cache key as it is) and immutable (``P._replace(mu=...)`` for a variant). Of the record
 types numba compiles it measured as fast as the former float array and the structured record
@@ -12,11 +12,13 @@ an old cache key) converts back with ``as_params``.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
+from ..contact.polach import spin_factor
 from ..vehicle import Contact, Vehicle, contact_constants
 
 
@@ -73,6 +75,11 @@ class Params(NamedTuple):
     eps_w: float
     V: float  # speed, m/s
     h_ref: float
+    # derived once per run, not per right-hand side (the non-linear kernel's exp and trigonometry): a variant
+    # with another gamma_w, a0 or b0 comes from pack(), not _replace()
+    k_spin: float  # Polach's spin factor 1 + 6.3 (1 - exp(-a0/b0)) of (31): a/b is a0/b0 at every load
+    cos_gw: float  # cos and sin of the contact angle gamma_w in the median position
+    sin_gw: float
 
 
 NAMES = Params._fields
@@ -81,7 +88,7 @@ NAMES = Params._fields
  C_XC, C_YC, C_ZC, K_XC, K_YC, K_ZC, K_PHIC,
  C_XB, C_YB, C_ZB, K_XB, K_YB, K_ZB,
  K_YR, SIGMA, MU, GAMMA_W, E_W, R_W, GAMMA_E, GRAV,
- G_MOD, Q_W, A0, B0, C11, C22, C23, LAM, EPS_R, EPS_W, SPEED, H_REF) = range(len(NAMES))
+ G_MOD, Q_W, A0, B0, C11, C22, C23, LAM, EPS_R, EPS_W, SPEED, H_REF, K_SPIN, COS_GW, SIN_GW) = range(len(NAMES))
 N_PARAMS = len(NAMES)
 
 # degrees of freedom of the 17 second-order coordinates; 4 wheelset spin states follow the rates
@@ -117,7 +124,8 @@ def pack(v: Vehicle, speed_ms: float, c: Contact | None = None) -> Any:
     c = c or contact_constants(v)
     values = {**{n: getattr(v, n) for n in NAMES if hasattr(v, n) and n not in ("G", "Q_w")},
               "G": v.G, "Q_w": c.Q_w, "a0": c.a, "b0": c.b, "C11": c.C11, "C22": c.C22, "C23": c.C23,
-              "lam": c.lam, "eps_r": c.eps_r, "eps_w": c.eps_w, "V": speed_ms}
+              "lam": c.lam, "eps_r": c.eps_r, "eps_w": c.eps_w, "V": speed_ms,
+              "k_spin": spin_factor.py_func(c.a / c.b), "cos_gw": math.cos(v.gamma_w), "sin_gw": math.sin(v.gamma_w)}
     return Params(*(float(values[n]) for n in NAMES))  # all floats: one compiled type
 
 
