@@ -68,6 +68,62 @@ def test_hertz_semi_axes_scale_as_cube_root_of_load_and_follow_curvature_ratio()
     assert A_major == pytest.approx(B, rel=1e-8)
 
 
+def _brentq_semi_axes(N, A, B, E_mod, nu, *, carlson=True):
+    """Reference: scipy's brentq on Johnson's eq. 3.59; by default in u = ln p on the Carlson form (no K - E
+    cancellation), else the former implementation (brentq in m on K and E)."""
+    from scipy.optimize import brentq
+    from scipy.special import ellipe, ellipk, elliprd
+
+    E_star = E_mod / (2 * (1 - nu**2))
+    small, large = min(A, B), max(A, B)
+    r = large / small
+    if carlson:
+        u = brentq(lambda u: math.log(elliprd(0, 1, math.exp(u)) / elliprd(0, math.exp(u), 1) / r),
+                   math.log(1e-15), 0.0, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+        p = math.exp(u)
+        k_minus_e_over_m = elliprd(0, p, 1) / 3
+    else:
+        def ratio(m):
+            K, E = ellipk(m), ellipe(m)
+            return (E / (1 - m) - K) / (K - E)
+        m = brentq(lambda m: ratio(m) - r, 1e-12, 1 - 1e-15, xtol=1e-15, rtol=1e-14)
+        p, k_minus_e_over_m = 1 - m, (ellipk(m) - ellipe(m)) / m
+    major = (3 * N * k_minus_e_over_m / (2 * math.pi * E_star * small)) ** (1 / 3)
+    return (major, major * math.sqrt(p)) if A <= B else (major * math.sqrt(p), major)
+
+
+_RATIOS = np.concatenate([1 + np.logspace(-8.5, 0, 35), np.logspace(0.05, 12, 60)])
+
+
+@pytest.mark.parametrize("r", _RATIOS)
+def test_hertz_newton_matches_brentq_over_the_whole_range_of_curvature_ratios(r):
+    for A, B in ((0.7, 0.7 * r), (0.7 * r, 0.7)):  # both orientations
+        got = hertz.semi_axes(80e3, A, B, 210e9, 0.3)
+        assert got == pytest.approx(_brentq_semi_axes(80e3, A, B, 210e9, 0.3), rel=1e-12, abs=0)
+
+
+@pytest.mark.parametrize("r", [1.001, 1.1, 1.63, 3.0, 30.0, 1e3])
+def test_hertz_newton_matches_the_former_brentq_in_m_where_that_was_accurate(r):
+    # near r = 1 its K - E cancelled (at r = 1 + 1e-6 brentq stopped at m ~ 1e-12, not 1.3e-6), and
+    # above ~1e4 m's spacing near 1 limited b/a to ~1e-11
+    got = hertz.semi_axes(80e3, 0.7, 0.7 * r, 210e9, 0.3)
+    assert got == pytest.approx(_brentq_semi_axes(80e3, 0.7, 0.7 * r, 210e9, 0.3, carlson=False), rel=1e-12, abs=0)
+
+
+def test_hertz_is_continuous_where_the_circular_closed_form_takes_over():
+    below = hertz.semi_axes(50e3, 1.0, 1 + 0.99e-9, 210e9, 0.3)
+    above = hertz.semi_axes(50e3, 1.0, 1 + 1.01e-9, 210e9, 0.3)
+    assert below[0] == below[1] and above[0] > above[1]
+    assert above == pytest.approx(below, rel=2e-9)
+
+
+@pytest.mark.parametrize("N, A, B", [(0.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, 1.0, math.nan), (1.0, math.inf, 1.0),
+                                     (1.0, 1.0, 1e14)])
+def test_hertz_refuses_bad_input(N, A, B):
+    with pytest.raises(ValueError, match="Hertz contact"):
+        hertz.semi_axes(N, A, B, 210e9, 0.3)
+
+
 def _args(N=C0.Q_w, nu_x=0.0, nu_y=0.0, nu_s=0.0, mu=V0.mu):
     return N, C0.a, C0.b, nu_x, nu_y, nu_s, mu, V0.G, C0.C11, C0.C22, C0.C23
 
