@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .base import Irregularity
 from .hermite import quintic_fade
@@ -55,6 +54,8 @@ class MeasuredIrregularity(Irregularity):
         if not (math.isfinite(fade_in_m) and fade_in_m >= 0.0):
             raise ValueError(f"fade_in_m must be a finite number >= 0, got {fade_in_m!r}")
         self.fade_in_m = float(fade_in_m)
+        from scipy.interpolate import CubicSpline  # here: scipy.interpolate loads scipy.optimize (0.3 s)
+
         self._spline = CubicSpline(x, z)
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
