@@ -153,6 +153,42 @@ def test_polach_is_odd_in_creepage():
     assert a == pytest.approx(tuple(-x for x in b), rel=1e-12)
 
 
+def test_polach_in_the_load_scale_gives_the_same_forces():
+    """The normal-load iteration's form (load N = Q f^3, the load-independent factors once per wheel) is
+    Polach's law at the ellipse a0 f, b0 f: the same forces to rounding, over loads from 0.2 to 3 Q_w,
+    creepages from the linear range to saturation, spin of both signs (with and without the
+    spin-corrected lateral creepage)."""
+    from raildyn_core.contact.polach import creep_coefficient, creep_forces_scaled, scaled_constants, spin_factor
+
+    rng = np.random.default_rng(5)
+    k_spin = spin_factor(C0.a / C0.b)
+    worst = 0.0
+    for _ in range(3000):
+        N = C0.Q_w * rng.uniform(0.2, 3.0)
+        nu_x, nu_y = rng.choice([-1, 1], 2) * 10.0 ** rng.uniform(-7, -0.5, 2)
+        nu_s = rng.choice([-1, 1]) * 10.0 ** rng.uniform(-4, 0)
+        f = (N / C0.Q_w) ** (1.0 / 3.0)
+        ref = creep_forces(N, C0.a * f, C0.b * f, nu_x, nu_y, nu_s, V0.mu, V0.G, C0.C11, C0.C22, C0.C23)
+        kk, kks = scaled_constants(V0.mu, C0.Q_w, V0.G, C0.a, C0.b, creep_coefficient(nu_x, nu_y, C0.C11, C0.C22),
+                                   C0.C23, k_spin)
+        got = creep_forces_scaled(N, f, 1.0 / f, nu_x, nu_y, nu_s, V0.mu, C0.a, kk, kks, k_spin)
+        scale = math.hypot(*ref)
+        assert scale > 0.0
+        worst = max(worst, abs(got[0] - ref[0]) / scale, abs(got[1] - ref[1]) / scale)
+    assert worst < 1e-12, worst
+    assert creep_forces_scaled(C0.Q_w, 1.0, 1.0, 0.0, 0.0, 0.0, V0.mu, C0.a, 1.0, 1.0, k_spin) == (0.0, 0.0)
+
+
+def test_creep_coefficient_is_kalkers_in_the_creepage_direction():
+    """c_ii of (28): C11 along nu_x, C22 along nu_y, sqrt((C11 nu_x)^2 + (C22 nu_y)^2) / nu between."""
+    from raildyn_core.contact.polach import creep_coefficient
+
+    assert creep_coefficient(1e-3, 0.0, 4.0, 3.0) == pytest.approx(4.0, rel=1e-15)
+    assert creep_coefficient(0.0, -1e-3, 4.0, 3.0) == pytest.approx(3.0, rel=1e-15)
+    assert creep_coefficient(3e-4, 4e-4, 4.0, 3.0) == pytest.approx(math.hypot(4.0 * 0.6, 3.0 * 0.8), rel=1e-15)
+    assert creep_coefficient(0.0, 0.0, 4.0, 3.0) == 3.0  # no creepage: the lateral coefficient
+
+
 def test_flange_force_is_zero_inside_clearance_and_stiff_outside():
     s, k = V0.sigma, V0.k_yr
     for d in np.linspace(-s / 2, s / 2, 11):

@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from numba import njit
 
+from .polach import FAST
 
-@njit(cache=True)
+
+# FAST: the divisions by e_w and V become products by one reciprocal each, in the non-linear right-hand
+# side; no reassociation, so a centred wheelset stays exactly symmetric
+@njit(cache=True, fastmath=FAST)
 def contact_angles(d, gamma_w, eps_r, eps_w, e_w):
     """(gamma_r1, gamma_r2, gamma_w1, gamma_w2), rad: (16) track frame and (26) wheelset frame."""
     dr = eps_r * d / e_w
@@ -19,7 +23,7 @@ def contact_angles(d, gamma_w, eps_r, eps_w, e_w):
     return gamma_w + dr, gamma_w - dr, gamma_w + dw, gamma_w - dw
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def creepages(d, dy, al, dal, om, dzeta, gw1, gw2, V, r_w, e_w, gamma_e, lam):
     """(nu_x1, nu_x2, nu_y, nu_s1, nu_s2): (19), (20) and the spin (25) in 1/m.
 

@@ -31,7 +31,7 @@ from numba.extending import register_jitable
 from ..status import NO_CONVERGENCE, OK, WHEEL_LIFT
 from .flange import flange_force
 from .geometry import contact_angles, creepages
-from .polach import FAST, creep_coefficient, creep_forces_prepared
+from .polach import FAST, creep_coefficient, creep_forces_scaled, scaled_constants
 
 MAX_ITER = 50
 
@@ -114,17 +114,16 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     Tx1 = Tx2 = Ty1 = Ty2 = Y = 0.0
     status = NO_CONVERGENCE
     it = 0
-    # what the loads do not change, once: creep coefficients of (28), the spin factor of (31) (a/b is
-    # a0/b0 at every load), the constants of the semi-axes
-    a0, b0, mu, G, c23 = P.a0, P.b0, P.mu, P.G, P.C23
-    k_spin = P.k_spin
-    c_ii1 = creep_coefficient(nx1, ny, P.C11, P.C22)
-    c_ii2 = creep_coefficient(nx2, ny, P.C11, P.C22)
+    # what the loads do not change, once: creep coefficients of (28) and with them the constant factors
+    # of (27) and (31) (``creep_forces_scaled``); the spin factor of (31) is the run's (a/b is a0/b0)
+    a0, mu, k_spin = P.a0, P.mu, P.k_spin
+    kk1, kks1 = scaled_constants(mu, Q, P.G, a0, P.b0, creep_coefficient(nx1, ny, P.C11, P.C22), P.C23, k_spin)
+    kk2, kks2 = scaled_constants(mu, Q, P.G, a0, P.b0, creep_coefficient(nx2, ny, P.C11, P.C22), P.C23, k_spin)
     for it in range(MAX_ITER):  # noqa: B007 (the count is reported)
         f1 = cbrt_near_one(N1 / Q)  # the ellipse grows as N^(1/3)
         f2 = cbrt_near_one(N2 / Q)
-        Tx1, Ty1 = creep_forces_prepared(N1, a0 * f1, b0 * f1, nx1, ny, ns1, mu, G, c_ii1, c23, k_spin)
-        Tx2, Ty2 = creep_forces_prepared(N2, a0 * f2, b0 * f2, nx2, ny, ns2, mu, G, c_ii2, c23, k_spin)
+        Tx1, Ty1 = creep_forces_scaled(N1, f1, 1.0 / f1, nx1, ny, ns1, mu, a0, kk1, kks1, k_spin)
+        Tx2, Ty2 = creep_forces_scaled(N2, f2, 1.0 / f2, nx2, ny, ns2, mu, a0, kk2, kks2, k_spin)
         sA = -Ty1 / N1
         sB = -Ty2 / N2
         p1 = sA * c1 + s1_

@@ -32,13 +32,14 @@ def spin_factor(a_over_b):
     return 1.0 + 6.3 * (1.0 - math.exp(-a_over_b))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FAST)
 def creep_coefficient(nu_x, nu_y, C11, C22):
-    """c_11,22 of (28): Kalker's coefficient in the direction of the creepage."""
-    nu = math.sqrt(nu_x * nu_x + nu_y * nu_y)
-    if nu > 0.0:
-        cx, cy = C11 * nu_x / nu, C22 * nu_y / nu
-        return math.sqrt(cx * cx + cy * cy)
+    """c_11,22 of (28): Kalker's coefficient in the direction of the creepage,
+    sqrt((C11 nu_x)^2 + (C22 nu_y)^2) / nu in one root (creepages are small: no overflow to guard)."""
+    nu2 = nu_x * nu_x + nu_y * nu_y
+    if nu2 > 0.0:
+        cx, cy = C11 * nu_x, C22 * nu_y
+        return math.sqrt((cx * cx + cy * cy) / nu2)
     return C22
 
 
@@ -66,6 +67,41 @@ def creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, c_ii, C23, k_spin):
     T_x = -muN * F * nu_x / nu_c
     T_y = -muN * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s) / nu_c
     return T_x, T_y
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def creep_forces_scaled(N, f, g, nu_x, nu_y, nu_s, mu, a0, k_kappa, k_kappa_s, k_spin):
+    """``creep_forces_prepared`` for the ellipse of load N = Q f^3 (semi-axes a0 f, b0 f), written in the
+    scale f and g = 1 / f so that what the load does not change is computed once per wheel, outside the
+    normal-load iteration: with ``scaled_constants``' k_kappa = G pi a0 b0 c_ii / (4 mu Q) and
+    k_kappa_s = 8 G b0 sqrt(a0 b0) C23 / (3 k_spin mu Q), (27) and (31) are kappa = k_kappa nu_c g and
+    kappa_s = k_kappa_s nu_yc g (a b / (mu N) = a0 b0 f^2 / (mu Q f^3)). The same forces to rounding
+    (tests/test_contact.py), two divisions and a root fewer per call."""
+    a = a0 * f
+    nu_yc = nu_y + a * nu_s
+    if abs(nu_yc) <= abs(nu_y):
+        nu_yc = nu_y
+    nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)
+    if nu_c == 0.0:
+        return 0.0, 0.0
+    kappa = k_kappa * nu_c * g
+    F = 2.0 / math.pi * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
+    kappa_s = k_kappa_s * nu_yc * g
+    ks2 = kappa_s * kappa_s
+    delta = (ks2 - 1.0) / (ks2 + 1.0)
+    one_d2 = 1.0 - delta * delta
+    K_M = abs(kappa_s) * (delta * delta * delta / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) \
+        - one_d2 * math.sqrt(one_d2) / 3.0
+    muN_nu = mu * N / nu_c
+    return -muN_nu * F * nu_x, -muN_nu * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s)
+
+
+@njit(cache=True, nogil=True)
+def scaled_constants(mu, Q, G, a0, b0, c_ii, C23, k_spin):
+    """(k_kappa, k_kappa_s) of ``creep_forces_scaled``."""
+    muQ = mu * Q
+    return (0.25 * G * math.pi * a0 * b0 * c_ii / muQ,
+            8.0 / 3.0 * G * b0 * math.sqrt(a0 * b0) * C23 / (k_spin * muQ))
 
 
 @njit(cache=True, nogil=True)
