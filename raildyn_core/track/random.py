@@ -176,13 +176,18 @@ class RandomIrregularity(Irregularity):
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
         n_grid = max(n_grid, 2 * int(m[-1]) + 2)
         h = self.period_m / n_grid
-        spectrum = np.zeros(n_grid // 2 + 1, dtype=complex)
-        np.add.at(spectrum, m, 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase))
-        i_omega = np.zeros(n_grid // 2 + 1, dtype=complex)
-        i_omega[m] = 1j * self.omega
-        nodes = scipy.fft.irfft(np.vstack([spectrum, spectrum * i_omega, spectrum * i_omega * i_omega]), n_grid)
-        nodes[1] *= h
-        nodes[2] *= h * h
+        # the three spectra (value, slope and curvature per node spacing h) set at the components' bins
+        # only: the grid has some 30 times more bins than there are components
+        coef = 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase)
+        i_omega_h = 1j * self.omega * h
+        spectra = np.zeros((3, n_grid // 2 + 1), dtype=complex)
+        distinct = bool(np.all(np.diff(m) > 0))  # not where the band's low end was clipped to Omega = dOmega
+        for row, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
+            if distinct:
+                spectra[row, m] = c
+            else:
+                np.add.at(spectra[row], m, c)
+        nodes = scipy.fft.irfft(spectra, n_grid)
         self._nodes = np.ascontiguousarray(nodes.T)  # interleaved (N, 3): see hermite.faded_hermite5_into
         self.grid_step_m = h
 
@@ -236,26 +241,29 @@ class RandomIrregularity(Irregularity):
     def _peak_unscaled(self) -> float:
         """max |f sum| over [0, length_m]: the nodes, then refined around the highest ones."""
         h = self.grid_step_m
-        n = np.arange(int(self.length_m / h) + 1)
-        s = n * h
-        g = self._nodes[n % self._nodes.shape[0], 0]  # the node values: the sum itself
-        k, f, _, _ = self._fade(s)
+        n_nodes = int(self.length_m / h) + 1
+        if n_nodes <= self._nodes.shape[0]:  # the default: the period covers the track
+            g = np.abs(self._nodes[:n_nodes, 0])  # the node values: the sum itself
+        else:
+            g = np.abs(self._nodes[np.arange(n_nodes) % self._nodes.shape[0], 0])
+        n_fade = min(n_nodes, int(self.fade_in_m / h) + 2)  # the fade acts on these nodes alone
+        k, f, _, _ = self._fade(np.arange(n_fade) * h)
         g[k] *= f
-        g = np.abs(g)
         peak = float(g.max())
         if peak == 0.0:
             return 0.0
         # a maximum between nodes exceeds the node value by O((Omega h)^2): refine every node near the
         # top on 21 points across its two intervals, then one Newton step on g' = 0 from the best point
         near = np.flatnonzero(g >= (1.0 - 1e-2) * peak)
-        sk = np.clip(s[near, None] + np.linspace(-h, h, 21), 0.0, self.length_m)  # (near, 21)
+        s = near * h
+        sk = np.clip(s[:, None] + np.linspace(-h, h, 21), 0.0, self.length_m)  # (near, 21)
         gk, dgk, d2gk = (a.reshape(sk.shape) for a in self._evaluate_unscaled(sk.ravel()))
         rows = np.arange(near.size)
         best = np.argmax(np.abs(gk), axis=1)
         peak = max(peak, float(np.abs(gk[rows, best]).max()))
         newton = d2gk[rows, best] != 0.0
         if newton.any():
-            r, b, sn = rows[newton], best[newton], s[near[newton]]
+            r, b, sn = rows[newton], best[newton], s[newton]
             s_star = np.clip(sk[r, b] - dgk[r, b] / d2gk[r, b], np.maximum(0.0, sn - h),
                              np.minimum(self.length_m, sn + h))
             peak = max(peak, float(np.abs(self._evaluate_unscaled(s_star)[0]).max()))
