@@ -280,10 +280,15 @@ def sperling_wz(acc: np.ndarray, fs: float, method: str = "energy") -> float | N
     float or None
         Wz, dimensionless (1 just noticeable ... 4 extremely unpleasant); None for fewer than 4 samples.
     """
+    return sperling_wz_rows(np.asarray(acc, dtype=float).reshape(1, -1), fs, method)[0]
+
+
+def sperling_wz_rows(acc: np.ndarray, fs: float, method: str = "energy") -> list[float | None]:
+    """``sperling_wz`` of every row of ``acc`` (m, n): one batched FFT, the weighting B(f) evaluated once."""
     x = np.asarray(acc, dtype=float)
-    n = x.size
+    n = x.shape[-1]
     if n < 4:
-        return None
+        return [None] * x.shape[0]
     if method not in ("energy", "sum10"):
         raise ValueError(f"unknown method {method!r}; use 'energy' or 'sum10'")
     # "energy" is a sum over the band of |X|^2 B^2 per unit frequency: on a record whose length has a large
@@ -291,15 +296,25 @@ def sperling_wz(acc: np.ndarray, fs: float, method: str = "energy") -> float | N
     # zero-padded to the next FFT-friendly length L (< 1 % longer here), a finer Riemann sum of the same
     # band energy (each line weighted n / L; Parseval holds exactly). "sum10" needs the record's own lines.
     n_fft = scipy.fft.next_fast_len(n, real=True) if method == "energy" else n
-    spectrum = scipy.fft.rfft(x - x.mean(), n_fft)
-    f = np.fft.rfftfreq(n_fft, d=1.0 / fs)
-    amp = 2.0 * np.abs(spectrum) / n  # peak amplitude per line, m/s^2 (the Nyquist line is out of band)
-    lo, hi = SPERLING_BAND_HZ
-    band = (f >= lo) & (f <= min(hi, fs / 2 * 0.999))
-    weighted = _CM_PER_M * amp[band] * sperling_weighting_lateral(f[band])
+    spectrum = scipy.fft.rfft(x - x.mean(axis=-1, keepdims=True), n_fft, axis=-1)
+    band, weight = _sperling_band(n_fft, float(fs))
+    weighted = (2.0 * _CM_PER_M / n) * np.abs(spectrum[:, band]) * weight  # peak amplitude per line, cm/s^2
     if method == "energy":
-        return float((np.sum(weighted**2) * n / n_fft) ** 0.15)
-    return float(np.sum(weighted**3) ** 0.1)
+        return [float(v) for v in (np.sum(weighted**2, axis=-1) * n / n_fft) ** 0.15]
+    return [float(v) for v in np.sum(weighted**3, axis=-1) ** 0.1]
+
+
+@lru_cache(maxsize=64)
+def _sperling_band(n_fft: int, fs: float) -> tuple[slice, np.ndarray]:
+    """(the FFT lines in Sperling's band, B(f) at them) for an FFT of n_fft samples at fs (the Nyquist
+    line is out of band); cached: every run of a sweep has the same."""
+    f = np.fft.rfftfreq(n_fft, d=1.0 / fs)
+    lo, hi = SPERLING_BAND_HZ
+    idx = np.flatnonzero((f >= lo) & (f <= min(hi, fs / 2 * 0.999)))
+    band = slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+    weight = sperling_weighting_lateral(f[band])
+    weight.setflags(write=False)
+    return band, weight
 
 
 def _percentile_or_none(values: np.ndarray) -> float | None:
@@ -332,6 +347,7 @@ def comfort(ts: TimeSeries, start_s: float | None = None, sperling_method: str =
     fs = sample_rate_hz(ts.t_s)
     sl = window_indices(ts.t_s, start_s)
     weighted = wd_weighted(ts.acc, fs)
+    wz = sperling_wz_rows(ts.acc[:, sl], fs, method=sperling_method)
     out: dict[str, dict] = {}
     for i, point in enumerate(POINTS):
         cc = continuous_comfort(weighted[i, sl], fs)
@@ -342,7 +358,7 @@ def comfort(ts: TimeSeries, start_s: float | None = None, sperling_method: str =
             "en12299_cc_y_max_ms2": float(cc.max()) if cc.size else None,
             "en12299_n_windows": int(cc.size),
             "en12299_n_mv_y": N_MV_FACTOR * p95 if p95 is not None else None,
-            "sperling_wz": sperling_wz(ts.acc[i, sl], fs, method=sperling_method),
+            "sperling_wz": wz[i],
         }
     return out
 
