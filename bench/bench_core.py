@@ -69,6 +69,7 @@ def timed(f, n=REPEAT) -> tuple[float, float]:
 
 
 def whole_run_rtf(model: str) -> dict:
+    from raildyn_core.linear_response import few_blas_threads
     from raildyn_core.scenario import Scenario
     from raildyn_core.simulate import RUNNERS, prepare
 
@@ -76,8 +77,9 @@ def whole_run_rtf(model: str) -> dict:
     (t_long, c_long) = timed(lambda: raildyn_run(scenario_doc([model])))
     (t_short, c_short) = timed(lambda: raildyn_run(scenario_doc([model], SHORT_S)))
     sc_long, sc_short = (Scenario.model_validate(scenario_doc([model], d)) for d in (DURATION_S, SHORT_S))
-    (m_long, mc_long) = timed(lambda: RUNNERS[model](prepare(sc_long)))
-    (m_short, mc_short) = timed(lambda: RUNNERS[model](prepare(sc_short)))
+    with few_blas_threads():  # as simulate runs them
+        (m_long, mc_long) = timed(lambda: RUNNERS[model](prepare(sc_long)))
+        (m_short, mc_short) = timed(lambda: RUNNERS[model](prepare(sc_short)))
     span = DURATION_S - SHORT_S
     return {"whole_s": t_long, "whole_rtf": span / (t_long - t_short), "whole_rtf_plain": DURATION_S / t_long,
             "whole_rtf_cpu": span / (c_long - c_short), "model_s": m_long, "model_rtf": span / (m_long - m_short),

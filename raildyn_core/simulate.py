@@ -198,20 +198,22 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
     summaries: dict[str, ModelResult] = {}
     comforts: dict[str, dict] = {}  # the plain comfort dicts, for comfort_compare
     models = list(scenario.models)
-    for i, name in enumerate(models):
-        def sub(frac, i=i):
-            if progress:
-                progress((i + frac) / len(models))
-        t0 = time.perf_counter()
-        ts, h = RUNNERS[name](setup, sub)
-        wall = time.perf_counter() - t0
-        series[name] = ts
-        summary = model_summary(ts, start, setup.P[SIGMA], h, wall)
-        comforts[name] = comfort(ts, start_s=start)
-        summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
-        summary.psd = Psd.model_validate(psd(ts, start_s=start))
-        summary.safety = safety.safety_of(ts, start, setup.P)
-        summaries[name] = summary
+    # one BLAS thread for the whole run: its products are small, and a worker host runs a job per core
+    with linear_response.few_blas_threads():
+        for i, name in enumerate(models):
+            def sub(frac, i=i):
+                if progress:
+                    progress((i + frac) / len(models))
+            t0 = time.perf_counter()
+            ts, h = RUNNERS[name](setup, sub)
+            wall = time.perf_counter() - t0
+            series[name] = ts
+            summary = model_summary(ts, start, setup.P[SIGMA], h, wall)
+            comforts[name] = comfort(ts, start_s=start)
+            summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
+            summary.psd = Psd.model_validate(psd(ts, start_s=start))
+            summary.safety = safety.safety_of(ts, start, setup.P)
+            summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:
         diff = comfort_compare(comforts)
