@@ -44,10 +44,17 @@ def creep_coefficient(nu_x, nu_y, C11, C22):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, c_ii, C23, k_spin):
-    """``creep_forces`` with the load-independent factors given: c_ii (``creep_coefficient``) and
-    k_spin (``spin_factor`` of a/b). The normal-load iteration changes N, a and b but not the
-    creepages or a/b (the ellipse scales as N^(1/3) in both axes), so it computes them once."""
+def creep_forces_scaled(N, f, g, nu_x, nu_y, nu_s, mu, a0, k_kappa, k_kappa_s, k_spin):
+    """Polach's forces (T_x, T_y) at load N = Q f^3, whose ellipse has the semi-axes a0 f, b0 f, written in
+    the scale f and g = 1 / f so that what the load does not change is computed once per wheel, outside
+    the normal-load iteration: with ``scaled_constants``' k_kappa = G pi a0 b0 c_ii / (4 mu Q) and
+    k_kappa_s = 8 G b0 sqrt(a0 b0) C23 / (3 k_spin mu Q), (27) and (31) are kappa = k_kappa nu_c g and
+    kappa_s = k_kappa_s nu_yc g, since a b / (mu N) = a0 b0 f^2 / (mu Q f^3). c_ii is Kalker's
+    coefficient in the creep direction (``creep_coefficient``), k_spin the spin factor of a/b
+    (``spin_factor``): the iteration changes N, a and b but not the creepages or a/b. With f = g = 1 and
+    Q = N this is the law at any given ellipse (``creep_forces``); tests/test_contact.py checks that the
+    scaled form gives the same forces."""
+    a = a0 * f
     # spin-corrected lateral creepage, (23)-(24)
     nu_yc = nu_y + a * nu_s
     if abs(nu_yc) <= abs(nu_y):
@@ -55,43 +62,14 @@ def creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, c_ii, C23, k_spin):
     nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)
     if nu_c == 0.0:
         return 0.0, 0.0
-    muN = mu * N
-    kappa = 0.25 * G * math.pi * a * b * c_ii / muN * nu_c  # (27)
+    kappa = k_kappa * nu_c * g  # (27)
     F = 2.0 / math.pi * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
-    kappa_s = 8.0 / 3.0 * G * b * math.sqrt(a * b) / muN * C23 * nu_yc / k_spin  # (31)
+    kappa_s = k_kappa_s * nu_yc * g  # (31)
     ks2 = kappa_s * kappa_s
     delta = (ks2 - 1.0) / (ks2 + 1.0)  # (30)
     one_d2 = 1.0 - delta * delta
     K_M = abs(kappa_s) * (delta * delta * delta / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) \
         - one_d2 * math.sqrt(one_d2) / 3.0  # (29)
-    T_x = -muN * F * nu_x / nu_c
-    T_y = -muN * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s) / nu_c
-    return T_x, T_y
-
-
-@njit(cache=True, nogil=True, fastmath=FAST)
-def creep_forces_scaled(N, f, g, nu_x, nu_y, nu_s, mu, a0, k_kappa, k_kappa_s, k_spin):
-    """``creep_forces_prepared`` for the ellipse of load N = Q f^3 (semi-axes a0 f, b0 f), written in the
-    scale f and g = 1 / f so that what the load does not change is computed once per wheel, outside the
-    normal-load iteration: with ``scaled_constants``' k_kappa = G pi a0 b0 c_ii / (4 mu Q) and
-    k_kappa_s = 8 G b0 sqrt(a0 b0) C23 / (3 k_spin mu Q), (27) and (31) are kappa = k_kappa nu_c g and
-    kappa_s = k_kappa_s nu_yc g (a b / (mu N) = a0 b0 f^2 / (mu Q f^3)). The same forces to rounding
-    (tests/test_contact.py), two divisions and a root fewer per call."""
-    a = a0 * f
-    nu_yc = nu_y + a * nu_s
-    if abs(nu_yc) <= abs(nu_y):
-        nu_yc = nu_y
-    nu_c = math.sqrt(nu_x * nu_x + nu_yc * nu_yc)
-    if nu_c == 0.0:
-        return 0.0, 0.0
-    kappa = k_kappa * nu_c * g
-    F = 2.0 / math.pi * (kappa / (1.0 + kappa * kappa) + math.atan(kappa))
-    kappa_s = k_kappa_s * nu_yc * g
-    ks2 = kappa_s * kappa_s
-    delta = (ks2 - 1.0) / (ks2 + 1.0)
-    one_d2 = 1.0 - delta * delta
-    K_M = abs(kappa_s) * (delta * delta * delta / 3.0 - delta * delta / 2.0 + 1.0 / 6.0) \
-        - one_d2 * math.sqrt(one_d2) / 3.0
     muN_nu = mu * N / nu_c
     return -muN_nu * F * nu_x, -muN_nu * (F * nu_y - 9.0 / 16.0 * a * K_M * k_spin * nu_s)
 
@@ -114,5 +92,6 @@ def creep_forces(N, a, b, nu_x, nu_y, nu_s, mu, G, C11, C22, C23):
     nu_x, nu_y : creepages (-). nu_s : spin creepage, 1/m.
     mu : friction coefficient. G : shear modulus, Pa. C11, C22, C23 : Kalker's coefficients.
     """
-    return creep_forces_prepared(N, a, b, nu_x, nu_y, nu_s, mu, G, creep_coefficient(nu_x, nu_y, C11, C22), C23,
-                                 spin_factor(a / b))
+    k_spin = spin_factor(a / b)
+    k_kappa, k_kappa_s = scaled_constants(mu, N, G, a, b, creep_coefficient(nu_x, nu_y, C11, C22), C23, k_spin)
+    return creep_forces_scaled(N, 1.0, 1.0, nu_x, nu_y, nu_s, mu, a, k_kappa, k_kappa_s, k_spin)
