@@ -40,23 +40,34 @@ RUNAWAY_M = 0.05  # |y_w - zeta| beyond 50 mm (four times the half clearance): t
 
 
 def rk4_amplification(z: np.ndarray) -> np.ndarray:
-    return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+    """|R(z)|, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 (in Horner's form: complex powers are slow)."""
+    return np.abs(1 + z * (1 + z * (0.5 + z * (1 / 6 + z / 24))))
 
 
 def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = ()) -> float:
-    """Largest h with |R_RK4(h lambda)| <= 1 for all eigenvalues (and +-i omega for extra_freqs)."""
+    """Largest h with |R_RK4(h lambda)| <= 1 for all eigenvalues (and +-i omega for extra_freqs).
+
+    The bracket [stable, unstable] shrinks by ``_STEP_GRID`` per round: every grid point of it is tried
+    for all eigenvalues at once, and the first unstable point and the one before it are the next
+    bracket. Six rounds give the limit to 1e-11 relative in 0.5 ms, where 60 halvings took 2 ms: a
+    forked work horse runs it for every job, since the cache dies with the horse."""
     lam = np.concatenate([eigenvalues, 1j * np.asarray(extra_freqs, dtype=float)])
     lam = lam[np.abs(lam) > 0]
     lo, hi = 0.0, 3.0 / np.abs(lam).max()
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        # unstable modes of the system itself are not the integrator's business
-        amp = rk4_amplification(mid * lam[lam.real <= 0])
-        if np.all(amp <= 1 + 1e-12):
-            lo = mid
-        else:
-            hi = mid
+    z = lam[lam.real <= 0]  # unstable modes of the system itself are not the integrator's business
+    fractions = np.arange(1, _STEP_GRID + 1) / _STEP_GRID
+    for _ in range(_STEP_ROUNDS):
+        h = lo + (hi - lo) * fractions  # the last point is hi itself
+        stable = np.all(rk4_amplification(np.outer(h, z)) <= 1 + 1e-12, axis=1)
+        k = int(np.argmin(stable))  # the first unstable point
+        if stable[k]:
+            return hi  # nothing unstable up to the bracket's end
+        lo, hi = (h[k - 1] if k > 0 else lo), h[k]
     return lo
+
+
+_STEP_GRID = 64
+_STEP_ROUNDS = 6
 
 
 @lru_cache(maxsize=256)

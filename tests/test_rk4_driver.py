@@ -51,3 +51,33 @@ def test_a_failed_chunk_is_the_last_and_says_when():
         chunks[0].raise_on_failure(DT)
     assert type(e.value) is not SimulationError and e.value.status == chunks[0].status  # its kind
     assert e.value.t_s == 0.0
+
+
+def _bisected_step_limit(lam: np.ndarray) -> float:
+    """The step limit by plain bisection on h, 60 halvings: the reference for the grid search."""
+    from raildyn_core.integrate import rk4_amplification
+
+    lo, hi = 0.0, 3.0 / np.abs(lam).max()
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.all(rk4_amplification(mid * lam[lam.real <= 0]) <= 1 + 1e-12):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@pytest.mark.parametrize("speed_kmh", [30.0, 100.0, 160.0, 250.0])
+def test_the_step_limit_is_the_edge_of_rk4s_stability_region(speed_kmh):
+    """stable_step_limit agrees with a 60-halving bisection to 1e-10 relative, every eigenvalue (and the
+    flange frequency) is inside RK4's stability region at it, and one is outside just beyond it."""
+    from raildyn_core.integrate import rk4_amplification, stable_step_limit
+
+    P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
+    flange = float(np.sqrt(P.k_yr / P.m_w))
+    lam = np.concatenate([np.linalg.eigvals(state_space(P)[0]), [1j * flange]])
+    h = stable_step_limit(lam[:-1], (flange,))
+    assert h == pytest.approx(_bisected_step_limit(lam), rel=1e-10)
+    z = lam[lam.real <= 0]
+    assert np.all(rk4_amplification(h * z) <= 1 + 1e-12)
+    assert np.any(rk4_amplification(h * (1 + 1e-8) * z) > 1 + 1e-12)
