@@ -17,7 +17,7 @@ share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), 
 Blob store keys (``app.blobs``; one folder per finished run, ``{token}`` unique to the job run that wrote
 it and named in the record's ``blobs`` field)::
 
-    {kind}/{id}/{token}/timeseries/{model}.npz   compressed NumPy arrays (``TimeSeries.to_npz_bytes``)
+    {kind}/{id}/{token}/timeseries/{model}.npz   NumPy arrays (``TimeSeries.to_npz_bytes``)
     {kind}/{id}/{token}/psd.json                 {model: Welch PSD}, the arrays taken out of the result
     {kind}/{id}/{token}/figures/{name}.{fmt}     rendered figures, cached on first request
     batch/{id}/report-{digest}.html              HTML report of a finished batch
@@ -251,7 +251,7 @@ class Storage(ResultsAndBatches, Maintenance):
                blobs: dict[str, bytes] | None = None) -> bool:
         """Store the outcome of a run and mark the record finished; False if the job no longer owns it.
 
-        ``blobs`` are compressed time series by model. They, and the PSD arrays taken out of a scenario
+        ``blobs`` are the time series by model (.npz). They, and the PSD arrays taken out of a scenario
         result, go to a blob folder of this run's own, written completely before the record says
         finished; the result left for Redis is small. A refused run removes its folder again.
         """

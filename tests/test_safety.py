@@ -1,5 +1,6 @@
 """Wheel-rail forces Y, Q of both models and the EN 14363 summary: physics that must hold."""
 
+import io
 import math
 
 import numpy as np
@@ -201,6 +202,12 @@ def test_forces_survive_the_npz_round_trip_and_old_series_still_load():
     assert "y_w1_right_kn" in back.columns() and "q_w4_left_kn" in back.columns()
     old = TimeSeries(ts.t_s, ts.acc, ts.creepage, ts.zeta_mm, ts.y_rel_mm, ts.flange_force_n)
     assert TimeSeries.from_npz_bytes(old.to_npz_bytes()).wheel_y_n is None
+    # series stored compressed by 0.2.0's first builds (numpy.savez_compressed) load the same
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: getattr(ts, k) for k in ts.__dataclass_fields__ if getattr(ts, k) is not None})
+    compressed = TimeSeries.from_npz_bytes(buf.getvalue())
+    for k in ts.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(compressed, k), getattr(ts, k))
 
 
 def test_safety_reaches_the_batch_table_and_the_report():

@@ -128,7 +128,7 @@ def timeout_reason(timeout_s: float | None) -> str:
 
 
 def run_scenario(scenario_id: str) -> dict:
-    """Simulate one stored scenario; store its result and compressed time series."""
+    """Simulate one stored scenario; store its result and time series."""
     with TaskRun("scenario", scenario_id) as run:
         if run.request is not None:
             from raildyn_core.scenario import Scenario
