@@ -50,7 +50,7 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
     The bracket [stable, unstable] shrinks by ``_STEP_GRID`` per round: every grid point of it is tried
     for all eigenvalues at once, and the first unstable point and the one before it are the next
     bracket. Six rounds give the limit to 1e-11 relative in 0.5 ms, where 60 halvings took 2 ms: a
-    forked work horse runs it for every job, since the cache dies with the horse."""
+    forked work horse runs it for every job, since its cache dies with it."""
     lam = np.concatenate([eigenvalues, 1j * np.asarray(extra_freqs, dtype=float)])
     lam = lam[np.abs(lam) > 0]
     lo, hi = 0.0, 3.0 / np.abs(lam).max()
@@ -77,10 +77,22 @@ def _step_limit(A_bytes: bytes, flange_rad_s: float) -> float:
     return stable_step_limit(np.linalg.eigvals(A), (flange_rad_s,))
 
 
-def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None) -> tuple[float, int]:
-    """(h, substeps per output sample) for the RK4 integration of the non-linear model."""
+@lru_cache(maxsize=256)
+def _step_limit_of(eigenvalue_bytes: bytes, flange_rad_s: float) -> float:
+    return stable_step_limit(np.frombuffer(eigenvalue_bytes, dtype=complex), (flange_rad_s,))
+
+
+def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None,
+                eigenvalues: np.ndarray | None = None) -> tuple[float, int]:
+    """(h, substeps per output sample) for the RK4 integration of the non-linear model. ``eigenvalues``:
+    those of A, if already known (a run has them from its linear system; a forked work horse starts
+    with empty caches, so it would solve the same eigenvalue problem twice)."""
     P = as_params(P)
-    h_max = _step_limit(np.ascontiguousarray(A).tobytes(), math.sqrt(P.k_yr / P.m_w))
+    flange = math.sqrt(P.k_yr / P.m_w)
+    if eigenvalues is None:
+        h_max = _step_limit(np.ascontiguousarray(A).tobytes(), flange)
+    else:
+        h_max = _step_limit_of(np.ascontiguousarray(eigenvalues, dtype=complex).tobytes(), flange)
     if step_s is not None:
         if step_s > h_max:
             raise StepTooLargeError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "

@@ -157,7 +157,8 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
-    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s)
+    lin = linear_response.linear_system(setup.P, setup.dt_out)  # cached: built by prepare
+    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
     n = setup.n_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))

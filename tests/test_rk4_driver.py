@@ -81,3 +81,16 @@ def test_the_step_limit_is_the_edge_of_rk4s_stability_region(speed_kmh):
     z = lam[lam.real <= 0]
     assert np.all(rk4_amplification(h * z) <= 1 + 1e-12)
     assert np.any(rk4_amplification(h * (1 + 1e-8) * z) > 1 + 1e-12)
+
+
+def test_the_step_from_known_eigenvalues_is_the_step_from_the_matrix():
+    """A run passes its linear system's eigenvalues to choose_step instead of solving A's again."""
+    from raildyn_core.linear_response import linear_system
+
+    for speed_kmh in (60.0, 160.0, 280.0):
+        P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
+        A = state_space(P)[0]
+        eig = linear_system(P, DT).eigenvalues
+        h, n_sub = choose_step(A, P, DT, None, eig)
+        assert n_sub == choose_step(A, P, DT, None)[1]
+        assert h == pytest.approx(choose_step(A, P, DT, None)[0], rel=1e-12)
