@@ -44,6 +44,11 @@ def rk4_amplification(z: np.ndarray) -> np.ndarray:
     return np.abs(1 + z * (1 + z * (0.5 + z * (1 / 6 + z / 24))))
 
 
+#: points per round and rounds of stable_step_limit's bracket search: 64^6 narrows it to 1e-11
+_STEP_GRID = 64
+_STEP_ROUNDS = 6
+
+
 def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = ()) -> float:
     """Largest h with |R_RK4(h lambda)| <= 1 for all eigenvalues (and +-i omega for extra_freqs).
 
@@ -66,13 +71,9 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
     return lo
 
 
-_STEP_GRID = 64
-_STEP_ROUNDS = 6
-
-
 @lru_cache(maxsize=256)
 def _step_limit(A_bytes: bytes, flange_rad_s: float) -> float:
-    # cached: a sweep repeats a vehicle and speed, and the eigenvalues and the bisection are its set-up
+    # cached: a sweep repeats a vehicle and speed, and the eigenvalues and the step search are its set-up
     A = np.frombuffer(A_bytes).reshape(N_STATE, N_STATE)
     return stable_step_limit(np.linalg.eigvals(A), (flange_rad_s,))
 

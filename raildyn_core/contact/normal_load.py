@@ -40,8 +40,8 @@ MAX_ITER = 50
 #: (2/3) TOL (the force grows as N^(2/3) at small creepage): 1e-4 keeps that at 1-2 % of the RK4 error
 #: the run accepts anyway. Measured on a 300 s 160 km/h QN1 run against 1e-7: maxima and RMS of creepage
 #: and Y move by <= 7e-6 relative, the accelerations by 5e-7, where halving the step moves them by
-#: 7.5e-4 and 3.6e-6; a good load prediction (integrate.rk4_run) then ends 95 % of the first-stage calls after one
-#: iteration instead of two, and the run is 1.36x faster.
+#: 7.5e-4 and 3.6e-6; a good load prediction (integrate.rk4_run) then ends 95 % of the first-stage calls
+#: after one iteration instead of two, and the run is 1.36x faster.
 TOL = 1e-4
 
 #: Columns of ``wheelset_forces``'s output row (the kernels' ``aux``, one row per wheelset).
@@ -155,7 +155,7 @@ def wheelset_forces(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp_y, P,
     out[AUX_FLANGE] = y_sig
     out[AUX_ITERATIONS] = it + 1
     # the wheel forces at the final loads, with the last iteration's creep forces: their loads differ
-    # from the final ones by less than TOL Q_w, so these are within about 1e-7 mu Q_w of a recomputation
+    # from the final ones by less than TOL Q_w, so these are within about mu TOL Q_w of a recomputation
     # (which cost a tenth of the run as a pass of its own after it)
     out[AUX_Y_1], out[AUX_Y_2], out[AUX_Q_1], out[AUX_Q_2] = wheel_forces(Ty1, Ty2, N1, N2, c1, s1_, c2, s2_, y_sig)
     return status
