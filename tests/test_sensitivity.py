@@ -190,3 +190,10 @@ def test_lowest_speed_has_no_sperling_band_and_says_so():
     assert all(r["sperling_wz_elasticity"] is None for r in s["rows"])
     assert any(r["comfort_elasticity"] for r in s["rows"])
     json.dumps(s, allow_nan=False)
+
+
+def test_vehicle_whose_response_is_numerically_singular_is_refused():
+    # schemathesis' case: gravity 6e16 m/s^2 makes the shifted state matrices singular in double
+    # precision (condition ~1e19); the answer would have no correct digit, so it is refused (422 in the API)
+    with pytest.raises(ValueError, match="numerically singular"):
+        sensitivity({"c_zc": 5.96e-26, "g": 6.25e16}, 200.0)

@@ -14,7 +14,7 @@ import pytest
 from scipy import stats as sps
 
 from raildyn_core import ensemble
-from raildyn_core.analysis.frequency_response import steady_state, steady_states
+from raildyn_core.analysis.frequency_response import shifted_solve, steady_state, steady_states
 from raildyn_core.analysis.modes import linear_system
 from raildyn_core.analysis.stochastic import stochastic
 from raildyn_core.errors import SimulationError
@@ -134,6 +134,48 @@ def test_vectorised_steady_states_equal_the_one_frequency_solve():
         x1, u1 = steady_state(P, A, B, wk)
         np.testing.assert_allclose(x[:, k], x1, rtol=1e-9, atol=1e-12 * np.abs(x1).max())
         np.testing.assert_allclose(u[:, k], u1, rtol=1e-12)
+
+
+def test_shifted_solve_equals_a_solve_per_frequency_without_the_eigenvectors():
+    # the paper's vehicle: the Schur route agrees with one LU solve per frequency
+    P, A, B = linear_system(160.0)
+    w = 2 * np.pi * np.geomspace(0.1, 30.0, 40)
+    rhs = B @ np.random.default_rng(3).standard_normal((8, w.size))
+    x = shifted_solve(A, rhs.astype(complex), w)
+    for k, wk in enumerate(w):
+        x1 = np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, rhs[:, k])
+        np.testing.assert_allclose(x[:, k], x1, rtol=0, atol=1e-11 * np.abs(x1).max())
+    # a nearly defective matrix (a Jordan block split by 1e-13): the eigenvectors' condition number is
+    # ~1e13, so x = V (V^-1 b) / (i w - lambda) keeps few digits; the Schur form does not use them
+    n = 6
+    J = (-1.0 + 2.0j) * np.eye(n) + np.eye(n, k=1) + np.diag(1e-13 * np.arange(n))
+    b = np.ones((n, 3), complex)
+    om = np.array([0.5, 2.0, 7.0])
+    lam, V = np.linalg.eig(J)
+    assert np.linalg.cond(V) > 1e10
+    x = shifted_solve(J, b, om)
+    for k, wk in enumerate(om):
+        np.testing.assert_allclose(x[:, k], np.linalg.solve(1j * wk * np.eye(n) - J, b[:, k]), rtol=1e-10)
+
+
+def test_numerically_singular_frequency_response_is_refused_not_returned():
+    # gravity 6e16 m/s^2 (schemathesis found it): LU per frequency and the eigenvector form disagree in
+    # the leading digit, as the condition estimate predicts, so shifted_solve refuses it
+    from raildyn_core.analysis.modes import resolve_vehicle
+    from raildyn_core.analysis.sensitivity import _wavenumbers
+    from raildyn_core.models.linear import state_space
+    from raildyn_core.models.params import pack
+
+    V = 200 / 3.6
+    A, B = state_space(pack(resolve_vehicle({"g": 6.25e16}), V))
+    w = V * _wavenumbers()[::40]
+    rhs = (B @ np.ones((8, w.size))).astype(complex)
+    lu = np.stack([np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, rhs[:, k]) for k, wk in enumerate(w)], axis=1)
+    with pytest.raises(ValueError, match="numerically singular"):
+        shifted_solve(A, rhs, w)
+    lam, Z = np.linalg.eig(A)
+    modal = Z @ (np.linalg.solve(Z, rhs) / (1j * w[None, :] - lam[:, None]))
+    assert np.abs(modal - lu).max() > 1e-2 * np.abs(lu).max()
 
 
 def test_refusals_name_the_reason():

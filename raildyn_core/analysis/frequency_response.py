@@ -21,6 +21,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from ..models.linear import acceleration_rows, linear_creepages
 from ..models.params import N_Q, N_STATE, Params, as_params, wheelset_index
@@ -50,13 +51,49 @@ def steady_state(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: fl
     return x, u
 
 
+#: shifted_solve refuses a system whose condition number exceeds this (forward error above ~1e-4)
+MAX_SHIFTED_CONDITION = 1e12
+#: frequencies, spread over the set, at which shifted_solve estimates the condition (LAPACK ztrcon)
+N_CONDITION_CHECKS = 32
+
+
+def shifted_solve(A: np.ndarray, R: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """X (n, m) with (i omega_k I - A) X[:, k] = R[:, k] for every k, through one balanced Schur form.
+
+    A = S Z T Z^H S^-1 (diagonal balancing S, scipy.linalg.matrix_balance; complex Schur T upper
+    triangular) turns each shifted system into a triangular one, solved for all frequencies at once by
+    back substitution (n row steps over m columns): O(n^2 m) against O(n^3 m) for a solve per frequency
+    (1.4-1.8 ms against 21 ms for n = 38, m = 800). Unitary Z keeps it backward stable whatever the
+    eigenvectors' conditioning; the balancing keeps the stiffness and mass rows' different scales out of
+    the error (without it the answer agreed with per-frequency LU solves to 1e-11, with it to 3e-14).
+    """
+    Ab, S = scipy.linalg.matrix_balance(A)
+    T, Z = scipy.linalg.schur(Ab.astype(complex), output="complex")
+    s = 1j * np.asarray(omega, dtype=float)
+    n = A.shape[0]
+    # forward error <= condition x backward error (~1e-16): refuse where no digit of the answer would hold
+    for k in np.unique(np.linspace(0, s.size - 1, min(s.size, N_CONDITION_CHECKS)).astype(int)):
+        rcond, _ = scipy.linalg.lapack.ztrcon(s[k] * np.eye(n) - T)
+        if not rcond > 1.0 / MAX_SHIFTED_CONDITION:
+            raise ValueError(f"the linear model's frequency response is numerically singular for these "
+                             f"parameters: condition number {1 / max(rcond, 1e-300):.1e} at "
+                             f"{omega[k] / (2 * np.pi):.3g} Hz")
+    Y = Z.conj().T @ np.linalg.solve(S, R)
+    for k in range(n - 1, -1, -1):
+        if k < n - 1:
+            Y[k] += T[k, k + 1:] @ Y[k + 1:]
+        Y[k] /= s - T[k, k]
+    return S @ (Z @ Y)
+
+
 def steady_states(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray,
                   amplitude_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(x (38, n), u (8, n)) phasors of the periodic steady state at many angular frequencies omega (n,).
 
     One eigendecomposition A = V diag(lambda) V^-1 serves every frequency: x = V (V^-1 B u) / (i omega -
     lambda). When V is ill-conditioned (near-defective eigenvalues) that can lose digits, so the residual
-    of (i omega I - A) x = B u is checked and, above 1e-8 of |B u|, the frequencies are solved one by one.
+    of (i omega I - A) x = B u is checked and the frequencies above 1e-8 of |B u| are solved again by
+    ``shifted_solve``, which does not depend on the eigenvectors.
     """
     omega = np.asarray(omega, dtype=float).reshape(-1)
     z = amplitude_m * np.exp(1j * np.outer(wheelset_positions(P) / as_params(P).V, omega))
@@ -66,9 +103,8 @@ def steady_states(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: n
     x = vec @ (np.linalg.solve(vec, bu) / (1j * omega[np.newaxis, :] - lam[:, np.newaxis]))
     resid = np.abs(1j * omega * x - A @ x - bu).max(axis=0)
     bad = np.flatnonzero(resid > 1e-8 * np.maximum(np.abs(bu).max(axis=0), 1e-300))
-    eye = np.eye(N_STATE)
-    for k in bad:
-        x[:, k] = np.linalg.solve(1j * omega[k] * eye - A, bu[:, k])
+    if bad.size:
+        x[:, bad] = shifted_solve(A, bu[:, bad], omega[bad])
     return x, u
 
 
@@ -162,6 +198,6 @@ def frequency_response(speed_kmh: float, frequencies_hz: list[float] | np.ndarra
     }
 
 
-__all__ = ["frequency_response", "harmonic_response", "steady_state", "steady_states", "creepage_phasors",
-           "creepage_components", "ellipse_max",
+__all__ = ["frequency_response", "harmonic_response", "steady_state", "steady_states", "shifted_solve",
+           "creepage_phasors", "creepage_components", "ellipse_max",
            "input_phasor", "wheelset_positions"]

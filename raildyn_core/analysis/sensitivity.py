@@ -65,7 +65,7 @@ import scipy.linalg
 from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
 from ..linear_response import few_blas_threads
 from ..models.linear import acceleration_rows, state_space
-from ..models.params import N_STATE, SPEED, pack
+from ..models.params import SPEED, pack
 from ..scenario import MAX_SPEED_KMH, RandomTrack
 from ..timeseries import POINTS
 from ..track import build_irregularity
@@ -77,7 +77,7 @@ from ..track.random import (
 )
 from ..vehicle import DEFAULT_VEHICLE, UNITS, Vehicle
 from .critical_speed import critical_speed
-from .frequency_response import wheelset_positions
+from .frequency_response import shifted_solve, wheelset_positions
 from .modes import REAL_TOL, resolve_vehicle
 
 #: relative step of the central differences of the state matrix (see the module docstring)
@@ -88,7 +88,7 @@ COMFORT_REL_STEP = 1e-3
 ZERO_REL_STEP = 1e-6
 #: wavenumbers of the spectral comfort integral (log grid over the track's wavelength band)
 N_WAVENUMBERS = 800
-#: above this condition number of the eigenvector matrix the spectral response is solved per wavenumber
+#: above this condition number of the eigenvector matrix the spectral response goes through the Schur form
 MAX_MODAL_CONDITION = 1e8
 #: default speed of the comfort evaluation, km/h (the paper's higher QN1 case, below V_cr = 254 km/h)
 DEFAULT_SPEED_KMH = 200.0
@@ -195,9 +195,8 @@ def spectral_comfort(vehicle: Vehicle, speed_kmh: float, K: float, level: str = 
         # solve per wavenumber (12x faster; agrees with the solves to 1e-13 for the paper's vehicle)
         q = (u @ np.linalg.solve(W, B).T) / (1j * om[:, None] - lam[None, :])
         H = q @ (C @ W).T + u @ D.T
-    else:
-        M = 1j * om[:, None, None] * np.eye(N_STATE)[None] - A[None]
-        H = np.linalg.solve(M, (u @ B.T)[..., None])[..., 0] @ C.T + u @ D.T
+    else:  # near-defective eigenvectors: the Schur form, which needs none (15x faster than a solve each)
+        H = (C @ shifted_solve(A, B @ u.T, om)).T + u @ D.T
     H2 = np.abs(H) ** 2  # (n, 3), (m/s^2 per m)^2
     S = K * K * ore_b176_alignment_psd(Om, level)
     f = om / (2 * math.pi)
