@@ -58,6 +58,8 @@ BLAS_THREADS = 1
 
 Excitation = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Progress = Callable[[float], None]
+#: (t (m,), U (m, 8)) -> None: writes the input rows [zeta_1..4, zeta'_1..4] at the times t into U
+Inputs = Callable[[np.ndarray, np.ndarray], None]
 
 
 def output_blocks(P: Params | np.ndarray, A: np.ndarray,
@@ -237,13 +239,15 @@ def _chunk(n_sub: int) -> int:
 
 
 def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt: float,
-          progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
+          progress: Progress | None = None, inputs: Inputs | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(Y, U): every output row and the input u = [zeta, zeta'] at the n samples, from state x0 at t = 0,
     by the exact discretisation (modal march, or the original coordinates if not ``sys_.modal``).
 
     The march runs on x~ = x - G1 u, for which the first-order-hold step needs one input product,
     x~+ = Phi x~ + (Phi G1 + G0) u_k, and the outputs take x = x~ + G1 u inside their own map
-    (``LinearSystem.Ca``): the same exact discretisation with half the input arithmetic."""
+    (``LinearSystem.Ca``): the same exact discretisation with half the input arithmetic. ``inputs``, if
+    given, writes the excitation's zeta and zeta' straight into the march's input rows (the same numbers,
+    one pass: ``Irregularity.inputs_into``)."""
     Y = np.empty((sys_.C.shape[0], n))
     U_out = np.empty((8, n))
     chunk = _chunk(sys_.n_sub)
@@ -252,7 +256,7 @@ def march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt
     xm = np.ascontiguousarray(sys_.T_inv @ x0 - sys_.G1 @ np.concatenate([z0[:, 0], zd0[:, 0]]))
     with few_blas_threads():
         for s0 in range(0, n, chunk):
-            _march_chunk(sys_, excitation, xm, s0, min(chunk, n - s0), dt, Y, U_out, buffers)
+            _march_chunk(sys_, excitation, inputs, xm, s0, min(chunk, n - s0), dt, Y, U_out, buffers)
             if progress:
                 progress(min(s0 + chunk, n) / n)
     return Y, U_out
@@ -269,8 +273,8 @@ class _Buffers:
         self.Xa[:, N_STATE + 8] = 1.0
 
 
-def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0: int, m: int, dt: float,
-                 Y: np.ndarray, U_out: np.ndarray, buf: _Buffers) -> None:
+def _march_chunk(sys_: LinearSystem, excitation: Excitation, inputs: Inputs | None, xm: np.ndarray, s0: int,
+                 m: int, dt: float, Y: np.ndarray, U_out: np.ndarray, buf: _Buffers) -> None:
     """Samples s0 .. s0 + m - 1 into Y and U_out; advances the march state xm (of x~) in place.
 
     Two products carry the arithmetic (BLAS): the input part of every step, u_k (Phi G1 + G0)^T, and every
@@ -280,10 +284,13 @@ def _march_chunk(sys_: LinearSystem, excitation: Excitation, xm: np.ndarray, s0:
     n_sub = sys_.n_sub
     steps = m * n_sub
     t = (s0 + np.arange(steps + 1) / n_sub) * dt
-    z, zd, _ = excitation(t)
     U = buf.U[:steps + 1]
-    U[:, :4] = z.T
-    U[:, 4:] = zd.T
+    if inputs is None:
+        z, zd, _ = excitation(t)
+        U[:, :4] = z.T
+        U[:, 4:] = zd.T
+    else:
+        inputs(t, U)
     W = buf.W[:steps]
     np.matmul(U[:steps], sys_.GtT, out=W)
     n_x = N_STATE

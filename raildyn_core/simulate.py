@@ -84,6 +84,17 @@ def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
                                         setup.P[A_C], setup.P[A_B], setup.s0)
 
 
+def linear_inputs(setup: Setup) -> linear_response.Inputs:
+    """The excitation as the linear march's input rows (linear_response.march's ``inputs``)."""
+    V = setup.scenario.speed_ms
+    offsets = trackmod.wheelset_offsets(setup.P[A_C], setup.P[A_B])
+    irr, s0 = setup.irregularity, setup.s0
+
+    def fill(t: np.ndarray, U: np.ndarray) -> None:
+        irr.inputs_into(s0 + V * t, offsets, V, U)
+    return fill
+
+
 def initial_state(setup: Setup) -> np.ndarray:
     """At rest, except for harmonic tracks: the linear model's steady state at t = 0.
 
@@ -142,7 +153,7 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
     if phasor is not None:  # from the steady state the run is the steady state: no stepping needed
         Y, U = linear_response.harmonic(lin, exc, phasor[0], phasor[1], n, dt, progress)
     else:
-        Y, U = linear_response.march(lin, exc, initial_state(setup), n, dt, progress)
+        Y, U = linear_response.march(lin, exc, initial_state(setup), n, dt, progress, linear_inputs(setup))
     out = linear_response.split(lin, Y)
     nu = out["creepage"]  # nu_x1, nu_x2, nu_y per wheelset: creepage (55) per contact
     creepage = np.empty((8, n))

@@ -10,7 +10,7 @@ import pytest
 
 from raildyn_core import linear_response as lr
 from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, prepare, simulate
+from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, linear_inputs, prepare, simulate
 
 
 def _measured():
@@ -51,6 +51,11 @@ def test_modal_march_equals_the_original_coordinate_march(track, rate):
     Y_ref, U_ref = lr.reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out)
     np.testing.assert_array_equal(U, U_ref)
     _assert_rows_agree(Y, Y_ref, 1e-6)
+    # the input rows written by the track itself (run_linear's route, compiled for the random track) are
+    # the excitation's own numbers: the same operations in the same order
+    Y_in, U_in = lr.march(lin, exc, initial_state(s), s.n_out, s.dt_out, inputs=linear_inputs(s))
+    np.testing.assert_array_equal(U_in, U)
+    np.testing.assert_array_equal(Y_in, Y)
 
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run

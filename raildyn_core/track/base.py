@@ -43,6 +43,15 @@ class Irregularity:
             self._evaluate_into(flat[start:stop], out[:, start:stop])
         return out[0].reshape(s.shape), out[1].reshape(s.shape), out[2].reshape(s.shape)
 
+    def inputs_into(self, s_front: np.ndarray, offsets: np.ndarray, speed_ms: float, U: np.ndarray) -> None:
+        """The linear march's input rows, U[k] = [zeta_j, V dzeta/ds_j] (j = 1..4) at s_front[k] - offsets[j]
+        (U (len(s_front), 8)): what ``track.wheelset_excitation`` gives, laid out per step. A subclass with
+        a compiled evaluation overrides this to write U in one pass."""
+        zeta, dzeta, _ = self.evaluate(s_front[np.newaxis, :] - offsets[:, np.newaxis])
+        n_w = offsets.size
+        U[:, :n_w] = zeta.T
+        U[:, n_w:] = (dzeta * speed_ms).T
+
     def _evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 

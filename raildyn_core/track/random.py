@@ -51,7 +51,7 @@ import numpy as np
 import scipy.fft
 
 from .base import Irregularity
-from .hermite import faded_hermite5_into, quintic_fade
+from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, quintic_fade
 from .spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
@@ -180,15 +180,16 @@ class RandomIrregularity(Irregularity):
         # only: the grid has some 30 times more bins than there are components
         coef = 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase)
         i_omega_h = 1j * self.omega * h
-        spectra = np.zeros((3, n_grid // 2 + 1), dtype=complex)
+        # column per spectrum: the transform along axis 0 writes the interleaved (N, 3) nodes that
+        # hermite.faded_hermite5_into reads, without a transposing copy (0.7 ms of a 300 s run's 3 ms)
+        spectra = np.zeros((n_grid // 2 + 1, 3), dtype=complex)
         distinct = bool(np.all(np.diff(m) > 0))  # not where the band's low end was clipped to Omega = dOmega
-        for row, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
+        for col, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
             if distinct:
-                spectra[row, m] = c
+                spectra[m, col] = c
             else:
-                np.add.at(spectra[row], m, c)
-        nodes = scipy.fft.irfft(spectra, n_grid)
-        self._nodes = np.ascontiguousarray(nodes.T)  # interleaved (N, 3): see hermite.faded_hermite5_into
+                np.add.at(spectra[:, col], m, c)
+        self._nodes = np.ascontiguousarray(scipy.fft.irfft(spectra, n_grid, axis=0))  # already C-ordered
         self.grid_step_m = h
 
         if scaling == "spectrum":
@@ -233,6 +234,11 @@ class RandomIrregularity(Irregularity):
     def _evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         g, dg, d2g = self._evaluate_scaled(s, self.K)
         return g, dg, d2g
+
+    def inputs_into(self, s_front: np.ndarray, offsets: np.ndarray, speed_ms: float, U: np.ndarray) -> None:
+        faded_hermite5_inputs_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
+                                   np.ascontiguousarray(s_front, dtype=np.float64),
+                                   np.ascontiguousarray(offsets, dtype=np.float64), float(speed_ms), U)
 
     def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
         faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
