@@ -35,7 +35,8 @@ def quintic_fade(u: np.ndarray, length_m: float) -> tuple[np.ndarray, np.ndarray
     return f, df, d2f
 
 
-@njit(cache=True, nogil=True)
+# inlined into the loops below in numba's IR: as a called function it cost 25 % more per abscissa
+@njit(inline="always", nogil=True)
 def _hermite5_point(nodes, inv_h, fade_m, s):
     """(g, g', g'') at abscissa s of the interpolated sum times the fade (faded_hermite5_into)."""
     n_nodes = nodes.shape[0]
