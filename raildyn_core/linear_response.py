@@ -51,6 +51,9 @@ CHUNK_STEPS = 4096
 #: relative accuracy.
 MAX_CONDITION = 1e8
 BLOCK_TOLERANCE = 1e-9
+#: The right wheel's Y and Q rows are taken as +-(the left wheel's) + a constant when they agree with it
+#: to this relative accuracy (in the linear model Y_2 - Y_1 and Q_1 + Q_2 are constants: measured 4e-16)
+PAIR_TOLERANCE = 1e-12
 
 #: The products here are small (tens of rows): BLAS threads only contend with each other and with the
 #: other runs of a worker host, which made them 20x slower on a loaded two-core machine.
@@ -121,6 +124,7 @@ class LinearSystem:
     # the march runs on x~ = x - G1 u
     GtT: np.ndarray  # (Phi G1 + G0)^T in the march coordinates (8, n): the input part of a step of x~
     Ca: np.ndarray  # [C T, C T G1 + D, y0]: outputs from [x~; u; 1]
+    pairs: tuple | None  # (first, sign, offset): rows first + 2k + 1 = sign[k] x rows first + 2k + offset[k]
 
 
 def _real_modal_basis(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -194,13 +198,37 @@ def _system(P: Params, dt_out: float) -> LinearSystem:
         diag, off = np.diag(Phi).copy(), np.zeros(N_STATE)
         n_pairs = 0
     G0_m, G1_m, C_m = T_inv @ G0, T_inv @ G1, C @ T  # in the march coordinates
+    Ca = np.ascontiguousarray(np.hstack([C_m, C_m @ G1_m + D, y0[:, None]]))
     sys_ = LinearSystem(A=A, B=B, eigenvalues=lam, h=h, n_sub=n_sub, names=names, slices=slices, C=C, D=D, y0=y0,
                         modal=modal, T=T, T_inv=T_inv, Phi=np.ascontiguousarray(Phi_m), diag=diag, off=off,
                         n_pairs=n_pairs, G1=G1_m, GtT=np.ascontiguousarray((Phi_step @ G1_m + G0_m).T),
-                        Ca=np.ascontiguousarray(np.hstack([C_m, C_m @ G1_m + D, y0[:, None]])))
+                        Ca=Ca, pairs=_affine_pairs(Ca, slices.get("wheel_force")))
     _readonly(sys_.A, sys_.B, sys_.eigenvalues, sys_.C, sys_.D, sys_.y0, sys_.T, sys_.T_inv, sys_.Phi, sys_.diag,
               sys_.off, sys_.G1, sys_.GtT, sys_.Ca)
     return sys_
+
+
+def _affine_pairs(Ca: np.ndarray, block: slice | None) -> tuple | None:
+    """(first, sign, offset) if the block, the last of Ca's rows, is pairs (left, right) with right = sign x
+    left + offset in every column but the constant one; else None (the march then computes every row)."""
+    if block is None or block.stop != Ca.shape[0] or (block.stop - block.start) % 2:
+        return None
+    left, right = Ca[block.start::2], Ca[block.start + 1::2]
+    scale = np.abs(left[:, :-1]).max(axis=1)
+    sign = np.where(np.abs(right[:, :-1] - left[:, :-1]).max(axis=1) <= PAIR_TOLERANCE * scale, 1.0, -1.0)
+    if not np.all(np.abs(right[:, :-1] - sign[:, None] * left[:, :-1]).max(axis=1) <= PAIR_TOLERANCE * scale):
+        return None
+    offset = right[:, -1] - sign * left[:, -1]
+    _readonly(sign, offset)
+    return block.start, sign, offset
+
+
+@njit(cache=True, nogil=True)
+def _affine_rows(left, right, sign, offset):
+    """right[k] = sign[k] left[k] + offset[k] (rows of the output chunk)."""
+    for k in range(left.shape[0]):
+        for j in range(left.shape[1]):
+            right[k, j] = sign[k] * left[k, j] + offset[k]
 
 
 def linear_system(P: Params | np.ndarray, dt_out: float) -> LinearSystem:
@@ -228,10 +256,19 @@ def modal_run(x, n_pairs, diag, off, W, n_sub, n_out, X):
                 x[a + 1] = off[a + 1] * xa + diag[a + 1] * xb + W[i, a + 1]
             for r in range(2 * n_pairs, n):
                 x[r] = diag[r] * x[r] + W[i, r]
+    # checked once per chunk, not per sample (a fifth of the kernel's time): in this linear recursion a
+    # non-finite value never turns finite again (nan and inf propagate through x d + x' o + w), so the
+    # first sample whose state after its steps is non-finite is found afterwards in X
+    finite = True
+    for r in range(n):
+        finite = finite and math.isfinite(x[r])
+    if finite:
+        return OK, n_out
+    for s in range(1, n_out):
         for r in range(n):
-            if not math.isfinite(x[r]):
-                return NON_FINITE, s
-    return OK, n_out
+            if not math.isfinite(X[s, r]):
+                return NON_FINITE, s - 1
+    return NON_FINITE, n_out - 1
 
 
 def _chunk(n_sub: int) -> int:
@@ -305,7 +342,13 @@ def _march_chunk(sys_: LinearSystem, excitation: Excitation, inputs: Inputs | No
         raise NonFiniteError(f"linear model produced a non-finite state at t = {t_fail:.3f} s", t_s=t_fail)
     sl = slice(s0, s0 + m)
     U_out[:, sl] = Xa[:, n_x:n_x + 8].T
-    np.matmul(sys_.Ca, Xa.T, out=Y[:, sl])
+    if sys_.pairs is None:
+        np.matmul(sys_.Ca, Xa.T, out=Y[:, sl])
+    else:  # the right wheels' force rows from the left ones': 8 of 35 rows of the largest product
+        first, sign, offset = sys_.pairs
+        np.matmul(sys_.Ca[:first], Xa.T, out=Y[:first, sl])
+        np.matmul(sys_.Ca[first::2], Xa.T, out=Y[first::2, sl])  # strided rows: still one BLAS call
+        _affine_rows(Y[first::2, sl], Y[first + 1::2, sl], sign, offset)
 
 
 def harmonic(sys_: LinearSystem, excitation: Excitation, omega: float, x_hat: np.ndarray, n: int, dt: float,

@@ -58,6 +58,26 @@ def test_modal_march_equals_the_original_coordinate_march(track, rate):
     np.testing.assert_array_equal(Y_in, Y)
 
 
+def test_right_wheel_forces_from_the_left_ones_equal_their_own_rows():
+    # Y_2 - Y_1 and Q_1 + Q_2 are constants of the linear model: the march computes the right wheels'
+    # force rows as +-left + constant; with the shortcut switched off every row is its own product
+    import dataclasses
+
+    s = _setup({"type": "random", "quality": "QN2", "seed": 4}, duration=12)
+    lin = lr.linear_system(s.P, s.dt_out)
+    assert lin.pairs is not None
+    first, sign, _ = lin.pairs
+    assert lin.slices["wheel_force"] == slice(first, first + 16)
+    np.testing.assert_array_equal(sign, [1.0] * 4 + [-1.0] * 4)  # Y rows follow the left wheel, Q rows mirror it
+
+    def exc(t):
+        return excitation(s, t)
+
+    Y, _ = lr.march(lin, exc, initial_state(s), s.n_out, s.dt_out)
+    Y_full, _ = lr.march(dataclasses.replace(lin, pairs=None), exc, initial_state(s), s.n_out, s.dt_out)
+    _assert_rows_agree(Y, Y_full, 1e-12)  # BLAS may sum a row in another order in a product of other shape
+
+
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_march_in_original_coordinates_when_the_eigenbasis_is_refused(monkeypatch):
     s = _setup({"type": "random", "quality": "QN2", "seed": 5}, duration=10)
@@ -210,18 +230,21 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
         assert np.all(np.abs(fast - ref) <= bound * peak + 1e-300)
 
 
-def test_a_non_finite_input_fails_the_linear_march_with_its_kind_and_time():
+@pytest.mark.parametrize("onset", [12.0, 10.24, 19.995], ids=["mid-chunk", "chunk-start", "last-sample"])
+def test_a_non_finite_input_fails_the_linear_march_with_its_kind_and_time(onset):
     from raildyn_core.errors import NonFiniteError
 
     s = _setup({"type": "random", "quality": "QN1", "seed": 2}, duration=20)
     lin = lr.linear_system(s.P, s.dt_out)
+    assert lr._chunk(lin.n_sub) * s.dt_out == pytest.approx(10.24)  # 10.24 s is where a chunk starts
 
-    def poisoned(t):  # the track input turns infinite from t = 12 s on
+    def poisoned(t):  # the track input turns infinite from the onset on
         z, zd, zdd = excitation(s, t)
-        z[:, t >= 12.0] = np.inf
+        z[:, t >= onset - 1e-9] = np.inf
         return z, zd, zdd
 
     with pytest.raises(NonFiniteError) as e, np.errstate(invalid="ignore"):  # inf x 0 in the products
         lr.march(lin, poisoned, initial_state(s), s.n_out, s.dt_out)
-    assert e.value.t_s == pytest.approx(12.0, abs=2 * s.dt_out)
-    assert "12.0" in str(e.value)
+    # the first state that is not finite is the one after the onset sample's step
+    assert e.value.t_s == pytest.approx(onset + s.dt_out, abs=1e-9)
+    assert f"{onset + s.dt_out:.3f}" in str(e.value)
