@@ -165,6 +165,13 @@ def linear_force_rows(P: Params | np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 
 
 @njit(cache=True, nogil=True)
+def _ratio_row(y, q, out):
+    # a wheel the linear model unloads (Q <= 0) gets Q = 1 N: a huge quotient, beyond any limit
+    for k in range(y.size):
+        out[k] = y[k] / max(q[k], 1.0)
+
+
+@njit(cache=True, nogil=True)
 def _extremes(Y, Q, n_win, out_wheel, out_set):
     """One pass over Y, Q (8, n): per wheel max |Y/Q|, max |2 m mean of Y/Q|, min and max of Q and of its
     2 m mean (out_wheel (8, 6)); per wheelset max |sum Y| and max |2 m mean of sum Y| (out_set (4, 2)).
@@ -184,20 +191,23 @@ def _extremes(Y, Q, n_win, out_wheel, out_set):
             if k >= w - 1:
                 best_sm = max(best_sm, abs(acc_s * inv))
         out_set[j, 0], out_set[j, 1] = best_s, best_sm
+    ratio = np.empty(n)
     for i in range(8):
+        # the quotients first, in a loop of their own that LLVM vectorises (divided one by one, twice, at k
+        # and k - w, they cost 12 % more); the running sums read them back in the same order
+        _ratio_row(Y[i], Q[i], ratio)
         yq = yq_m = 0.0
         q_lo, q_hi, qm_lo, qm_hi = np.inf, -np.inf, np.inf, -np.inf
         acc_yq = acc_q = 0.0
         for k in range(n):
-            # a wheel the linear model unloads (Q <= 0) gets Q = 1 N: a huge quotient, beyond any limit
-            r = Y[i, k] / max(Q[i, k], 1.0)
+            r = ratio[k]
             q = Q[i, k]
             yq = max(yq, abs(r))
             q_lo, q_hi = min(q_lo, q), max(q_hi, q)
             acc_yq += r
             acc_q += q
             if k >= w:
-                acc_yq -= Y[i, k - w] / max(Q[i, k - w], 1.0)
+                acc_yq -= ratio[k - w]
                 acc_q -= Q[i, k - w]
             if k >= w - 1:
                 yq_m = max(yq_m, abs(acc_yq * inv))

@@ -155,11 +155,9 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
     else:
         Y, U = linear_response.march(lin, exc, initial_state(setup), n, dt, progress, linear_inputs(setup))
     out = linear_response.split(lin, Y)
-    nu = out["creepage"]  # nu_x1, nu_x2, nu_y per wheelset: creepage (55) per contact
-    creepage = np.empty((8, n))
-    ny2 = np.square(nu[2::3])  # creepages are small: sqrt(x^2 + y^2) needs none of hypot's overflow guard
-    creepage[0::2] = np.sqrt(np.square(nu[0::3]) + ny2)
-    creepage[1::2] = np.sqrt(np.square(nu[1::3]) + ny2)
+    creepage = np.empty((8, n))  # creepage (55) per contact from nu_x1, nu_x2, nu_y per wheelset
+    # creepages are small: sqrt(x^2 + y^2) needs none of hypot's overflow guard
+    linear_response.contact_creepages_into(out["creepage"], creepage)
     forces = out["wheel_force"]  # wheel forces Y, Q as output rows, like acc
     ts = TimeSeries(t_s=np.arange(n) * dt, acc=out["acc"], creepage=creepage, zeta_mm=U[:4] * 1e3,
                     y_rel_mm=out["y_rel"] * 1e3, flange_force_n=np.zeros((4, n)), wheel_y_n=forces[:8],

@@ -131,6 +131,15 @@ def test_simulate_uses_the_fast_paths_and_reports_the_reference_numbers():
     assert res.creepage.max == pytest.approx(creep, rel=1e-6)
 
 
+def test_contact_creepages_are_the_norm_of_each_contacts_components():
+    nu = np.random.default_rng(5).normal(size=(12, 1001)) * 1e-3
+    out = np.empty((8, 1001))
+    lr.contact_creepages_into(nu, out)
+    for j in range(4):
+        for k in (0, 1):  # contact 2j + k: wheelset j's wheel k, with the wheelset's nu_y
+            np.testing.assert_allclose(out[2 * j + k], np.hypot(nu[3 * j + k], nu[3 * j + 2]), rtol=4e-16, atol=0)
+
+
 def test_linear_system_is_built_once_per_vehicle_speed_and_step():
     a = _setup({"type": "isolated", "amplitude_mm": 1.0}, speed=120)
     b = _setup({"type": "random", "quality": "QN2"}, speed=120)
