@@ -304,10 +304,11 @@ class _Buffers:
     by page, at a cost comparable to the arithmetic on it). Time-major: a row per step or sample."""
 
     def __init__(self, chunk: int, n_sub: int):
-        self.U = np.empty((chunk * n_sub + 1, 8))  # u at every step
-        self.W = np.empty((chunk * n_sub, N_STATE))  # input part of every step
         self.Xa = np.empty((chunk, N_STATE + 9))  # [x~, u, 1] at each sample start
         self.Xa[:, N_STATE + 8] = 1.0
+        # u at every step: with one step per sample, the input columns of Xa themselves (no copy)
+        self.U = self.Xa[:, N_STATE:N_STATE + 8] if n_sub == 1 else np.empty((chunk * n_sub, 8))
+        self.W = np.empty((chunk * n_sub, N_STATE))  # input part of every step
 
 
 def _march_chunk(sys_: LinearSystem, excitation: Excitation, inputs: Inputs | None, xm: np.ndarray, s0: int,
@@ -320,8 +321,8 @@ def _march_chunk(sys_: LinearSystem, excitation: Excitation, inputs: Inputs | No
     was fastest."""
     n_sub = sys_.n_sub
     steps = m * n_sub
-    t = (s0 + np.arange(steps + 1) / n_sub) * dt
-    U = buf.U[:steps + 1]
+    t = (s0 + np.arange(steps) / n_sub) * dt
+    U = buf.U[:steps]
     if inputs is None:
         z, zd, _ = excitation(t)
         U[:, :4] = z.T
@@ -329,10 +330,11 @@ def _march_chunk(sys_: LinearSystem, excitation: Excitation, inputs: Inputs | No
     else:
         inputs(t, U)
     W = buf.W[:steps]
-    np.matmul(U[:steps], sys_.GtT, out=W)
+    np.matmul(U, sys_.GtT, out=W)
     n_x = N_STATE
     Xa = buf.Xa[:m]
-    Xa[:, n_x:n_x + 8] = U[0:steps:n_sub]
+    if n_sub > 1:
+        Xa[:, n_x:n_x + 8] = U[0:steps:n_sub]
     if sys_.modal:
         st, k = modal_run(xm, sys_.n_pairs, sys_.diag, sys_.off, W, n_sub, m, Xa)
     else:

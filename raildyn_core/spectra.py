@@ -46,9 +46,10 @@ def sample_rate_hz(t_s: np.ndarray) -> float:
     t = np.asarray(t_s, dtype=float)
     if t.size < 2:
         raise ValueError("need at least two samples to know the sample rate")
-    dt = np.diff(t)
-    step = float(np.median(dt))
-    if step <= 0 or np.max(np.abs(dt - step)) > 1e-6 * step:
+    # the mean step, (t_n - t_0) / (n - 1); for a uniform vector it is the median's (which took 0.25 ms
+    # of a 300 s run, called twice), and every step is checked against it as before
+    step = float(t[-1] - t[0]) / (t.size - 1)
+    if not step > 0 or np.max(np.abs(np.diff(t) - step)) > 1e-6 * step:
         raise ValueError("time vector is not uniformly sampled")
     return 1.0 / step
 
