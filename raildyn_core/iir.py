@@ -13,17 +13,18 @@ from numba import njit
 
 @njit(cache=True, nogil=True)
 def _sosfilt_rows(sos: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
-    # direct form II transposed, from rest, each row of x on its own; sections in cascade per sample
+    # direct form II transposed, from rest, each row of x on its own; sections in cascade per sample. The
+    # rows advance together, a sample at a time: their recursions are independent chains the core overlaps
+    # (a row at a time waited on each multiply-add's latency: 1.2 against 0.65 ms for 3 x 60,000 samples)
     n_sec = sos.shape[0]
-    z = np.zeros((n_sec, 2))
-    for r in range(x.shape[0]):
-        z[:, :] = 0.0
-        for k in range(x.shape[1]):
+    z = np.zeros((x.shape[0], n_sec, 2))
+    for k in range(x.shape[1]):
+        for r in range(x.shape[0]):
             v = x[r, k]
             for s in range(n_sec):
-                out = sos[s, 0] * v + z[s, 0]
-                z[s, 0] = sos[s, 1] * v - sos[s, 4] * out + z[s, 1]
-                z[s, 1] = sos[s, 2] * v - sos[s, 5] * out
+                out = sos[s, 0] * v + z[r, s, 0]
+                z[r, s, 0] = sos[s, 1] * v - sos[s, 4] * out + z[r, s, 1]
+                z[r, s, 1] = sos[s, 2] * v - sos[s, 5] * out
                 v = out
             y[r, k] = v
 
