@@ -306,8 +306,9 @@ class _Buffers:
     def __init__(self, chunk: int, n_sub: int):
         self.Xa = np.empty((chunk, N_STATE + 9))  # [x~, u, 1] at each sample start
         self.Xa[:, N_STATE + 8] = 1.0
-        # u at every step: with one step per sample, the input columns of Xa themselves (no copy)
-        self.U = self.Xa[:, N_STATE:N_STATE + 8] if n_sub == 1 else np.empty((chunk * n_sub, 8))
+        # u at every step: with one step per sample, the input columns of Xa themselves (no copy); otherwise
+        # columns of a wider array, so that the track's kernel sees one array layout and compiles once
+        self.U = (self.Xa[:, N_STATE:N_STATE + 8] if n_sub == 1 else np.empty((chunk * n_sub, 9))[:, :8])
         self.W = np.empty((chunk * n_sub, N_STATE))  # input part of every step
 
 

@@ -9,16 +9,22 @@ from .spectra import window_indices
 from .timeseries import POINTS, TimeSeries
 
 
+def _abs_max(a: np.ndarray) -> np.ndarray:
+    """max |a| per row, without the temporary array |a| (each temporary of a 300 s run costs a pass); + 0.0
+    turns the -0.0 of an all-zero row (-min) into 0.0, as np.abs gives it."""
+    return np.maximum(a.max(axis=1), -a.min(axis=1)) + 0.0
+
+
 def model_summary(ts: TimeSeries, start_s: float, sigma_m: float, step_s: float, wall_s: float) -> ModelResult:
     # t_s increases: the window is a tail, taken as a slice (a boolean mask copied every array); the
     # same window as the comfort values and the PSD
     w = window_indices(ts.t_s, start_s)
     acc = ts.acc[:, w]
-    stats = {p: PointStats(max=float(np.max(np.abs(acc[i]))), rms=float(np.sqrt(np.mean(acc[i] ** 2))))
-             for i, p in enumerate(POINTS)}
+    peak, rms = _abs_max(acc), np.sqrt(np.einsum("ij,ij->i", acc, acc) / acc.shape[1])
+    stats = {p: PointStats(max=float(peak[i]), rms=float(rms[i])) for i, p in enumerate(POINTS)}
     per_contact = np.max(ts.creepage[:, w], axis=1)
     per_ws = np.maximum(per_contact[0::2], per_contact[1::2])
-    yrel = np.max(np.abs(ts.y_rel_mm[:, w]), axis=1)
+    yrel = _abs_max(ts.y_rel_mm[:, w])
     flange = bool(np.any(yrel > 0.5 * sigma_m * 1e3))
     return ModelResult(
         acceleration=stats,
@@ -26,7 +32,7 @@ def model_summary(ts: TimeSeries, start_s: float, sigma_m: float, step_s: float,
         creepage=CreepageSummary(max=float(per_contact.max()), per_wheelset_max=per_ws.tolist(),
                                  per_contact_max=per_contact.tolist()),
         flange_contact=flange,
-        max_flange_force_n=float(np.max(np.abs(ts.flange_force_n[:, w]))),
+        max_flange_force_n=float(_abs_max(ts.flange_force_n[:, w]).max()),
         max_lateral_displacement_mm=yrel.tolist(),
         step_s=step_s,
         wall_time_s=wall_s,
