@@ -51,7 +51,7 @@ import numpy as np
 import scipy.fft
 
 from .base import Irregularity
-from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, quintic_fade
+from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, hermite5_table_into, quintic_fade
 from .spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
@@ -181,7 +181,7 @@ class RandomIrregularity(Irregularity):
         coef = 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase)
         i_omega_h = 1j * self.omega * h
         # column per spectrum: the transform along axis 0 writes the interleaved (N, 3) nodes that
-        # hermite.faded_hermite5_into reads, without a transposing copy (0.7 ms of a 300 s run's 3 ms)
+        # hermite.hermite5_table_into reads, without a transposing copy (0.7 ms of a 300 s run's 3 ms)
         spectra = np.zeros((n_grid // 2 + 1, 3), dtype=complex)
         distinct = bool(np.all(np.diff(m) > 0))  # not where the band's low end was clipped to Omega = dOmega
         for col, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
@@ -189,7 +189,11 @@ class RandomIrregularity(Irregularity):
                 spectra[m, col] = c
             else:
                 np.add.at(spectra[:, col], m, c)
-        self._nodes = np.ascontiguousarray(scipy.fft.irfft(spectra, n_grid, axis=0))  # already C-ordered
+        nodes = np.ascontiguousarray(scipy.fft.irfft(spectra, n_grid, axis=0))  # already C-ordered
+        # the evaluation reads one row of quintic coefficients per interval (hermite.hermite5_table_into):
+        # twice the nodes' memory, a quarter off every evaluation (the linear march's 240,000 per 300 s)
+        self._table = np.empty((n_grid, 6))
+        hermite5_table_into(nodes, self._table)
         self.grid_step_m = h
 
         if scaling == "spectrum":
@@ -201,7 +205,7 @@ class RandomIrregularity(Irregularity):
     @property
     def nbytes(self) -> int:
         """Memory held by the grid and the component arrays, bytes."""
-        return self._nodes.nbytes + self.omega.nbytes + self.amplitude.nbytes + self.phase.nbytes
+        return self._table.nbytes + self.omega.nbytes + self.amplitude.nbytes + self.phase.nbytes
 
     def _fade(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(k, f, f', f''): the indices of s within the fade and the fade there, zero for s <= 0 (eq. 63);
@@ -223,7 +227,7 @@ class RandomIrregularity(Irregularity):
 
     def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
         out = np.empty((3, s.size))
-        faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, scale,
+        faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, scale,
                              np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
         return out
 
@@ -236,22 +240,23 @@ class RandomIrregularity(Irregularity):
         return g, dg, d2g
 
     def inputs_into(self, s_front: np.ndarray, offsets: np.ndarray, speed_ms: float, U: np.ndarray) -> None:
-        faded_hermite5_inputs_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
+        faded_hermite5_inputs_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
                                    np.ascontiguousarray(s_front, dtype=np.float64),
                                    np.ascontiguousarray(offsets, dtype=np.float64), float(speed_ms), U)
 
     def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
-        faded_hermite5_into(self._nodes, self.grid_step_m, self.fade_in_m, self.K,
+        faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
                              np.ascontiguousarray(s, dtype=np.float64), out)
 
     def _peak_unscaled(self) -> float:
         """max |f sum| over [0, length_m]: the nodes, then refined around the highest ones."""
         h = self.grid_step_m
         n_nodes = int(self.length_m / h) + 1
-        if n_nodes <= self._nodes.shape[0]:  # the default: the period covers the track
-            g = np.abs(self._nodes[:n_nodes, 0])  # the node values: the sum itself
+        values = self._table[:, 0]  # the node values: the sum itself
+        if n_nodes <= values.size:  # the default: the period covers the track
+            g = np.abs(values[:n_nodes])
         else:
-            g = np.abs(self._nodes[np.arange(n_nodes) % self._nodes.shape[0], 0])
+            g = np.abs(values[np.arange(n_nodes) % values.size])
         n_fade = min(n_nodes, int(self.fade_in_m / h) + 2)  # the fade acts on these nodes alone
         k, f, _, _ = self._fade(np.arange(n_fade) * h)
         g[k] *= f
