@@ -9,6 +9,7 @@ known to within that width.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 # no scipy.signal here: its import (all of scipy.signal, scipy.stats with it) was 0.5 s of a 2.3-3.0 s
 # fresh start-up, for a window and a peak search that numpy does in a few lines
@@ -95,15 +96,48 @@ def welch_psd(x: np.ndarray, fs: float, nperseg_s: float = DEFAULT_NPERSEG_S) ->
 def _welch_hann(x: np.ndarray, fs: float, nperseg: int) -> np.ndarray:
     """scipy.signal.welch(x, fs, "hann", nperseg, nperseg // 2, detrend="constant", scaling="density")
     with every segment in one batched FFT: scipy's runs a Python loop over the segments, which took half
-    the time of a whole 300 s linear run's post-processing; tests/test_spectra.py checks the two agree."""
+    the time of a whole 300 s linear run's post-processing; tests/test_spectra.py checks the two agree.
+    The segments' mean removal and window, and the power's sum over segments, are compiled passes
+    (numpy's made temporaries of every segment: 1.9 against 1.6 ms for a 300 s run's three points)."""
+    rows = np.ascontiguousarray(x.reshape(-1, x.shape[-1]), dtype=np.float64)
     step = nperseg - nperseg // 2
-    seg = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=-1)[..., ::step, :]
+    n_seg = (rows.shape[1] - nperseg) // step + 1
     win = np.hanning(nperseg + 1)[:-1]  # the periodic Hann window, = scipy.signal.get_window("hann", nperseg)
-    seg = (seg - seg.mean(axis=-1, keepdims=True)) * win
+    seg = np.empty((rows.shape[0], n_seg, nperseg))
+    _hann_segments_into(rows, step, win, seg)
     spec = np.fft.rfft(seg, axis=-1)
-    p = (spec.real ** 2 + spec.imag ** 2).mean(axis=-2) / (fs * float(win @ win))
+    p = np.empty((rows.shape[0], spec.shape[-1]))
+    _segment_power_into(spec, p)
+    p /= n_seg * fs * float(win @ win)
     p[..., 1:nperseg // 2 + (nperseg % 2)] *= 2.0  # one-sided: every line but 0 and an even Nyquist twice
-    return p
+    return p.reshape(x.shape[:-1] + p.shape[-1:])
+
+
+@njit(cache=True, nogil=True)
+def _hann_segments_into(x, step, win, out):
+    # out[r, j] = (segment j of row r minus its mean) x window: detrend="constant", then the taper
+    n = win.size
+    for r in range(x.shape[0]):
+        for j in range(out.shape[1]):
+            s0 = j * step
+            acc = 0.0
+            for k in range(n):
+                acc += x[r, s0 + k]
+            mean = acc / n
+            for k in range(n):
+                out[r, j, k] = (x[r, s0 + k] - mean) * win[k]
+
+
+@njit(cache=True, nogil=True)
+def _segment_power_into(spec, out):
+    # out[r, k] = sum over segments of |X|^2
+    for r in range(spec.shape[0]):
+        for k in range(spec.shape[2]):
+            out[r, k] = 0.0
+        for j in range(spec.shape[1]):
+            for k in range(spec.shape[2]):
+                v = spec[r, j, k]
+                out[r, k] += v.real * v.real + v.imag * v.imag
 
 
 def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,
