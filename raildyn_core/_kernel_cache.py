@@ -27,10 +27,11 @@ from typing import Any
 
 #: Files holding @njit kernels or the constants they compile in, relative to the package.
 KERNEL_SOURCES = (
-    "integrate.py", "linear_response.py", "safety.py", "models/nonlinear.py", "models/suspension.py",
+    "simulation/integrate.py", "simulation/linear_response.py", "post/safety.py", "models/nonlinear.py",
+    "models/suspension.py",
     "models/params.py", "contact/flange.py", "contact/geometry.py", "contact/polach.py",
     "contact/normal_load.py", "contact/contact_table.py", "track/random.py", "track/hermite.py", "status.py",
-    "iir.py", "spectra.py",
+    "post/iir.py", "post/spectra.py",
 )
 _BASE_ENV = "RAILDYN_NUMBA_CACHE_BASE"  # the directory before the hash was appended (for child processes)
 
@@ -49,7 +50,7 @@ def kernel_hash() -> str:
     for rel in KERNEL_SOURCES:
         p = root / rel
         h.update(rel.encode())
-        h.update(p.read_bytes() if p.exists() else b"")
+        h.update(p.read_bytes())  # a missing file is an error: a moved kernel must not leave the key stale
     return h.hexdigest()[:16]
 
 

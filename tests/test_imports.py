@@ -125,10 +125,10 @@ def test_no_package_level_cycle_in_raildyn_core():
     # parameter record by field name and import nothing of models), and simulate -> analysis.modes ->
     # ... -> simulate (the mode labels now live in models.modal)
     folded = package_graph(import_graph(CORE, "raildyn_core"), "raildyn_core")
-    for name in ("contact", "models", "vehicle", "analysis", "simulate"):
+    for name in ("contact", "models", "vehicle", "analysis", "simulation", "post", "report", "schema", "cli"):
         assert f"raildyn_core.{name}" in folded
     assert "raildyn_core.contact" in folded["raildyn_core.vehicle"]  # the walk sees the edges it checks
-    assert "raildyn_core.simulate" in folded["raildyn_core.analysis"]
+    assert "raildyn_core.simulation" in folded["raildyn_core.analysis"]
     found = cycles(folded)
     assert not found, f"package-level import cycles: {found}"
 
@@ -182,3 +182,56 @@ def test_the_check_leaves_out_type_checking_imports(tmp_path):
         "b.py": "from .a import x\n",
     })
     assert cycles(import_graph(root, "pkg")) == []
+
+
+def _layers() -> dict[str, set[str]]:
+    """docs/architecture.md's table: package -> the packages it may import."""
+    doc = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+    rows: dict[str, set[str]] = {}
+    for line in doc.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 2 and cells[0].startswith("`") and cells[0].endswith("`"):
+            rows[cells[0].strip("`")] = {c.strip() for c in cells[1].split(",") if c.strip()}
+    return rows
+
+
+def _forbidden(folded: dict[str, set[str]], layers: dict[str, set[str]]) -> dict[str, list[str]]:
+    def short(m: str) -> str:
+        return "raildyn_core" if m == "raildyn_core" else m.removeprefix("raildyn_core.")
+
+    out = {short(k): sorted(short(d) for d in deps if short(d) not in layers.get(short(k), set()))
+           for k, deps in folded.items()}
+    return {k: v for k, v in out.items() if v}
+
+
+def test_every_package_imports_only_what_docs_architecture_allows():
+    layers = _layers()
+    folded = package_graph(import_graph(CORE, "raildyn_core"), "raildyn_core")
+    children = {"raildyn_core" if k == "raildyn_core" else k.removeprefix("raildyn_core.") for k in folded}
+    assert children == set(layers), "docs/architecture.md's table and the package's children differ"
+    extra = _forbidden(folded, layers)
+    assert not extra, f"imports that docs/architecture.md does not allow: {extra}"
+
+
+def test_the_layer_check_sees_a_forbidden_edge():
+    layers = _layers()
+    folded = package_graph(import_graph(CORE, "raildyn_core"), "raildyn_core")
+    folded["raildyn_core.contact"] = folded["raildyn_core.contact"] | {"raildyn_core.models"}
+    assert _forbidden(folded, layers) == {"contact": ["models"]}
+
+
+def test_at_most_ten_top_level_modules_in_raildyn_core():
+    top = sorted(p.name for p in CORE.glob("*.py"))
+    assert len(top) <= 10, top
+
+
+def test_the_documented_library_paths_are_the_moved_objects():
+    # README's example and users' scripts import from raildyn_core.scenario and raildyn_core.simulate
+    from raildyn_core import scenario, simulate
+    from raildyn_core.schema import scenario as schema_scenario
+    from raildyn_core.simulation import simulate as simulation_simulate
+
+    assert scenario.Scenario is schema_scenario.Scenario
+    assert scenario.HarmonicTrack is schema_scenario.HarmonicTrack
+    assert set(scenario.__all__) == set(schema_scenario.__all__)
+    assert simulate.simulate is simulation_simulate.simulate

@@ -13,10 +13,10 @@ import pytest
 from browser import browser, needs_browser
 from synthetic import synthetic_series
 
-from raildyn_core import figures
-from raildyn_core.comfort import comfort
-from raildyn_core.report import batch_report_html, write_report
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.comfort import comfort
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.report import figures
+from raildyn_core.report.batch import batch_report_html, write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
@@ -169,16 +169,16 @@ def test_templates_ship_with_the_package():
     import tomllib
     from importlib.resources import files
 
-    from raildyn_core.report import TEMPLATE, environment
+    from raildyn_core.report.batch import TEMPLATE, environment
 
     names = environment().list_templates()
     assert TEMPLATE in names and "report.css" in names
-    folder = files("raildyn_core") / "templates"
+    folder = files("raildyn_core") / "report" / "templates"
     assert all((folder / n).is_file() for n in names)
     # and the wheel carries them: every template is matched by the package data of pyproject.toml
     project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     patterns = project["tool"]["setuptools"]["package-data"]["raildyn_core"]
-    missing = [n for n in names if not any(fnmatch.fnmatch(f"templates/{n}", p) for p in patterns)]
+    missing = [n for n in names if not any(fnmatch.fnmatch(f"report/templates/{n}", p) for p in patterns)]
     assert not missing
 
 

@@ -1,0 +1,1 @@
+"""The ``raildyn`` command line."""
