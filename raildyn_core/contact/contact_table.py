@@ -154,26 +154,30 @@ def lookup(y0, dy, arr, y):
 # ------------------------------------------------------------------------------------------- kernels
 
 
+@njit(cache=True, inline="always")
+def _gap_at(wz, i, wy0, hw, rz, ry0, hr, ell0, r0, shift, c, s):
+    """Vertical gap wheel - rail at wheel sample i (inf off the rail), the wheel shifted outward by shift
+    and rolled by the angle whose cosine and sine are c, s; relative to the axle centre's height. The one
+    formula of the scan (``_side_gaps``) and the roll iteration's refinement (``_subset_gap``)."""
+    ell = ell0 + wy0 + i * hw
+    zr = wz[i] - r0
+    u = (ell * c - zr * s + shift - ry0) / hr
+    if u < 0.0 or u >= rz.shape[0] - 1:
+        return np.inf
+    j = int(u)
+    t = u - j
+    return zr * c + ell * s - (rz[j] * (1.0 - t) + rz[j + 1] * t)
+
+
 @njit(cache=True)
 def _side_gaps(wz, wy0, hw, rz, ry0, hr, ell0, r0, shift, phi, gap):
     """Vertical gap wheel - rail at each wheel sample (inf off the rail) for an outward shift and a roll
     phi raising this wheel, relative to the axle centre's height; returns the index of the minimum."""
     c, s = math.cos(phi), math.sin(phi)
-    nr = rz.shape[0]
     best = np.inf
     ib = -1
     for i in range(wz.shape[0]):
-        ell = ell0 + wy0 + i * hw
-        zr = wz[i] - r0
-        yy = ell * c - zr * s + shift
-        zz = zr * c + ell * s
-        u = (yy - ry0) / hr
-        if u < 0.0 or u >= nr - 1:
-            gap[i] = np.inf
-            continue
-        j = int(u)
-        t = u - j
-        g = zz - (rz[j] * (1.0 - t) + rz[j + 1] * t)
+        g = _gap_at(wz, i, wy0, hw, rz, ry0, hr, ell0, r0, shift, c, s)
         gap[i] = g
         if g < best:
             best = g
@@ -243,23 +247,12 @@ def _candidates(gap, tol):
 def _subset_gap(wz, wy0, hw, rz, ry0, hr, ell0, r0, shift, phi, idx):
     """The refined minimum gap over the samples idx only (as _side_gaps then _refine)."""
     c, s = math.cos(phi), math.sin(phi)
-    nr = rz.shape[0]
     m_n = idx.shape[0]
     vals = np.empty(m_n)
     best = np.inf
     kb = -1
     for m in range(m_n):
-        i = idx[m]
-        ell = ell0 + wy0 + i * hw
-        zr = wz[i] - r0
-        yy = ell * c - zr * s + shift
-        u = (yy - ry0) / hr
-        if u < 0.0 or u >= nr - 1:
-            vals[m] = np.inf
-            continue
-        j = int(u)
-        t = u - j
-        g = zr * c + ell * s - (rz[j] * (1.0 - t) + rz[j + 1] * t)
+        g = _gap_at(wz, idx[m], wy0, hw, rz, ry0, hr, ell0, r0, shift, c, s)
         vals[m] = g
         if g < best:
             best = g
