@@ -319,8 +319,8 @@ class VehicleReport(BaseModel):
 
 GeometryField = Annotated[Literal["paper"] | ContactGeometry, Field(
     default="paper", description='"paper" (the paper\'s constant cone) or a wheel and rail profile pair '
-    '(docs/contact-geometry.md): the linear model then runs on its contact table, linearised at '
-    'linearisation_amplitude_mm; vehicle overrides of what the geometry gives are refused')]
+    '(docs/contact-geometry.md): both models then run on its contact table, the linear one linearised '
+    'at linearisation_amplitude_mm; vehicle overrides of what the geometry gives are refused')]
 
 
 class ModesRequest(Request):

@@ -123,6 +123,7 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     evaluation can need), times 4 per RK4 step."""
     from numba import njit
 
+    from raildyn_core.contact.table_kernel import PAPER
     from raildyn_core.integrate import choose_step, rk4_run
     from raildyn_core.models.nonlinear import N_AUX, rhs
     from raildyn_core.models.params import N_STATE, mass_diagonal
@@ -136,7 +137,7 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
         acc = 0.0
         for s in range(X.shape[1]):
             for _ in range(reps):
-                rhs(X[:, s], Z[:, stride * s], Zd[:, stride * s], Zdd[:, stride * s], P, minv, xdot, aux)
+                rhs(X[:, s], Z[:, stride * s], Zd[:, stride * s], Zdd[:, stride * s], P, PAPER, minv, xdot, aux)
                 acc += xdot[0]
         return acc
 
@@ -147,7 +148,7 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     t = np.arange(2 * n * n_sub + 1) / (2 * n_sub) * s.dt_out
     Z, Zd, Zdd = (np.ascontiguousarray(a) for a in excitation(s, t))
     outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8, 8, 8)]  # rk4_run's outputs, in order
-    rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, minv, *outs)
+    rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, PAPER, minv, *outs)
     X = np.ascontiguousarray(outs[4])
     evaluate_along(X[:, :4], Z, Zd, Zdd, s.P, minv, 2 * n_sub, 1)
     once = timed(lambda: evaluate_along(X, Z, Zd, Zdd, s.P, minv, 2 * n_sub, 1))[1]  # CPU time

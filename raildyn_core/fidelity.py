@@ -228,6 +228,8 @@ def default_critical_speed_kmh() -> float:
 def outside_region(scenario: Scenario) -> list[str]:
     """Why the scenario lies outside the calibrated region ``REGION``; empty when inside."""
     why = []
+    if not isinstance(scenario.contact_geometry, str):
+        why.append("a profile contact_geometry (calibrated on the paper's cone)")
     other = sorted(k for k in scenario.vehicle if k != "mu")
     if other:
         why.append(f"vehicle overrides {', '.join(other)} (calibrated on the paper vehicle, mu only)")
@@ -277,11 +279,13 @@ def outside_region(scenario: Scenario) -> list[str]:
 
 def linear_params(scenario: Scenario) -> Any:
     """The packed parameters of the scenario's vehicle at its speed (``models.params.pack``)."""
+    from .geometries import geometry_for
     from .models.params import pack
-    from .vehicle import DEFAULT_VEHICLE, contact_constants
+    from .vehicle import DEFAULT_VEHICLE
 
-    v = DEFAULT_VEHICLE.with_overrides(scenario.vehicle)
-    return pack(v, scenario.speed_ms, contact_constants(v))
+    v, c = geometry_for(scenario.contact_geometry).linear(DEFAULT_VEHICLE.with_overrides(scenario.vehicle),
+                                                          scenario.contact_geometry)
+    return pack(v, scenario.speed_ms, c)
 
 
 def predict_run(scenario: Scenario, lin: Simulation) -> tuple[bool, str, dict[str, float]]:

@@ -146,10 +146,11 @@ def _keep_loads(aux, into):
 
 
 @njit(cache=True, nogil=True)  # nogil: a worker's heartbeat and monitor threads run during a chunk
-def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, state, loads, wheel_y, wheel_q,
+def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, T, minv, acc, creep, yrel, yflange, state, loads, wheel_y, wheel_q,
             predict=True):
     """Integrate n_out samples of n_sub RK4 steps; inputs Z* have shape (4, 2 n_sub n_out + 1) at
-    half steps. Fills the output arrays at each sample start (acc: the carbody accelerations
+    half steps; T: the contact geometry's kernel table (``models.nonlinear.rhs``). Fills the output arrays
+    at each sample start (acc: the carbody accelerations
     y_c'', phi_c'', alpha_c''; state (38, n_out): x; loads (8, n_out): N_1, N_2 of each wheelset;
     wheel_y, wheel_q (8, n_out): each wheel's Y and Q, CONTACT_LABELS order).
     ``predict``: each stage starts its normal-load iteration from predicted loads instead of the
@@ -174,7 +175,7 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, 
             i = 2 * (s * n_sub + m)
             if predict and step >= 2:  # k4 of the last step, plus the k4 -> k1 offset of the one before
                 _start_loads(aux, n4, n1, n4_last, 1.0)
-            st = rhs(x, Z[:, i], Zd[:, i], Zdd[:, i], P, minv, k1, aux)
+            st = rhs(x, Z[:, i], Zd[:, i], Zdd[:, i], P, T, minv, k1, aux)
             if m == 0:
                 _outputs(k1, aux, acc, creep, yrel, yflange, x, Z[:, i], s, state, loads, wheel_y, wheel_q)
             if st != OK:
@@ -186,7 +187,7 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, 
                     _start_loads(aux, n1, n1, n1_last, 0.5)
             for r in range(n):
                 xt[r] = x[r] + 0.5 * h * k1[r]
-            st = rhs(xt, Z[:, i + 1], Zd[:, i + 1], Zdd[:, i + 1], P, minv, k2, aux)
+            st = rhs(xt, Z[:, i + 1], Zd[:, i + 1], Zdd[:, i + 1], P, T, minv, k2, aux)
             if predict:
                 n2_last[:, :] = n2
                 _keep_loads(aux, n2)
@@ -194,13 +195,13 @@ def rk4_run(x, h, n_sub, n_out, Z, Zd, Zdd, P, minv, acc, creep, yrel, yflange, 
                     _start_loads(aux, n2, n3, n2_last, 1.0)
             for r in range(n):
                 xt[r] = x[r] + 0.5 * h * k2[r]
-            st2 = rhs(xt, Z[:, i + 1], Zd[:, i + 1], Zdd[:, i + 1], P, minv, k3, aux)
+            st2 = rhs(xt, Z[:, i + 1], Zd[:, i + 1], Zdd[:, i + 1], P, T, minv, k3, aux)
             if predict:  # k3 at t + h / 2, k1 at t: the same change again, to t + h
                 _keep_loads(aux, n3)
                 _start_loads(aux, n3, n3, n1, 1.0)
             for r in range(n):
                 xt[r] = x[r] + h * k3[r]
-            st3 = rhs(xt, Z[:, i + 2], Zd[:, i + 2], Zdd[:, i + 2], P, minv, k4, aux)
+            st3 = rhs(xt, Z[:, i + 2], Zd[:, i + 2], Zdd[:, i + 2], P, T, minv, k4, aux)
             if st != OK or st2 != OK or st3 != OK:
                 return max(st, st2, st3), s
             if predict:

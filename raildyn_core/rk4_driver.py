@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact.table_kernel import PAPER
 from .integrate import failure, rk4_run
 from .models.params import N_STATE, mass_diagonal
 
@@ -70,15 +71,18 @@ def default_chunk(n_sub: int) -> int:
 
 
 def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: np.ndarray,
-               excitation: Excitation | None = None, chunk: int | None = None) -> Iterator[Chunk]:
+               excitation: Excitation | None = None, chunk: int | None = None,
+               T: np.ndarray | None = None) -> Iterator[Chunk]:
     """Integrate ``n_out`` output samples (``n_sub`` RK4 steps of ``h`` each, ``h n_sub = dt_out``) of the
     non-linear model with parameters ``P`` from state ``x``, which is updated in place.
 
     ``excitation(t)`` gives the track inputs at times t; None is ideal track (zero inputs). ``chunk``:
-    output samples per call of the kernel (default ``default_chunk(n_sub)``). Yields every chunk, the
+    output samples per call of the kernel (default ``default_chunk(n_sub)``). ``T``: the contact geometry's
+    kernel table (``contact.table_kernel``); None: the paper's cone. Yields every chunk, the
     last one a failed chunk when a call fails.
     """
     minv = 1.0 / mass_diagonal(P)
+    geo = PAPER if T is None else T
     chunk = chunk or default_chunk(n_sub)
     for s0 in range(0, n_out, chunk):
         m = min(chunk, n_out - s0)
@@ -91,7 +95,7 @@ def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P
         c = Chunk(start=s0, m=m, n_sub=n_sub, Z=Z, Zd=Zd, Zdd=Zdd, acc=np.empty((3, m)), creep=np.empty((8, m)),
                   yrel=np.empty((4, m)), yflange=np.empty((4, m)), state=np.empty((N_STATE, m)),
                   loads=np.empty((8, m)), wheel_y=np.empty((8, m)), wheel_q=np.empty((8, m)), status=0, failed_at=0)
-        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, P, minv, c.acc, c.creep, c.yrel, c.yflange, c.state, c.loads,
+        st, k = rk4_run(x, h, n_sub, m, Z, Zd, Zdd, P, geo, minv, c.acc, c.creep, c.yrel, c.yflange, c.state, c.loads,
                         c.wheel_y, c.wheel_q)
         c.status, c.failed_at = int(st), s0 + int(k)
         yield c

@@ -247,8 +247,8 @@ class Scenario(Request):
         "(default: harmonic, the last half of the run; otherwise the whole run)")
     contact_geometry: Literal["paper"] | ContactGeometry = Field(
         default="paper", description='"paper": the paper\'s constant cone and flange spring; or a wheel and '
-        'rail profile pair (docs/contact-geometry.md), on which the linear model runs linearised at '
-        'linearisation_amplitude_mm (the non-linear model does not run on profiles yet)',
+        'rail profile pair (docs/contact-geometry.md), on whose contact table both models run (the linear '
+        'one linearised at linearisation_amplitude_mm, the non-linear one with the flange as a Hertz contact)',
         # the default is left out of the dump, so the fingerprint (the scenario id, cache keys) and the
         # stored request of every scenario written before the field existed stay the same
         exclude_if=lambda g: g == "paper")
@@ -313,11 +313,6 @@ class Scenario(Request):
                 "geometry_override", "vehicle: {names} cannot be set with a profile contact_geometry, which "
                 "gives them (the contact table's conicity, contact angle, radii and flange); leave them out or "
                 'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
-        if any(m != "linear" for m in self.models):
-            raise PydanticCustomError(
-                "geometry_model", 'models: only "linear" runs on a profile contact_geometry so far (the '
-                'non-linear model on a contact table is not built yet); give models ["linear"] or '
-                'contact_geometry "paper"', {"field": "models"})
         return self
 
     @model_validator(mode="after")

@@ -19,6 +19,7 @@ from .comfort import comfort, comfort_compare
 from .contact.geometry_request import ContactGeometry
 from .errors import InputError, SimulationError, UnstableModelError
 from .fidelity import simulate_auto
+from .geometries import geometry_for
 from .integrate import choose_step
 from .models import linear
 from .models.params import (
@@ -32,7 +33,6 @@ from .results import compare, model_summary, validity
 from .rk4_driver import rk4_chunks
 from .scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
 from .spectra import psd
-from .table_vehicle import GeometryVehicle, on_geometry
 from .timeseries import TimeSeries
 from .vehicle import DEFAULT_VEHICLE, derived_dict
 
@@ -64,10 +64,13 @@ class Setup:
     n_out: int
     dt_out: float
     derived: dict
+    T: np.ndarray | None = None  # the non-linear model's kernel table (geometries.Geometry.nonlinear)
+    P_nonlinear: np.ndarray | None = None  # P with the flange step stiffness of the table (else P)
 
 
 def prepare(scenario: Scenario) -> Setup:
-    v, c = on_geometry(DEFAULT_VEHICLE.with_overrides(scenario.vehicle), scenario.contact_geometry)
+    geometry = geometry_for(scenario.contact_geometry)
+    v, c = geometry.linear(DEFAULT_VEHICLE.with_overrides(scenario.vehicle), scenario.contact_geometry)
     V = scenario.speed_ms
     P = pack(v, V, c)
     duration = scenario.resolved_duration_s()
@@ -77,10 +80,9 @@ def prepare(scenario: Scenario) -> Setup:
     n_out = int(math.floor(duration / dt_out + 1e-9)) + 1
     irr = trackmod.build_irregularity(scenario.track, V, duration)
     s0 = trackmod.front_wheelset_start(scenario.track, v.a_c, v.a_b)
-    derived = derived_dict(v, c)
-    if isinstance(v, GeometryVehicle) and v.linearisation is not None:  # where the table was linearised
-        derived.update(v.linearisation.derived())
-    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived)
+    derived = {**derived_dict(v, c), **geometry.derived(v)}  # on a table: where it was linearised
+    P_nl, T = geometry.nonlinear(v, P) if any(m != "linear" for m in scenario.models) else (P, None)
+    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived, T, P_nl)
 
 
 def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -171,14 +173,15 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     lin = linear_response.linear_system(setup.P, setup.dt_out)  # cached: built by prepare
-    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
+    P = setup.P if setup.P_nonlinear is None else setup.P_nonlinear
+    h, n_sub = choose_step(setup.A, P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
     n = setup.n_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
-    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
-                        lambda t: excitation(setup, t)):
+    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, P,
+                        lambda t: excitation(setup, t), T=setup.T):
         c.raise_on_failure(setup.dt_out)
         sl = c.samples
         acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = c.acc, c.creep, c.yrel, c.yflange
@@ -287,7 +290,7 @@ def _linear_system(speed_kmh: float, vehicle: tuple[tuple[str, float], ...],
     """(A, P) of the linear model at a speed (cached: a batch sweep repeats a few speeds many times);
     geometry: "paper" or the contact geometry's JSON."""
     geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
-    v, c = on_geometry(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
+    v, c = geometry_for(geom).linear(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
     P = pack(v, speed_kmh / 3.6, c)
     with np.errstate(over="ignore", invalid="ignore"):  # judged below, in words
         A = linear.state_space(P)[0]

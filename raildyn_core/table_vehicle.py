@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -39,8 +40,9 @@ from .contact.geometry_request import ContactGeometry
 from .vehicle import Contact, Vehicle, contact_constants
 
 #: Vehicle parameters that a profile geometry replaces: sent with one, they are refused (422) naming them.
-#: k_yr and sigma are the paper's flange spring, which the profiles' second contact replaces.
-REPLACED_BY_GEOMETRY = ("gamma_e", "gamma_w", "rho_w", "rho_r", "r_w", "e_w", "k_yr", "sigma")
+#: sigma is the paper's flange clearance, which the profiles give; k_yr (the rail's lateral stiffness) is not
+#: replaced: the non-linear model's flange is the profiles' Hertz contact in series with it.
+REPLACED_BY_GEOMETRY = ("gamma_e", "gamma_w", "rho_w", "rho_r", "r_w", "e_w", "sigma")
 
 #: Points of the harmonic linearisation over one period.
 _N_PHASE = 720
@@ -76,6 +78,7 @@ class GeometryVehicle(Vehicle):
 
     table_contact: Contact | None = None
     linearisation: LinearGeometry | None = None
+    geometry_json: str = ""  # the ContactGeometry, for the non-linear model's table (``nonlinear_table``)
 
 
 def _harmonic(y: np.ndarray, f: np.ndarray, centre: float, amp: float) -> float:
@@ -152,7 +155,19 @@ def on_geometry(v: Vehicle, geometry: ContactGeometry | str | None) -> tuple[Veh
         base = replace(base, sigma=2e-3 * lg.flange_y_mm)
     c = table_contact(base, lg)
     fields = {k: getattr(base, k) for k in Vehicle.__dataclass_fields__}
-    return GeometryVehicle(**fields, table_contact=c, linearisation=lg), c
+    return GeometryVehicle(**fields, table_contact=c, linearisation=lg, geometry_json=geometry.model_dump_json()), c
+
+
+def nonlinear_table(v: Vehicle, P: Any) -> tuple[Any, np.ndarray | None]:
+    """(P, T) for the non-linear model: on a contact table, its kernel table ``T`` (``contact.table_kernel``);
+    (P, None) on the paper's cone. P is returned unchanged: the flange's series stiffness is at most the
+    rail's k_yr, whose frequency the integrator's step already allows for."""
+    if not (isinstance(v, GeometryVehicle) and v.geometry_json):
+        return P, None
+    from .contact.table_kernel import kernel_table
+
+    t = ContactGeometry.model_validate_json(v.geometry_json).table(roll=True)
+    return P, kernel_table(t, v.wheel_load, v.E, v.nu)
 
 
 def conflicting_overrides(overrides: dict[str, float]) -> list[str]:
@@ -161,4 +176,4 @@ def conflicting_overrides(overrides: dict[str, float]) -> list[str]:
 
 
 __all__ = ["GeometryVehicle", "LinearGeometry", "REPLACED_BY_GEOMETRY", "conflicting_overrides", "linearise",
-           "on_geometry", "table_contact"]
+           "nonlinear_table", "on_geometry", "table_contact"]

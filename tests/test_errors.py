@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from raildyn_core.contact.table_kernel import PAPER
 from raildyn_core.errors import (
     DivergenceError,
     InputError,
@@ -35,7 +36,7 @@ def test_a_hunting_run_without_flange_diverges_and_raises_divergence_at_its_time
     state = np.zeros((N_STATE, n))
     outs = [np.empty((3, n)), np.empty((8, n)), np.empty((4, n)), np.empty((4, n)), state, np.empty((8, n)),
             np.empty((8, n)), np.empty((8, n))]
-    st, k = rk4_run(x, h, n_sub, n, Z, Z, Z, P, 1.0 / mass_diagonal(P), *outs)
+    st, k = rk4_run(x, h, n_sub, n, Z, Z, Z, P, PAPER, 1.0 / mass_diagonal(P), *outs)
     err = failure(st, k * dt)
     assert isinstance(err, DivergenceError) and not isinstance(err, ValueError)
     assert err.status == Status.DIVERGED and err.t_s == pytest.approx(k * dt)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from raildyn_core import linear_response as lr
+from raildyn_core.contact.table_kernel import PAPER
 from raildyn_core.scenario import Scenario
 from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, linear_inputs, prepare, simulate
 
@@ -227,7 +228,7 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
     runs = []
     for predict in (True, False):
         outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8, 8, 8)]
-        st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, 1.0 / mass_diagonal(s.P), *outs,
+        st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, PAPER, 1.0 / mass_diagonal(s.P), *outs,
                         predict=predict)
         assert st == 0
         runs.append(outs)

@@ -112,7 +112,7 @@ def test_paper_default_leaves_the_scenario_and_its_fingerprint_as_before():
 
 
 @pytest.mark.parametrize("name, value", [("gamma_e", 0.2), ("gamma_w", 0.05), ("rho_w", 0.6), ("r_w", 0.45),
-                                         ("k_yr", 5e7)])
+                                         ("sigma", 0.01)])
 def test_overrides_the_geometry_replaces_are_refused_naming_them(name, value):
     body = {"speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 3, "frequency_hz": 0.78},
             "models": ["linear"], "contact_geometry": {}, "vehicle": {name: value, "m_c": 30000.0}}
@@ -126,14 +126,11 @@ def test_overrides_the_geometry_replaces_are_refused_naming_them(name, value):
     Scenario.model_validate({**body, "contact_geometry": "paper", "vehicle": {"gamma_e": 0.2}})  # fine on the cone
 
 
-def test_nonlinear_model_on_profiles_is_refused_naming_the_field():
+def test_nonlinear_and_auto_models_on_profiles_are_accepted():
     body = {"speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 3, "frequency_hz": 0.78},
             "contact_geometry": {}}
-    for models in (["linear", "nonlinear"], ["auto"]):
-        with pytest.raises(ValidationError, match="models"):
-            Scenario.model_validate({**body, "models": models})
-    with pytest.raises(ValueError, match="nonlinear"):
-        critical_speed(contact_geometry={}, include_nonlinear=True)
+    for models in (["linear", "nonlinear"], ["nonlinear"], ["auto"]):
+        assert Scenario.model_validate({**body, "models": models}).models == models
 
 
 def test_cli_critical_speed_request_file_on_profiles_and_refusal(tmp_path, capsys):

@@ -34,7 +34,8 @@ class CriticalSpeedRequest(Request):
     vehicle: dict[str, float] = Field(default_factory=dict, description="parameter overrides by symbol, SI units")
     contact_geometry: Literal["paper"] | ContactGeometry = Field(
         default="paper", description='"paper" (the constant cone) or a profile pair (docs/contact-geometry.md)')
-    nonlinear: bool = Field(default=False, description="also the non-linear ramp (the paper's geometry only)")
+    nonlinear: bool = Field(default=False, description="also the non-linear model's hunting: where it stops on a "
+                                  "ramp down and where a small disturbance starts it (the hysteresis)")
 
     @field_validator("vehicle")
     @classmethod
@@ -105,8 +106,6 @@ def critical_speed(vehicle: Vehicle | dict | None = None, v_min_kmh: float = 20.
     """
     v = vehicle_on(vehicle, contact_geometry)
     lin = linearisation_of(v)
-    if lin is not None and include_nonlinear:
-        raise ValueError("nonlinear: the non-linear model does not run on a profile contact_geometry yet")
     found = _critical_speed(v, v_min_kmh, v_max_kmh, scan_step_kmh=scan_step_kmh, xtol_kmh=xtol_kmh,
                             check_offset_kmh=check_offset_kmh, include_nonlinear=include_nonlinear)
     if lin is not None:
@@ -156,16 +155,21 @@ def _critical_speed(v: Vehicle, v_min_kmh: float, v_max_kmh: float, *, scan_step
 # ---------------------------------------------------------------- non-linear critical speed
 
 
-def _hunting_run(P: np.ndarray, x: np.ndarray, duration_s: float, dt_out: float) -> tuple[np.ndarray, int]:
-    """Integrate the non-linear model on ideal track from state x (updated in place); |y_w| samples (4, n) m."""
+def _hunting_run(v: Vehicle, speed_kmh: float, x: np.ndarray, duration_s: float,
+                 dt_out: float) -> tuple[np.ndarray, int]:
+    """Integrate the non-linear model of v (on its contact geometry) on ideal track from state x (updated
+    in place); y_w - zeta samples (4, n) m."""
+    from ..geometries import geometry_of
     from ..integrate import choose_step
     from ..rk4_driver import rk4_chunks
 
+    P = pack(v, speed_kmh / 3.6)
     A, _ = state_space(P)
+    P, T = geometry_of(v).nonlinear(v, P)
     h, n_sub = choose_step(A, P, dt_out, None)
     n = int(round(duration_s / dt_out))
     yrel = np.empty((4, n))
-    for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400):
+    for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400, T=T):
         if c.status != 0:
             return yrel[:, :c.start], c.status
         yrel[:, c.samples] = c.yrel
@@ -243,11 +247,10 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
     last_alive = None
     failed = False
     for i, s in enumerate(speeds):
-        P = pack(v, float(s) / 3.6)
         held, state, amp, freq = 0.0, "decaying", 0.0, None
         block = settle_s if i == 0 else dwell_s
         while True:
-            y, st = _hunting_run(P, x, block, dt)
+            y, st = _hunting_run(v, float(s), x, block, dt)
             held += block
             if st != 0:
                 out["note"] = f"the non-linear run failed at {s:.1f} km/h: {failure_message(st, held)}"
@@ -293,7 +296,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
 
 def _grows(v: Vehicle, speed_kmh: float, d_mm: float, window_s: float, dt: float) -> bool | None:
     x = _wheelsets_displaced(d_mm)
-    y, st = _hunting_run(pack(v, speed_kmh / 3.6), x, window_s, dt)
+    y, st = _hunting_run(v, speed_kmh, x, window_s, dt)
     if st != 0:
         return None
     n1 = int(round(1.0 / dt))

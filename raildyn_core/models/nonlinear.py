@@ -10,6 +10,8 @@ import numpy as np
 from numba import njit
 
 from ..contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
+from ..contact.table_kernel import PAPER
+from ..contact.table_load import wheelset_forces_table
 from ..status import OK
 from .params import N_Q, Params, as_params, bogie_of_wheelset, wheelset_index
 from .suspension import suspension_forces_into
@@ -18,8 +20,9 @@ __all__ = ["N_AUX", "rhs", "rhs_numpy"]
 
 
 @njit(cache=True, nogil=True)
-def rhs(x, z, zd, zdd, P, minv, xdot, aux):
-    """Fill xdot (38,) and aux (4, N_AUX) (see ``wheelset_forces``); return the first failure status."""
+def rhs(x, z, zd, zdd, P, T, minv, xdot, aux):
+    """Fill xdot (38,) and aux (4, N_AUX) (see ``wheelset_forces``); return the first failure status.
+    T: the contact geometry's kernel table (``contact.table_kernel``); empty (``PAPER``): the paper's cone."""
     q = x[:N_Q]
     qd = x[N_Q:2 * N_Q]
     f = xdot[N_Q:2 * N_Q]  # the forces are summed in place, then divided by the masses
@@ -31,13 +34,19 @@ def rhs(x, z, zd, zdd, P, minv, xdot, aux):
         w = wheelset_index(j)
         k = bogie_of_wheelset(j)
         d = q[w] - z[j]
-        st = wheelset_forces(d, qd[w], q[w + 1], qd[w + 1], x[2 * N_Q + j], zd[j], zdd[j],
-                             q[k + 1], qd[k + 1], f[w], P, aux[j])
+        if T.shape[1] == 0:
+            st = wheelset_forces(d, qd[w], q[w + 1], qd[w + 1], x[2 * N_Q + j], zd[j], zdd[j],
+                                 q[k + 1], qd[k + 1], f[w], P, aux[j])
+            g = gyro
+        else:  # on a contact table: phi_w' = (d phi / d d) (y_w' - zeta')
+            st, slope = wheelset_forces_table(d, qd[w], q[w + 1], qd[w + 1], x[2 * N_Q + j], zd[j], zdd[j],
+                                              q[k + 1], qd[k + 1], f[w], P, T, aux[j])
+            g = P.J_yw * V / r * slope
         if st != OK and status == OK:
             status = st
         f[w] += aux[j, AUX_LATERAL]
         # (8): gyroscopic moment J_yw (V / r_w) phi_w' with phi_w' = lambda (y_w' - zeta') / r_w
-        f[w + 1] += aux[j, AUX_YAW] - gyro * (qd[w] - zd[j])
+        f[w + 1] += aux[j, AUX_YAW] - g * (qd[w] - zd[j])
         xdot[2 * N_Q + j] = aux[j, AUX_SPIN] / P.J_yw  # (9)
     for i in range(N_Q):
         xdot[i] = qd[i]
@@ -45,11 +54,11 @@ def rhs(x, z, zd, zdd, P, minv, xdot, aux):
     return status
 
 
-def rhs_numpy(x, z, zd, zdd, P: Params | np.ndarray, minv):
+def rhs_numpy(x, z, zd, zdd, P: Params | np.ndarray, minv, T: np.ndarray = PAPER):
     """Convenience wrapper returning (xdot, aux, status) for analysis and tests."""
     P = as_params(P)
     xdot = np.empty_like(x)
     aux = np.zeros((4, N_AUX))  # zero loads: the iteration starts from the static load
     st = rhs(np.ascontiguousarray(x, dtype=np.float64), np.asarray(z, dtype=np.float64),
-             np.asarray(zd, dtype=np.float64), np.asarray(zdd, dtype=np.float64), P, minv, xdot, aux)
+             np.asarray(zd, dtype=np.float64), np.asarray(zdd, dtype=np.float64), P, T, minv, xdot, aux)
     return xdot, aux, st

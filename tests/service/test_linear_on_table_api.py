@@ -1,5 +1,5 @@
 """contact_geometry through the service: the analyses answer on a profile pair and say where they
-linearised; overrides the geometry replaces, and the non-linear model on profiles, are 422s naming them."""
+linearised; overrides the geometry replaces are 422s naming them."""
 
 from __future__ import annotations
 
@@ -27,5 +27,3 @@ def test_overrides_with_a_profile_geometry_are_a_422_naming_them(client):
     body = short_scenario(models=["linear"], contact_geometry={}, vehicle={"rho_r": 0.25})
     p = problem(client.post("/scenarios", json=body), 422)
     assert "rho_r" in p["detail"] and "contact_geometry" in p["detail"]
-    p = problem(client.post("/scenarios", json=short_scenario(contact_geometry={})), 422)  # default models
-    assert "models" in p["detail"] and "linear" in p["detail"]
