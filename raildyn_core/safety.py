@@ -52,9 +52,9 @@ from numba import njit
 from . import en14363
 from .contact.flange import flange_force
 from .contact.geometry import contact_angles, creepages
+from .contact.laws import LINEAR, nonlinear_forces
 from .contact.normal_load import load_transfer_moment, wheel_forces
-from .contact.polach import creep_forces
-from .models.linear import N_INPUT, kalker_constants
+from .models.linear import N_INPUT
 from .models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from .scenario import Safety
 from .spectra import window_indices
@@ -107,8 +107,8 @@ def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
             N1, N2 = loads[2 * j, k], loads[2 * j + 1, k]
             f1 = (N1 / Qw) ** (1.0 / 3.0)  # ellipse semi-axes grow as N^(1/3) (Hertz), as in normal_load
             f2 = (N2 / Qw) ** (1.0 / 3.0)
-            _, ty1 = creep_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
-            _, ty2 = creep_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
+            _, ty1 = nonlinear_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
+            _, ty2 = nonlinear_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
             Y[2 * j, k], Y[2 * j + 1, k], Q[2 * j, k], Q[2 * j + 1, k] = wheel_forces(
                 ty1, ty2, N1, N2, math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2),
                 flange_force(d, P.sigma, P.k_yr))
@@ -134,7 +134,7 @@ def _linear_forces(x: np.ndarray, u: np.ndarray, params: Params | np.ndarray) ->
     """[Y (8), Q (8)] of the linear model at state x, input u = [zeta (4), zeta' (4)]: affine."""
     P = as_params(params)
     V, r, e, Qw, gw = P.V, P.r_w, P.e_w, P.Q_w, P.gamma_w
-    _, chi_y, chi_s = kalker_constants(P)
+    _, chi_y, chi_s = LINEAR.linear_constants(P)
     out = np.empty(16)
     for j in range(4):
         w, k = wheelset_index(j), bogie_of_wheelset(j)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..contact.geometry import creepages
+from ..contact.laws import LINEAR
 from ..contact.normal_load import load_transfer_moment
 from .params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, mass_diagonal, wheelset_index
 from .suspension import suspension_forces_into
@@ -53,11 +54,8 @@ def linear_creepages(d, dy, al, dal, om, dzeta, P: ParamsLike):
 
 
 def kalker_constants(P: ParamsLike) -> tuple[float, float, float]:
-    """chi_x, chi_y, chi_s of (41) at the static load."""
-    P = as_params(P)
-    ab = P.a0 * P.b0
-    Q = P.Q_w
-    return P.G * ab * P.C11 / Q, P.G * ab * P.C22 / Q, P.G * ab ** 1.5 * P.C23 / (P.r_w * Q)
+    """chi_x, chi_y, chi_s of (41) at the static load: the linear model's law's (``contact.laws``)."""
+    return LINEAR.linear_constants(as_params(P))
 
 
 def wheelset_linear_forces(d, dy, al, dal, om, dzeta, phib, dphib, P: ParamsLike):

@@ -18,11 +18,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from ..contact.polach import spin_factor
+from ..contact.laws import NONLINEAR
 from ..vehicle import Contact, Vehicle, contact_constants
-
-# the kernel's own formula as plain Python (no compilation here; without the JIT, the function itself)
-_spin_factor = getattr(spin_factor, "py_func", spin_factor)
 
 
 class Params(NamedTuple):
@@ -129,7 +126,7 @@ def pack(v: Vehicle, speed_ms: float, c: Contact | None = None) -> Any:
     values = {**{n: getattr(v, n) for n in NAMES if hasattr(v, n) and n not in ("G", "Q_w")},
               "G": v.G, "Q_w": c.Q_w, "a0": c.a, "b0": c.b, "C11": c.C11, "C22": c.C22, "C23": c.C23,
               "lam": c.lam, "eps_r": c.eps_r, "eps_w": c.eps_w, "V": speed_ms,
-              "k_spin": _spin_factor(c.a / c.b), "cos_gw": math.cos(v.gamma_w), "sin_gw": math.sin(v.gamma_w)}
+              "k_spin": NONLINEAR.spin_factor(c.a / c.b), "cos_gw": math.cos(v.gamma_w), "sin_gw": math.sin(v.gamma_w)}
     return Params(*(float(values[n]) for n in NAMES))  # all floats: one compiled type
 
 
