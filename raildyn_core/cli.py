@@ -147,9 +147,10 @@ def cmd_critical_speed(args) -> int:
 
         if args.vehicle is not None:
             raise ValueError("--vehicle: give the vehicle inside the request file, not both")
-        _print(CriticalSpeedRequest.model_validate(_read_json(args.file)).run())
+        req = CriticalSpeedRequest.model_validate(_read_json(args.file))
+        _print((req.model_copy(update={"nonlinear": True}) if args.nonlinear else req).run())
         return 0
-    _print(critical_speed(_vehicle(args.vehicle)))
+    _print(critical_speed(_vehicle(args.vehicle), include_nonlinear=args.nonlinear))
     return 0
 
 
@@ -278,6 +279,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file", nargs="?", help='request file (or -): {"vehicle": {...}, "contact_geometry": ..., '
                    '"nonlinear": false}')
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
+    s.add_argument("--nonlinear", action="store_true", help="also the non-linear model's hunting (a minute or "
+                   "more): the speed where it stops on a ramp down, where a small disturbance starts it")
     s.set_defaults(func=cmd_critical_speed)
     s = sub.add_parser("domain", help="applicability domain of the linear model (JSON request file)")
     s.add_argument("file")
