@@ -39,6 +39,10 @@ def main() -> None:
               f"{str([round(x, 1) for x in start]) if start else 'none':>14s}  "
               f"{'n/a' if hyst is None else f'{hyst:6.1f} km/h'}  {time.perf_counter() - t0:5.0f} s")
         print(f"    {nl['note']}; {nl.get('onset_note', '')}")
+        hunting = [r for r in nl["sweep"] if r["state"] == "hunting"]
+        if hunting:
+            print("    limit cycle |y_w| max: " + ", ".join(
+                f"{r['speed_kmh']:.0f} km/h {r['amplitude_mm']:.2f} mm" for r in (hunting[0], hunting[-1])))
 
 
 if __name__ == "__main__":

@@ -193,10 +193,12 @@ def settle_samples(fs: float) -> int:
 
 
 def assessment(Y: np.ndarray, Q: np.ndarray, speed_ms: float, fs: float, y_q_limit: float,
-               sum_y_limit_kn: float, mu: float, wheel_label, start: int = 0) -> dict:
+               sum_y_limit_kn: float, mu: float, wheel_label, start: int = 0,
+               flange_angle_deg: float = FLANGE_ANGLE_DEG) -> dict:
     """The EN 14363 block from Y, Q (8, n) in N of a whole run, evaluated from sample ``start`` (the
     evaluation window): filtered over the whole run, so the window's start is no filter edge, and the
-    run's last ``settle_samples`` left out (the filter's end transient); see the module doc."""
+    run's last ``settle_samples`` left out (the filter's end transient); see the module doc. Nadal's
+    limit at ``flange_angle_deg`` (a profile's, on a contact table)."""
     n = Y.shape[-1]
     cut = settle_samples(fs)
     a, b = max(start, cut), n - cut
@@ -223,6 +225,6 @@ def assessment(Y: np.ndarray, Q: np.ndarray, speed_ms: float, fs: float, y_q_lim
     }
     percentiles["evaluated_m"] = length_m
     return {"percentiles": percentiles,
-            "nadal": {"flange_angle_deg": FLANGE_ANGLE_DEG, "mu": mu,
-                      "y_q_limit": nadal_limit(FLANGE_ANGLE_DEG, mu)},
+            "nadal": {"flange_angle_deg": flange_angle_deg, "mu": mu,
+                      "y_q_limit": nadal_limit(flange_angle_deg, mu)},
             "stability": stability(sum_y, speed_ms, fs, sum_y_limit_kn)}

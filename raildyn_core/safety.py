@@ -220,7 +220,7 @@ def _extremes(Y, Q, n_win, out_wheel, out_set):
 
 
 def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz: float, q0_n: float,
-                   mu: float | None = None, start: int = 0) -> dict:
+                   mu: float | None = None, start: int = 0, flange_angle_deg: float | None = None) -> dict:
     """The ``safety`` block from Y, Q (8, n) in N over the evaluation window, the samples from ``start``
     on (see the module doc). With ``mu`` it adds the EN 14363 processing of ``en14363.assessment``,
     which filters the whole record before it takes the window.
@@ -260,15 +260,18 @@ def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz
     }
     if mu is not None:  # the standard's processing (en14363.py), next to the raw values above
         out.update(en14363.assessment(Y_all, Q_all, speed_ms, sample_rate_hz, yq_lim, sy_lim, mu,
-                                      wheel_label, start))
+                                      wheel_label, start, flange_angle_deg or en14363.FLANGE_ANGLE_DEG))
     return out
 
 
-def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray) -> Safety | None:
-    """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
+def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray,
+              flange_angle_deg: float | None = None) -> Safety | None:
+    """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces.
+    ``flange_angle_deg``: the profiles' flange contact angle for Nadal's limit (default the 70 deg flank)."""
     if ts.wheel_y_n is None or ts.wheel_q_n is None:
         return None
     w = window_indices(ts.t_s, start_s)  # the window of the other summaries
     fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
     p = as_params(P)
-    return Safety.model_validate(safety_summary(ts.wheel_y_n, ts.wheel_q_n, p.V, fs, p.Q_w, p.mu, w.start))
+    return Safety.model_validate(safety_summary(ts.wheel_y_n, ts.wheel_q_n, p.V, fs, p.Q_w, p.mu, w.start,
+                                                flange_angle_deg))

@@ -85,6 +85,17 @@ def prepare(scenario: Scenario) -> Setup:
     return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived, T, P_nl)
 
 
+def flange_angle_deg(T: np.ndarray | None) -> float | None:
+    """The profiles' flange contact angle for Nadal's limit, the flatter flange's (the lower limit); None on
+    the paper's cone and on profiles without a flange."""
+    if T is None or T.shape[1] == 0:
+        return None
+    from .contact.table_load import H_HERTZ_1, H_SIN_1, HEAD
+
+    s = [T[HEAD, H_SIN_1 + k] for k in (0, 1) if T[HEAD, H_HERTZ_1 + k] > 0]  # sides with a flange
+    return math.degrees(math.asin(min(s))) if s else None
+
+
 def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return trackmod.wheelset_excitation(setup.irregularity, t, setup.scenario.speed_ms,
                                         setup.P[A_C], setup.P[A_B], setup.s0)
@@ -229,7 +240,7 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
             comforts[name] = comfort(ts, start_s=start)
             summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
             summary.psd = Psd.model_validate(psd(ts, start_s=start))
-            summary.safety = safety.safety_of(ts, start, setup.P)
+            summary.safety = safety.safety_of(ts, start, setup.P, flange_angle_deg(setup.T))
             summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:

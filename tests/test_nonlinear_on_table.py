@@ -162,6 +162,9 @@ def test_an_isolated_defect_into_the_flange_is_mirror_symmetric_and_loads_the_fl
     assert np.allclose(b.flange_force_n, -a.flange_force_n, atol=1e-6 * np.abs(a.flange_force_n).max())
     r = up.result.models["nonlinear"]
     assert r.flange_contact and r.max_flange_force_n > 1e3
+    # Nadal's limit at the profile's flange angle (S1002's 70 deg flank on the 60E1 gauge corner)
+    assert r.safety.nadal.flange_angle_deg == pytest.approx(70.0, abs=0.5)
+    assert r.safety.nadal.flange_angle_deg != 70.0
     # the flange began to carry load only beyond the table's onset
     onset = ContactGeometry().table(roll=True).flange_contact_y_mm()[0]
     touching = np.abs(a.flange_force_n) > 0

@@ -306,15 +306,24 @@ def _grows(v: Vehicle, speed_kmh: float, d_mm: float, window_s: float, dt: float
     return bool(last > np.abs(y[:, half - n1:half]).max() or last > 3.0 * d_mm * 1e-3)
 
 
+#: Above the ramp's start, the small-disturbance onset is looked for in these steps up to this speed, km/h.
+ONSET_STEP_KMH = 50.0
+ONSET_MAX_KMH = 500.0
+
+
 def _small_disturbance_onset(v: Vehicle, lo: float, hi: float, d_mm: float, window_s: float, tol: float,
                              dt: float) -> dict[str, Any]:
     """Bracket the lowest speed at which a small disturbance grows on the non-linear model."""
     if _grows(v, lo, d_mm, window_s, dt):
         return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
                 "onset_note": f"a {d_mm} mm disturbance already grows at {lo:.1f} km/h"}
-    if not _grows(v, hi, d_mm, window_s, dt):
-        return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
-                "onset_note": f"a {d_mm} mm disturbance still decays at {hi:.1f} km/h"}
+    # on profiles a small disturbance may decay far above the ramp's start (a subcritical loop): look
+    # higher, in steps, before giving up
+    while _grows(v, hi, d_mm, window_s, dt) is False:
+        if hi >= ONSET_MAX_KMH:
+            return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
+                    "onset_note": f"a {d_mm} mm disturbance still decays at {hi:.1f} km/h"}
+        lo, hi = hi, min(hi + ONSET_STEP_KMH, ONSET_MAX_KMH)
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         g = _grows(v, mid, d_mm, window_s, dt)
