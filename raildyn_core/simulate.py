@@ -19,7 +19,7 @@ from .comfort import comfort, comfort_compare
 from .contact.geometry_request import ContactGeometry
 from .errors import InputError, SimulationError, UnstableModelError
 from .fidelity import simulate_auto
-from .geometries import geometry_for
+from .geometries import geometry_for, geometry_of
 from .integrate import choose_step
 from .models import linear
 from .models.params import (
@@ -34,7 +34,7 @@ from .rk4_driver import rk4_chunks
 from .scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
 from .spectra import psd
 from .timeseries import TimeSeries
-from .vehicle import DEFAULT_VEHICLE, derived_dict
+from .vehicle import DEFAULT_VEHICLE, Vehicle, derived_dict
 
 #: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's
 #: rates, measured about 100k (RK4) and 650k (exact step) per s on one core of the development machine.
@@ -64,8 +64,17 @@ class Setup:
     n_out: int
     dt_out: float
     derived: dict
-    T: np.ndarray | None = None  # the non-linear model's kernel table (geometries.Geometry.nonlinear)
-    P_nonlinear: np.ndarray | None = None  # P with the flange step stiffness of the table (else P)
+    vehicle: Vehicle | None = None  # on its contact geometry (geometries.Geometry.linear)
+    _T: np.ndarray | None = None
+
+    @property
+    def T(self) -> np.ndarray:
+        """The non-linear model's kernel table (``geometries.Geometry.nonlinear``; empty on the paper's
+        cone), built when first asked for: a linear run on profiles does not need it."""
+        if self._T is None:
+            v = self.vehicle if self.vehicle is not None else DEFAULT_VEHICLE
+            self._T = geometry_of(v).nonlinear(v, self.P)[1]
+        return self._T
 
 
 def prepare(scenario: Scenario) -> Setup:
@@ -81,8 +90,7 @@ def prepare(scenario: Scenario) -> Setup:
     irr = trackmod.build_irregularity(scenario.track, V, duration)
     s0 = trackmod.front_wheelset_start(scenario.track, v.a_c, v.a_b)
     derived = {**derived_dict(v, c), **geometry.derived(v)}  # on a table: where it was linearised
-    P_nl, T = geometry.nonlinear(v, P) if any(m != "linear" for m in scenario.models) else (P, None)
-    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived, T, P_nl)
+    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived, v)
 
 
 def flange_angle_deg(T: np.ndarray | None) -> float | None:
@@ -184,14 +192,13 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     lin = linear_response.linear_system(setup.P, setup.dt_out)  # cached: built by prepare
-    P = setup.P if setup.P_nonlinear is None else setup.P_nonlinear
-    h, n_sub = choose_step(setup.A, P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
+    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
     n = setup.n_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
-    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, P,
+    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
                         lambda t: excitation(setup, t), T=setup.T):
         c.raise_on_failure(setup.dt_out)
         sl = c.samples
@@ -240,7 +247,8 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
             comforts[name] = comfort(ts, start_s=start)
             summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
             summary.psd = Psd.model_validate(psd(ts, start_s=start))
-            summary.safety = safety.safety_of(ts, start, setup.P, flange_angle_deg(setup.T))
+            # Nadal at the profiles' flange angle once the non-linear model has the table (else 70 deg)
+            summary.safety = safety.safety_of(ts, start, setup.P, flange_angle_deg(setup._T))
             summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:

@@ -67,7 +67,7 @@ def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     X = np.empty((N_STATE, n))
     if model != "linear":
         h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s)
-        for c in rk4_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t)):
+        for c in rk4_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t), T=setup.T):
             c.raise_on_failure(dt)
             X[:, c.samples] = c.state
         return np.arange(n) * dt, X
