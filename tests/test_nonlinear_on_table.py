@@ -177,3 +177,19 @@ def test_auto_on_profiles_runs_the_nonlinear_model_and_says_why():
     r = simulate(Scenario.model_validate(body)).result
     assert r.fidelity.used == "nonlinear" and "contact_geometry" in r.fidelity.reason
     assert "nonlinear" in r.models and r.derived["linearisation_amplitude_mm"] == 3.0
+
+
+def test_cli_nonlinear_flag_asks_for_the_hunting_search(tmp_path, capsys, monkeypatch):
+    import json
+
+    from raildyn_core.analysis.critical_speed import CriticalSpeedRequest
+    from raildyn_core.cli import main
+
+    asked = []
+    monkeypatch.setattr(CriticalSpeedRequest, "run", lambda self: asked.append(self) or {"ok": True})
+    f = tmp_path / "req.json"
+    f.write_text(json.dumps({"contact_geometry": {}}))
+    assert main(["critical-speed", str(f), "--nonlinear"]) == 0
+    assert main(["critical-speed", str(f)]) == 0
+    assert [r.nonlinear for r in asked] == [True, False]
+    assert not isinstance(asked[0].contact_geometry, str)  # the profiles reach the search
