@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import time
 
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import prepare, run_nonlinear
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import prepare, run_nonlinear
 
 BASE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
         "duration_s": 120.0}

@@ -18,9 +18,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .contact.geometry_request import ContactGeometry
-from .contact.table_kernel import PAPER
-from .vehicle import Contact, Vehicle, contact_constants
+from raildyn_core.contact.table_kernel import PAPER
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.vehicle import Contact, Vehicle, contact_constants
 
 
 class Geometry(Protocol):
@@ -54,12 +54,12 @@ class ProfileTable:
     kind = "table"
 
     def linear(self, vehicle: Vehicle, spec: Any) -> tuple[Vehicle, Contact]:
-        from .table_vehicle import on_geometry
+        from raildyn_core.models.table_vehicle import on_geometry
 
         return on_geometry(vehicle, spec)
 
     def nonlinear(self, vehicle: Vehicle, P: Any) -> tuple[Any, np.ndarray]:
-        from .table_vehicle import nonlinear_table
+        from raildyn_core.models.table_vehicle import nonlinear_table
 
         P, T = nonlinear_table(vehicle, P)
         if T is None:

@@ -2,10 +2,10 @@
 
 import pytest
 
-from raildyn_core.contact.geometry_request import ContactGeometry
 from raildyn_core.contact.laws import KALKER, LAWS, MODEL_LAW, POLACH, ContactLaw
 from raildyn_core.geometries import GEOMETRIES, geometry_for, geometry_of
 from raildyn_core.models.params import pack
+from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from test_linear_on_table import _paper_equivalent_geometry
 
-from raildyn_core.contact.geometry_request import ContactGeometry
 from raildyn_core.contact.normal_load import AUX_N_1, AUX_N_2, N_AUX
 from raildyn_core.contact.table_kernel import hertz_constant
 from raildyn_core.contact.table_load import (
@@ -27,9 +26,10 @@ from raildyn_core.contact.table_load import (
 )
 from raildyn_core.models.nonlinear import rhs_numpy
 from raildyn_core.models.params import DOF_NAMES, N_Q, N_STATE, mass_diagonal, pack
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
-from raildyn_core.table_vehicle import nonlinear_table, on_geometry
+from raildyn_core.models.table_vehicle import nonlinear_table, on_geometry
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 
 HARMONIC = {"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},
@@ -183,7 +183,7 @@ def test_cli_nonlinear_flag_asks_for_the_hunting_search(tmp_path, capsys, monkey
     import json
 
     from raildyn_core.analysis.critical_speed import CriticalSpeedRequest
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     asked = []
     monkeypatch.setattr(CriticalSpeedRequest, "run", lambda self: asked.append(self) or {"ok": True})

@@ -19,13 +19,13 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from ..contact.geometry_request import ContactGeometry
-from ..models.linear import state_space
-from ..models.params import N_STATE, pack, wheelset_index
-from ..models.stability import eigensystem, first_crossing, oscillatory
-from ..request_base import Request
-from ..vehicle import Vehicle
-from .modes import describe, linearisation_of, resolve_vehicle, vehicle_on
+from raildyn_core.analysis.modes import describe, linearisation_of, resolve_vehicle, vehicle_on
+from raildyn_core.models.linear import state_space
+from raildyn_core.models.params import N_STATE, pack, wheelset_index
+from raildyn_core.models.stability import eigensystem, first_crossing, oscillatory
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.schema.request_base import Request
+from raildyn_core.vehicle import Vehicle
 
 
 class CriticalSpeedRequest(Request):
@@ -40,7 +40,7 @@ class CriticalSpeedRequest(Request):
     @field_validator("vehicle")
     @classmethod
     def _known(cls, v: dict[str, float]) -> dict[str, float]:
-        from ..vehicle import validate_overrides
+        from raildyn_core.vehicle import validate_overrides
 
         validate_overrides(v)
         return v
@@ -159,9 +159,9 @@ def _hunting_run(v: Vehicle, speed_kmh: float, x: np.ndarray, duration_s: float,
                  dt_out: float) -> tuple[np.ndarray, int]:
     """Integrate the non-linear model of v (on its contact geometry) on ideal track from state x (updated
     in place); y_w - zeta samples (4, n) m."""
-    from ..geometries import geometry_of
-    from ..integrate import choose_step
-    from ..rk4_driver import rk4_chunks
+    from raildyn_core.geometries import geometry_of
+    from raildyn_core.simulation.integrate import choose_step
+    from raildyn_core.simulation.rk4_driver import rk4_chunks
 
     P = pack(v, speed_kmh / 3.6)
     A, _ = state_space(P)
@@ -229,7 +229,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
         "small_disturbance_onset_kmh", "onset_bracket_kmh", "sweep": [{"speed_kmh", "amplitude_mm",
         "state": "hunting"|"dead"|"decaying", "dwell_s", "frequency_hz"}], "note"}``.
     """
-    from ..integrate import failure_message
+    from raildyn_core.simulation.integrate import failure_message
 
     v = resolve_vehicle(vehicle)
     lin = critical_speed(v, v_min_kmh=20.0, v_max_kmh=600.0)

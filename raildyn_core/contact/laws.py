@@ -23,7 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from numba import njit
 
-from . import polach
+from raildyn_core.contact import polach
 
 
 @runtime_checkable

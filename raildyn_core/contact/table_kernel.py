@@ -24,9 +24,9 @@ import math
 
 import numpy as np
 
-from . import hertz
-from .contact_table import ContactTable
-from .table_load import (
+from raildyn_core.contact import hertz
+from raildyn_core.contact.contact_table import ContactTable
+from raildyn_core.contact.table_load import (
     ANG_1,
     H_APPROACH_1,
     H_COS_1,

@@ -18,8 +18,7 @@ import math
 
 from numba import njit
 
-from ..status import NO_CONVERGENCE, OK, WHEEL_LIFT
-from .normal_load import (
+from raildyn_core.contact.normal_load import (
     AUX_CREEP_1,
     AUX_CREEP_2,
     AUX_FLANGE,
@@ -40,7 +39,8 @@ from .normal_load import (
     load_transfer_moment,
     wheel_forces,
 )
-from .polach import FAST, creep_coefficient, creep_forces_scaled, scaled_constants
+from raildyn_core.contact.polach import FAST, creep_coefficient, creep_forces_scaled, scaled_constants
+from raildyn_core.status import NO_CONVERGENCE, OK, WHEEL_LIFT
 
 # rows of the kernel table T (N_ROWS, n) on a uniform grid of d in metres; wheel 1 = left (+y side)
 R_1, R_2 = 0, 1  # rolling radius, m

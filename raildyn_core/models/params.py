@@ -18,8 +18,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from ..contact.laws import NONLINEAR
-from ..vehicle import Contact, Vehicle, contact_constants
+from raildyn_core.contact.laws import NONLINEAR
+from raildyn_core.vehicle import Contact, Vehicle, contact_constants
 
 
 class Params(NamedTuple):
