@@ -8,6 +8,7 @@ against a fine-step march (the closed form has no first-order hold of the input;
 import numpy as np
 import pytest
 
+from raildyn_core.contact.table_kernel import PAPER
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation import linear_response as lr
 from raildyn_core.simulation.simulate import (
@@ -234,7 +235,7 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
     runs = []
     for predict in (True, False):
         outs = [np.empty((k, n)) for k in (3, 8, 4, 4, N_STATE, 8, 8, 8)]
-        st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, 1.0 / mass_diagonal(s.P), *outs,
+        st, _ = rk4_run(np.zeros(N_STATE), h, n_sub, n, Z, Zd, Zdd, s.P, PAPER, 1.0 / mass_diagonal(s.P), *outs,
                         predict=predict)
         assert st == 0
         runs.append(outs)

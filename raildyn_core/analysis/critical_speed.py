@@ -34,7 +34,8 @@ class CriticalSpeedRequest(Request):
     vehicle: dict[str, float] = Field(default_factory=dict, description="parameter overrides by symbol, SI units")
     contact_geometry: Literal["paper"] | ContactGeometry = Field(
         default="paper", description='"paper" (the constant cone) or a profile pair (docs/contact-geometry.md)')
-    nonlinear: bool = Field(default=False, description="also the non-linear ramp (the paper's geometry only)")
+    nonlinear: bool = Field(default=False, description="also the non-linear model's hunting: where it stops on a "
+                                  "ramp down and where a small disturbance starts it (the hysteresis)")
 
     @field_validator("vehicle")
     @classmethod
@@ -105,8 +106,6 @@ def critical_speed(vehicle: Vehicle | dict | None = None, v_min_kmh: float = 20.
     """
     v = vehicle_on(vehicle, contact_geometry)
     lin = linearisation_of(v)
-    if lin is not None and include_nonlinear:
-        raise ValueError("nonlinear: the non-linear model does not run on a profile contact_geometry yet")
     found = _critical_speed(v, v_min_kmh, v_max_kmh, scan_step_kmh=scan_step_kmh, xtol_kmh=xtol_kmh,
                             check_offset_kmh=check_offset_kmh, include_nonlinear=include_nonlinear)
     if lin is not None:
@@ -156,16 +155,21 @@ def _critical_speed(v: Vehicle, v_min_kmh: float, v_max_kmh: float, *, scan_step
 # ---------------------------------------------------------------- non-linear critical speed
 
 
-def _hunting_run(P: np.ndarray, x: np.ndarray, duration_s: float, dt_out: float) -> tuple[np.ndarray, int]:
-    """Integrate the non-linear model on ideal track from state x (updated in place); |y_w| samples (4, n) m."""
+def _hunting_run(v: Vehicle, speed_kmh: float, x: np.ndarray, duration_s: float,
+                 dt_out: float) -> tuple[np.ndarray, int]:
+    """Integrate the non-linear model of v (on its contact geometry) on ideal track from state x (updated
+    in place); y_w - zeta samples (4, n) m."""
+    from raildyn_core.models.geometries import geometry_of
     from raildyn_core.simulation.integrate import choose_step
     from raildyn_core.simulation.rk4_driver import rk4_chunks
 
+    P = pack(v, speed_kmh / 3.6)
     A, _ = state_space(P)
+    P, T = geometry_of(v).nonlinear(v, P)
     h, n_sub = choose_step(A, P, dt_out, None)
     n = int(round(duration_s / dt_out))
     yrel = np.empty((4, n))
-    for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400):
+    for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400, T=T):
         if c.status != 0:
             return yrel[:, :c.start], c.status
         yrel[:, c.samples] = c.yrel
@@ -243,11 +247,10 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
     last_alive = None
     failed = False
     for i, s in enumerate(speeds):
-        P = pack(v, float(s) / 3.6)
         held, state, amp, freq = 0.0, "decaying", 0.0, None
         block = settle_s if i == 0 else dwell_s
         while True:
-            y, st = _hunting_run(P, x, block, dt)
+            y, st = _hunting_run(v, float(s), x, block, dt)
             held += block
             if st != 0:
                 out["note"] = f"the non-linear run failed at {s:.1f} km/h: {failure_message(st, held)}"
@@ -293,7 +296,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
 
 def _grows(v: Vehicle, speed_kmh: float, d_mm: float, window_s: float, dt: float) -> bool | None:
     x = _wheelsets_displaced(d_mm)
-    y, st = _hunting_run(pack(v, speed_kmh / 3.6), x, window_s, dt)
+    y, st = _hunting_run(v, speed_kmh, x, window_s, dt)
     if st != 0:
         return None
     n1 = int(round(1.0 / dt))
@@ -303,15 +306,24 @@ def _grows(v: Vehicle, speed_kmh: float, d_mm: float, window_s: float, dt: float
     return bool(last > np.abs(y[:, half - n1:half]).max() or last > 3.0 * d_mm * 1e-3)
 
 
+#: Above the ramp's start, the small-disturbance onset is looked for in these steps up to this speed, km/h.
+ONSET_STEP_KMH = 50.0
+ONSET_MAX_KMH = 500.0
+
+
 def _small_disturbance_onset(v: Vehicle, lo: float, hi: float, d_mm: float, window_s: float, tol: float,
                              dt: float) -> dict[str, Any]:
     """Bracket the lowest speed at which a small disturbance grows on the non-linear model."""
     if _grows(v, lo, d_mm, window_s, dt):
         return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
                 "onset_note": f"a {d_mm} mm disturbance already grows at {lo:.1f} km/h"}
-    if not _grows(v, hi, d_mm, window_s, dt):
-        return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
-                "onset_note": f"a {d_mm} mm disturbance still decays at {hi:.1f} km/h"}
+    # on profiles a small disturbance may decay far above the ramp's start (a subcritical loop): look
+    # higher, in steps, before giving up
+    while _grows(v, hi, d_mm, window_s, dt) is False:
+        if hi >= ONSET_MAX_KMH:
+            return {"small_disturbance_onset_kmh": None, "onset_bracket_kmh": None,
+                    "onset_note": f"a {d_mm} mm disturbance still decays at {hi:.1f} km/h"}
+        lo, hi = hi, min(hi + ONSET_STEP_KMH, ONSET_MAX_KMH)
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
         g = _grows(v, mid, d_mm, window_s, dt)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -72,6 +73,7 @@ class GeometryVehicle(Vehicle):
 
     table_contact: Contact | None = None
     linearisation: LinearGeometry | None = None
+    geometry_json: str = ""  # the ContactGeometry, for the non-linear model's table (``nonlinear_table``)
 
 
 def _harmonic(y: np.ndarray, f: np.ndarray, centre: float, amp: float) -> float:
@@ -148,7 +150,19 @@ def on_geometry(v: Vehicle, geometry: ContactGeometry | str | None) -> tuple[Veh
         base = replace(base, sigma=2e-3 * lg.flange_y_mm)
     c = table_contact(base, lg)
     fields = {k: getattr(base, k) for k in Vehicle.__dataclass_fields__}
-    return GeometryVehicle(**fields, table_contact=c, linearisation=lg), c
+    return GeometryVehicle(**fields, table_contact=c, linearisation=lg, geometry_json=geometry.model_dump_json()), c
 
 
-__all__ = ["GeometryVehicle", "LinearGeometry", "linearise", "on_geometry", "table_contact"]
+def nonlinear_table(v: Vehicle, P: Any) -> tuple[Any, np.ndarray | None]:
+    """(P, T) for the non-linear model: on a contact table, its kernel table ``T`` (``contact.table_kernel``);
+    (P, None) on the paper's cone. P is returned unchanged: the flange's series stiffness is at most the
+    rail's k_yr, whose frequency the integrator's step already allows for."""
+    if not (isinstance(v, GeometryVehicle) and v.geometry_json):
+        return P, None
+    from raildyn_core.contact.table_kernel import kernel_table
+
+    t = ContactGeometry.model_validate_json(v.geometry_json).table(roll=True)
+    return P, kernel_table(t, v.wheel_load, v.E, v.nu)
+
+
+__all__ = ["GeometryVehicle", "LinearGeometry", "linearise", "nonlinear_table", "on_geometry", "table_contact"]

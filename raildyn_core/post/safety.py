@@ -51,9 +51,9 @@ from numba import njit
 
 from raildyn_core.contact.flange import flange_force
 from raildyn_core.contact.geometry import contact_angles, creepages
+from raildyn_core.contact.laws import LINEAR, nonlinear_forces
 from raildyn_core.contact.normal_load import load_transfer_moment, wheel_forces
-from raildyn_core.contact.polach import creep_forces
-from raildyn_core.models.linear import N_INPUT, kalker_constants
+from raildyn_core.models.linear import N_INPUT
 from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from raildyn_core.post import en14363
 from raildyn_core.post.spectra import window_indices
@@ -107,8 +107,8 @@ def _nonlinear_forces(X, z, zd, loads, P, Y, Q):
             N1, N2 = loads[2 * j, k], loads[2 * j + 1, k]
             f1 = (N1 / Qw) ** (1.0 / 3.0)  # ellipse semi-axes grow as N^(1/3) (Hertz), as in normal_load
             f2 = (N2 / Qw) ** (1.0 / 3.0)
-            _, ty1 = creep_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
-            _, ty2 = creep_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
+            _, ty1 = nonlinear_forces(N1, P.a0 * f1, P.b0 * f1, nx1, ny, ns1, P.mu, P.G, P.C11, P.C22, P.C23)
+            _, ty2 = nonlinear_forces(N2, P.a0 * f2, P.b0 * f2, nx2, ny, ns2, P.mu, P.G, P.C11, P.C22, P.C23)
             Y[2 * j, k], Y[2 * j + 1, k], Q[2 * j, k], Q[2 * j + 1, k] = wheel_forces(
                 ty1, ty2, N1, N2, math.cos(gr1), math.sin(gr1), math.cos(gr2), math.sin(gr2),
                 flange_force(d, P.sigma, P.k_yr))
@@ -134,7 +134,7 @@ def _linear_forces(x: np.ndarray, u: np.ndarray, params: Params | np.ndarray) ->
     """[Y (8), Q (8)] of the linear model at state x, input u = [zeta (4), zeta' (4)]: affine."""
     P = as_params(params)
     V, r, e, Qw, gw = P.V, P.r_w, P.e_w, P.Q_w, P.gamma_w
-    _, chi_y, chi_s = kalker_constants(P)
+    _, chi_y, chi_s = LINEAR.linear_constants(P)
     out = np.empty(16)
     for j in range(4):
         w, k = wheelset_index(j), bogie_of_wheelset(j)
@@ -220,7 +220,7 @@ def _extremes(Y, Q, n_win, out_wheel, out_set):
 
 
 def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz: float, q0_n: float,
-                   mu: float | None = None, start: int = 0) -> dict:
+                   mu: float | None = None, start: int = 0, flange_angle_deg: float | None = None) -> dict:
     """The ``safety`` block from Y, Q (8, n) in N over the evaluation window, the samples from ``start``
     on (see the module doc). With ``mu`` it adds the EN 14363 processing of ``en14363.assessment``,
     which filters the whole record before it takes the window.
@@ -260,15 +260,18 @@ def safety_summary(Y: np.ndarray, Q: np.ndarray, speed_ms: float, sample_rate_hz
     }
     if mu is not None:  # the standard's processing (en14363.py), next to the raw values above
         out.update(en14363.assessment(Y_all, Q_all, speed_ms, sample_rate_hz, yq_lim, sy_lim, mu,
-                                      wheel_label, start))
+                                      wheel_label, start, flange_angle_deg or en14363.FLANGE_ANGLE_DEG))
     return out
 
 
-def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray) -> Safety | None:
-    """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces."""
+def safety_of(ts: TimeSeries, start_s: float, P: Params | np.ndarray,
+              flange_angle_deg: float | None = None) -> Safety | None:
+    """The ``safety`` block of a run over its evaluation window (t >= start_s); None without forces.
+    ``flange_angle_deg``: the profiles' flange contact angle for Nadal's limit (default the 70 deg flank)."""
     if ts.wheel_y_n is None or ts.wheel_q_n is None:
         return None
     w = window_indices(ts.t_s, start_s)  # the window of the other summaries
     fs = 1.0 / (ts.t_s[1] - ts.t_s[0]) if ts.t_s.size > 1 else 1.0
     p = as_params(P)
-    return Safety.model_validate(safety_summary(ts.wheel_y_n, ts.wheel_q_n, p.V, fs, p.Q_w, p.mu, w.start))
+    return Safety.model_validate(safety_summary(ts.wheel_y_n, ts.wheel_q_n, p.V, fs, p.Q_w, p.mu, w.start,
+                                                flange_angle_deg))

@@ -16,8 +16,9 @@ from raildyn_core.contact.profiles import Profile, ProfileError, profile_from_sp
 from raildyn_core.schema.request_base import Request
 
 #: Vehicle parameters that a profile geometry replaces: sent with one, they are refused (422) naming them.
-#: k_yr and sigma are the paper's flange spring, which the profiles' second contact replaces.
-REPLACED_BY_GEOMETRY = ("gamma_e", "gamma_w", "rho_w", "rho_r", "r_w", "e_w", "k_yr", "sigma")
+#: sigma is the paper's flange clearance, which the profiles give; k_yr (the rail's lateral stiffness) is not
+#: replaced: the non-linear model's flange is the profiles' Hertz contact in series with it.
+REPLACED_BY_GEOMETRY = ("gamma_e", "gamma_w", "rho_w", "rho_r", "r_w", "e_w", "sigma")
 
 
 def conflicting_overrides(overrides: dict[str, float]) -> list[str]:

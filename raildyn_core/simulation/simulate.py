@@ -16,6 +16,7 @@ import numpy as np
 from raildyn_core import track as trackmod
 from raildyn_core.errors import InputError, SimulationError, UnstableModelError
 from raildyn_core.models import linear
+from raildyn_core.models.geometries import geometry_for, geometry_of
 from raildyn_core.models.params import (
     A_B,
     A_C,
@@ -23,7 +24,6 @@ from raildyn_core.models.params import (
     SIGMA,
     pack,
 )
-from raildyn_core.models.table_vehicle import GeometryVehicle, on_geometry
 from raildyn_core.post import safety
 from raildyn_core.post.comfort import comfort, comfort_compare
 from raildyn_core.post.spectra import psd
@@ -35,7 +35,7 @@ from raildyn_core.simulation import linear_response
 from raildyn_core.simulation.fidelity import simulate_auto
 from raildyn_core.simulation.integrate import choose_step
 from raildyn_core.simulation.rk4_driver import rk4_chunks
-from raildyn_core.vehicle import DEFAULT_VEHICLE, derived_dict
+from raildyn_core.vehicle import DEFAULT_VEHICLE, Vehicle, derived_dict
 
 #: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's
 #: rates, measured about 100k (RK4) and 650k (exact step) per s on one core of the development machine.
@@ -65,10 +65,22 @@ class Setup:
     n_out: int
     dt_out: float
     derived: dict
+    vehicle: Vehicle | None = None  # on its contact geometry (geometries.Geometry.linear)
+    _T: np.ndarray | None = None
+
+    @property
+    def T(self) -> np.ndarray:
+        """The non-linear model's kernel table (``geometries.Geometry.nonlinear``; empty on the paper's
+        cone), built when first asked for: a linear run on profiles does not need it."""
+        if self._T is None:
+            v = self.vehicle if self.vehicle is not None else DEFAULT_VEHICLE
+            self._T = geometry_of(v).nonlinear(v, self.P)[1]
+        return self._T
 
 
 def prepare(scenario: Scenario) -> Setup:
-    v, c = on_geometry(DEFAULT_VEHICLE.with_overrides(scenario.vehicle), scenario.contact_geometry)
+    geometry = geometry_for(scenario.contact_geometry)
+    v, c = geometry.linear(DEFAULT_VEHICLE.with_overrides(scenario.vehicle), scenario.contact_geometry)
     V = scenario.speed_ms
     P = pack(v, V, c)
     duration = scenario.resolved_duration_s()
@@ -78,10 +90,19 @@ def prepare(scenario: Scenario) -> Setup:
     n_out = int(math.floor(duration / dt_out + 1e-9)) + 1
     irr = trackmod.build_irregularity(scenario.track, V, duration)
     s0 = trackmod.front_wheelset_start(scenario.track, v.a_c, v.a_b)
-    derived = derived_dict(v, c)
-    if isinstance(v, GeometryVehicle) and v.linearisation is not None:  # where the table was linearised
-        derived.update(v.linearisation.derived())
-    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived)
+    derived = {**derived_dict(v, c), **geometry.derived(v)}  # on a table: where it was linearised
+    return Setup(scenario, P, A, B, irr, s0, n_out, dt_out, derived, v)
+
+
+def flange_angle_deg(T: np.ndarray | None) -> float | None:
+    """The profiles' flange contact angle for Nadal's limit, the flatter flange's (the lower limit); None on
+    the paper's cone and on profiles without a flange."""
+    if T is None or T.shape[1] == 0:
+        return None
+    from raildyn_core.contact.table_load import H_HERTZ_1, H_SIN_1, HEAD
+
+    s = [T[HEAD, H_SIN_1 + k] for k in (0, 1) if T[HEAD, H_HERTZ_1 + k] > 0]  # sides with a flange
+    return math.degrees(math.asin(min(s))) if s else None
 
 
 def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -179,7 +200,7 @@ def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeS
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
     for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
-                        lambda t: excitation(setup, t)):
+                        lambda t: excitation(setup, t), T=setup.T):
         c.raise_on_failure(setup.dt_out)
         sl = c.samples
         acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = c.acc, c.creep, c.yrel, c.yflange
@@ -227,7 +248,8 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
             comforts[name] = comfort(ts, start_s=start)
             summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
             summary.psd = Psd.model_validate(psd(ts, start_s=start))
-            summary.safety = safety.safety_of(ts, start, setup.P)
+            # Nadal at the profiles' flange angle once the non-linear model has the table (else 70 deg)
+            summary.safety = safety.safety_of(ts, start, setup.P, flange_angle_deg(setup._T))
             summaries[name] = summary
     cmp = compare(summaries)
     if cmp is not None:
@@ -288,7 +310,7 @@ def _linear_system(speed_kmh: float, vehicle: tuple[tuple[str, float], ...],
     """(A, P) of the linear model at a speed (cached: a batch sweep repeats a few speeds many times);
     geometry: "paper" or the contact geometry's JSON."""
     geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
-    v, c = on_geometry(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
+    v, c = geometry_for(geom).linear(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
     P = pack(v, speed_kmh / 3.6, c)
     with np.errstate(over="ignore", invalid="ignore"):  # judged below, in words
         A = linear.state_space(P)[0]
