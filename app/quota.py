@@ -29,7 +29,7 @@ from typing import cast
 
 from redis import Redis
 
-from app import storage_scripts as lua
+from app.storage import scripts as lua
 from app.problems import ProblemError
 
 #: Owner of the request being served; None outside a request (workers, scripts): no cap, no owner.
