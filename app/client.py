@@ -147,6 +147,11 @@ def _print_ensembles(doc: dict, err: TextIO) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """post a scenario, batch or sweep to a raildyn server (see submit --help)
+
+    ``raildyn submit``: the core's command line finds this function through the entry point ``submit``
+    of the group ``raildyn.commands`` (pyproject.toml) and hands it every argument after ``submit``.
+    """
     # the module docstring without its reStructuredText literals (``...``)
     p = argparse.ArgumentParser(prog="raildyn submit", description=re.sub(r"``(.+?)``", r"\1", __doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

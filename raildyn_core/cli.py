@@ -1,6 +1,10 @@
 """The ``raildyn`` command: the core in-process, no server needed.
 
 Exit codes: 0 success, 2 invalid input (message on stderr), 3 numerical failure of a run.
+
+Commands from other packages join through the entry-point group ``raildyn.commands`` (see
+``extra_commands``), so the core names none of them: the service's ``submit`` is declared in
+pyproject.toml, not here.
 """
 
 from __future__ import annotations
@@ -10,6 +14,8 @@ import json
 import math
 import re
 import sys
+from collections.abc import Callable
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 from typing import Any
 
@@ -253,6 +259,7 @@ def cmd_track_import(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of the core's own commands (``main`` adds the names of the extra ones)."""
     p = argparse.ArgumentParser(prog="raildyn", description=plain(__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -328,18 +335,46 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-gap-m", type=float, default=5.0, help="longest gap bridged (default 5 m)")
     t.add_argument("--band", help="D1 (3-25 m), D2 (25-70 m) or D3 (70-150 m) band-pass")
     t.set_defaults(func=cmd_track_import)
-    # listed for --help only: main() hands everything after "submit" to app.client
-    sub.add_parser("submit", help="post a scenario, batch or sweep to a raildyn server (see submit --help)")
     return p
+
+
+#: the entry-point group of commands from outside the core
+COMMANDS_GROUP = "raildyn.commands"
+
+
+def extra_commands(p: argparse.ArgumentParser, with_help: bool = False) -> dict[str, EntryPoint]:
+    """The commands other installed packages add, named in ``p``'s help, by name, unloaded.
+
+    Contract: an entry point ``NAME = "package.module:function"`` in the group ``raildyn.commands`` makes
+    ``raildyn NAME ARGS...`` call ``function(ARGS)`` (the list of str after the name); it parses them itself,
+    its ``--help`` included, and returns the exit code. A name the core has is left out (never shadowed).
+    ``with_help`` imports each for its help line, its docstring's first line; else only its module is named.
+    """
+    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+    extra = {ep.name: ep for ep in sorted(entry_points(group=COMMANDS_GROUP), key=lambda e: e.name)
+             if ep.name not in sub.choices}
+    for name, ep in extra.items():
+        doc = _first_line(ep) if with_help else f"see {name} --help"
+        sub.add_parser(name, help=f"{plain(doc)} ({ep.module})")
+    return extra
+
+
+def _first_line(ep: EntryPoint) -> str:
+    try:
+        return (ep.load().__doc__ or ep.name).strip().splitlines()[0]
+    except Exception as e:  # a broken extra command must not take the core's help with it
+        return f"cannot be imported: {type(e).__name__}: {e}"
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["submit"]:  # the client owns every argument after it, --help included
-        from app.client import main as submit_main
-
-        return int(submit_main(argv[1:]) or 0)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    # an extra command is imported for its help line only when the top-level help is printed
+    extra = extra_commands(parser, with_help=not argv or argv[0] in ("-h", "--help"))
+    if argv[:1] and argv[0] in extra:  # the command owns every argument after its name, --help included
+        command: Callable[[list[str]], int | None] = extra[argv[0]].load()
+        return int(command(argv[1:]) or 0)
+    args = parser.parse_args(argv)
     from .memory import keep_freed_memory
 
     keep_freed_memory()  # a run's arrays reuse mapped pages instead of faulting in fresh ones

@@ -151,3 +151,62 @@ def test_unstable_linear_run_is_refused_naming_the_mode(tmp_path, capsys):
     assert main(["run", str(f)]) == 3
     err = capsys.readouterr().err
     assert "unstable" in err and "bogie hunting mode" in err and "Hz" in err
+
+
+def _installed_help_hint() -> str:
+    return ("the installed metadata has no raildyn.commands entry points: reinstall "
+            "(`.venv/bin/pip install -e . --no-deps`, or scripts/setup, which does it when pyproject.toml is newer)")
+
+
+@pytest.mark.parametrize("how", ["console script", "python -m raildyn_core"])
+def test_submit_is_a_command_registered_from_outside_the_core(how):
+    from pathlib import Path
+
+    script = Path(sys.executable).parent / "raildyn"
+    if how == "console script" and not script.exists():
+        pytest.skip(f"no console script beside {sys.executable} (not an installed environment)")
+    cmd = [str(script)] if how == "console script" else [sys.executable, "-m", "raildyn_core"]
+    top = subprocess.run([*cmd, "--help"], capture_output=True, text=True, timeout=120)
+    assert top.returncode == 0, top.stderr
+    assert "submit" in top.stdout and "(app.client)" in top.stdout, _installed_help_hint()
+    p = subprocess.run([*cmd, "submit", "--help"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("usage: raildyn submit") and "--wait" in p.stdout
+    missing = subprocess.run([*cmd, "submit", "no-such-file.json"], capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "cannot read no-such-file.json" in missing.stderr  # the client's own code
+
+
+def _distribution(tmp_path, entry_points: str, module: str) -> dict:
+    """An environment in which a distribution of two files declares ``entry_points``: importlib.metadata
+    finds a *.dist-info folder on sys.path as it finds an installed one."""
+    info = tmp_path / "demo_cmd-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: demo-cmd\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(entry_points)
+    (tmp_path / "demo_cmd.py").write_text(module)
+    import os
+
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+
+
+def test_an_extra_command_joins_through_the_entry_point_group_and_cannot_shadow_a_core_one(tmp_path):
+    env = _distribution(tmp_path, "[raildyn.commands]\nhello = demo_cmd:main\nrun = demo_cmd:main\n",
+                        'import sys\ndef main(argv):\n    """say hello to the arguments"""\n'
+                        '    print("hello", *argv)\n    return 7\n')
+    p = subprocess.run([sys.executable, "-m", "raildyn_core", "hello", "a", "--b"], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert (p.returncode, p.stdout) == (7, "hello a --b\n"), p.stderr  # every argument after the name, as given
+    top = subprocess.run([sys.executable, "-m", "raildyn_core", "--help"], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert "say hello to the arguments (demo_cmd)" in top.stdout
+    # "run" stays the core's: its own parser refuses the missing file argument
+    run = subprocess.run([sys.executable, "-m", "raildyn_core", "run"], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert run.returncode == 2 and "hello" not in run.stdout and "file" in run.stderr
+
+
+def test_an_extra_command_that_cannot_be_imported_leaves_the_core_help_working(tmp_path):
+    env = _distribution(tmp_path, "[raildyn.commands]\nbroken = demo_cmd:main\n", "import no_such_module\n")
+    top = subprocess.run([sys.executable, "-m", "raildyn_core", "--help"], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert top.returncode == 0 and "cannot be imported: ModuleNotFoundError" in top.stdout

@@ -182,3 +182,71 @@ def test_the_check_leaves_out_type_checking_imports(tmp_path):
         "b.py": "from .a import x\n",
     })
     assert cycles(import_graph(root, "pkg")) == []
+
+
+# the web layer and its dependencies: the core runs, and is installed, without any of them
+WEB = ("app", "worker", "fastapi", "starlette", "redis", "rq", "httpx", "uvicorn")
+
+_IMPORT_ALL = """
+import importlib, json, sys
+web, modules = json.loads(sys.argv[1])
+for name in modules:
+    importlib.import_module(name)
+print(json.dumps(sorted({m.split(".")[0] for m in sys.modules} & set(web))))
+"""
+
+
+def test_importing_every_core_module_loads_nothing_of_the_web_layer():
+    import json
+    import subprocess
+    import sys
+
+    # every file of the package (__main__ runs the command line), in a fresh interpreter
+    modules = sorted(m for m in import_graph(CORE, "raildyn_core") if not m.endswith(".__main__"))
+    out = subprocess.run([sys.executable, "-c", _IMPORT_ALL, json.dumps([WEB, modules])], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == [], f"importing raildyn_core's modules loaded {out.stdout.strip()}"
+
+
+def test_the_fresh_interpreter_check_sees_a_web_import():
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _IMPORT_ALL, json.dumps([WEB, ["raildyn_core.errors", "httpx"]])],
+                         capture_output=True, text=True, timeout=60)
+    assert json.loads(out.stdout) == ["httpx"], out.stderr
+
+
+def external_imports(root: Path, package: str) -> dict[str, set[str]]:
+    """Module -> the top-level names of what it imports from outside the package, anywhere in its body
+    (a deferred import in a function counts: it runs when the function does), TYPE_CHECKING aside."""
+    out: dict[str, set[str]] = {}
+    for f in root.rglob("*.py"):
+        names: set[str] = set()
+        pending: list[ast.AST] = [ast.parse(f.read_text(), filename=str(f))]
+        while pending:
+            node = pending.pop()
+            if isinstance(node, ast.If) and _is_type_checking(node.test):
+                pending.extend(node.orelse)
+                continue
+            if isinstance(node, ast.Import):
+                names.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                names.add(node.module.split(".")[0])
+            pending.extend(ast.iter_child_nodes(node))
+        out[_module_name(root, package, f)] = names
+    return out
+
+
+def test_no_core_module_imports_the_web_layer_even_in_a_function():
+    found = {m: sorted(names & set(WEB)) for m, names in external_imports(CORE, "raildyn_core").items()
+             if names & set(WEB)}
+    assert not found, f"the core imports the web layer: {found}"
+
+
+def test_the_web_layer_check_sees_a_deferred_import(tmp_path):
+    root = _package(tmp_path, {"__init__.py": "", "cli.py": "def main():\n    from app.client import main\n",
+                               "t.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import redis\n"})
+    assert external_imports(root, "pkg") == {"pkg": set(), "pkg.cli": {"app"}, "pkg.t": {"typing"}}
