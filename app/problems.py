@@ -25,13 +25,14 @@ from raildyn_core.errors import InputError, SimulationError
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.scenario import LIMIT_EXCEEDED
 from raildyn_core.status import Status
+from raildyn_core.track import TRACK_TAGS
 
 log = logging.getLogger(__name__)
 
 PROBLEM_JSON = "application/problem+json"
 
-#: Track types: the discriminator tag pydantic puts in the location of a track field.
-_TRACK_TAGS = {"harmonic", "isolated", "random", "measured"}
+#: Track types (the core's registry): the discriminator tag pydantic puts in the location of a track field.
+_TRACK_TAGS = frozenset(TRACK_TAGS)
 
 
 class FieldError(BaseModel):

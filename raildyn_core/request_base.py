@@ -4,6 +4,14 @@
 from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict
+from pydantic_core import PydanticCustomError
+
+#: pydantic error type of a request that is well formed but larger than the service accepts (413)
+LIMIT_EXCEEDED = "limit_exceeded"
+
+
+def limit_error(message: str) -> PydanticCustomError:
+    return PydanticCustomError(LIMIT_EXCEEDED, message)
 
 
 class Request(BaseModel):

@@ -197,9 +197,7 @@ RUNNERS = {"linear": run_linear, "nonlinear": run_nonlinear}
 def evaluation_start(scenario: Scenario) -> float:
     if scenario.evaluation_start_s is not None:
         return scenario.evaluation_start_s
-    if isinstance(scenario.track, HarmonicTrack):
-        return 0.5 * scenario.resolved_duration_s()
-    return 0.0
+    return scenario.track.default_evaluation_start_s(scenario.resolved_duration_s())
 
 
 def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation:

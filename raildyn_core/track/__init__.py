@@ -16,15 +16,27 @@ Conventions
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 
-from .. import scenario
+# the track types, each registering itself (track/spec.py): a new type is its module and its name here;
+# this order is the order of the scenario schema's oneOf
+from . import harmonic, isolated, random, measured  # noqa: F401  isort: skip
 from .base import Irregularity
-from .harmonic import HarmonicIrregularity
-from .isolated import IsolatedIrregularity
-from .measured import MeasuredIrregularity
-from .random import RandomIrregularity, from_spec
+from .harmonic import HarmonicIrregularity, HarmonicTrack
+from .isolated import IsolatedIrregularity, IsolatedTrack
+from .measured import MeasuredIrregularity, MeasuredTrack
+from .random import RandomIrregularity, RandomTrack
+from .spec import TRACK_TYPES, TrackSpec, track_union
+
+if TYPE_CHECKING:
+    Track: TypeAlias = TrackSpec  # for the type checker: the base every registered type derives from
+else:
+    #: the scenario's ``track``: the registered types, discriminated by their ``type`` tag
+    Track = track_union()
+#: the tags of the registered track types, in registration order
+TRACK_TAGS: tuple[str, ...] = tuple(TRACK_TYPES)
 
 __all__ = [
     "Irregularity",
@@ -32,6 +44,14 @@ __all__ = [
     "IsolatedIrregularity",
     "RandomIrregularity",
     "MeasuredIrregularity",
+    "TrackSpec",
+    "HarmonicTrack",
+    "IsolatedTrack",
+    "RandomTrack",
+    "MeasuredTrack",
+    "Track",
+    "TRACK_TYPES",
+    "TRACK_TAGS",
     "build_irregularity",
     "front_wheelset_start",
     "wheelset_offsets",
@@ -46,14 +66,13 @@ def _finite_positive(name: str, value: float) -> float:
     return value
 
 
-def build_irregularity(spec: scenario.Track, speed_ms: float, duration_s: float) -> Irregularity:
+def build_irregularity(spec: Track | dict, speed_ms: float, duration_s: float) -> Irregularity:
     """The irregularity of a scenario track spec.
 
     Parameters
     ----------
-    spec : HarmonicTrack, IsolatedTrack, RandomTrack or MeasuredTrack
-        Track model from :mod:`raildyn_core.scenario` (amplitudes in mm), or a dict that validates as
-        one of them.
+    spec : a registered track type (HarmonicTrack, IsolatedTrack, RandomTrack, MeasuredTrack, ...)
+        Amplitudes in mm; or a dict that validates as one of them.
     speed_ms : float
         Vehicle speed V, m/s: sets Lambda = V / f for a harmonic track given by its frequency, the
         speed band of the UIC 518 limit and, with ``duration_s``, the default random track length.
@@ -67,57 +86,35 @@ def build_irregularity(spec: scenario.Track, speed_ms: float, duration_s: float)
     Raises
     ------
     ValueError
-        For a non-positive or non-finite speed or duration, and for measured samples that are not
-        finite (the message names the field and index).
+        For a non-positive or non-finite speed or duration, and for what the type refuses at build time
+        (measured samples that are not finite: the message names the field and index).
     """
     speed_ms = _finite_positive("speed_ms", speed_ms)
     duration_s = _finite_positive("duration_s", duration_s)
     if isinstance(spec, dict):
         from pydantic import TypeAdapter
 
-        spec = TypeAdapter(scenario.Track).validate_python(spec)
-
-    if isinstance(spec, scenario.HarmonicTrack):
-        return HarmonicIrregularity(spec.amplitude_mm * 1e-3, spec.wavelength_at(speed_ms))
-    if isinstance(spec, scenario.IsolatedTrack):
-        return IsolatedIrregularity(spec.amplitude_mm * 1e-3, spec.length_m, spec.start_m)
-    if isinstance(spec, scenario.RandomTrack):
-        length_m = spec.length_m if spec.length_m is not None else speed_ms * duration_s
-        return from_spec(spec, speed_ms, length_m)  # scaling, band and amplitude table applied there
-    if isinstance(spec, scenario.MeasuredTrack):
-        if spec.track_id is not None:
-            raise ValueError("track.track_id: a stored track is resolved by the service when it admits the "
-                             "scenario; offline, 'raildyn track import FILE.csv' writes the samples")
-        x = np.asarray(spec.x_m, dtype=float)
-        z = np.asarray(spec.zeta_mm, dtype=float)
-        for name, values in (("x_m", x), ("zeta_mm", z)):
-            bad = np.flatnonzero(~np.isfinite(values))
-            if bad.size:
-                raise ValueError(f"track.{name}[{bad[0]}] = {values[bad[0]]} is not a finite number "
-                                 f"({bad.size} non-finite value(s) in {name})")
-        return MeasuredIrregularity(x, z * 1e-3)
-    raise TypeError(f"not a track spec: {type(spec).__name__}")
+        spec = TypeAdapter(Track).validate_python(spec)
+    if not isinstance(spec, TrackSpec):
+        raise TypeError(f"not a track spec: {type(spec).__name__}")
+    return spec.irregularity(speed_ms, duration_s)
 
 
-def front_wheelset_start(spec: scenario.Track, a_c: float, a_b: float) -> float:
-    """Abscissa s0 (m) of the front wheelset at t = 0 for this track type.
+def front_wheelset_start(spec: Track, a_c: float, a_b: float) -> float:
+    """Abscissa s0 (m) of the front wheelset at t = 0 for this track type (``TrackSpec.front_wheelset_start``).
 
     Harmonic: a_c + a_b, so that the vehicle centre is at s = V t and eq. (57)-(58) hold exactly.
     Isolated and random: 0, the origin of eq. (59) and (63). Measured: the first sample, x_m[0].
 
     Parameters
     ----------
-    spec : scenario track model
+    spec : a registered track type
     a_c, a_b : float
         Half distances between the bogie pivots and between the axles of a bogie, m.
     """
-    if isinstance(spec, scenario.HarmonicTrack):
-        return float(a_c + a_b)
-    if isinstance(spec, (scenario.IsolatedTrack, scenario.RandomTrack)):
-        return 0.0
-    if isinstance(spec, scenario.MeasuredTrack):
-        return float(spec.x_m[0])
-    raise TypeError(f"not a track spec: {type(spec).__name__}")
+    if not isinstance(spec, TrackSpec):
+        raise TypeError(f"not a track spec: {type(spec).__name__}")
+    return spec.front_wheelset_start(a_c, a_b)
 
 
 def wheelset_offsets(a_c: float, a_b: float) -> np.ndarray:

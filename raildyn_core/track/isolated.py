@@ -6,15 +6,26 @@ it means L, the defect length (the only reading for which zeta vanishes at both 
 
 The shape is continuous with its slope, but d2zeta/ds2 jumps by 2 pi^2 zeta_0 / L^2 at both ends: a
 property of eq. (59), kept as printed.
+
+The track type ``isolated`` (:class:`IsolatedTrack`, the request) is registered here.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
+from pydantic import Field
 
 from .base import Irregularity
+from .spec import TrackSpec, register
+
+
+def isolated_duration_s(start_m: float, length_m: float, speed_ms: float) -> float:
+    """Default run length over an isolated defect, s: the defect passes the last wheelset (2 a_c + 2 a_b
+    = 21.56 m behind the first; 25 m) and 8 s of decay follow."""
+    return (start_m + length_m + 25.0) / speed_ms + 8.0
 
 
 class IsolatedIrregularity(Irregularity):
@@ -48,3 +59,26 @@ class IsolatedIrregularity(Irregularity):
         dzeta = np.where(inside, half * k * np.sin(x), 0.0)
         d2zeta = np.where(inside, half * k * k * np.cos(x), 0.0)
         return zeta, dzeta, d2zeta
+
+
+@register
+class IsolatedTrack(TrackSpec):
+    """Isolated sin^2 defect, eq. (59), met by the first wheelset at x = start_m."""
+
+    type: Literal["isolated"]
+    amplitude_mm: float = Field(ge=0, le=100, description="zeta_0, mm")
+    length_m: float = Field(default=10.0, gt=0, le=1000, description="L, m")
+    start_m: float = Field(default=5.0, ge=0, le=10_000,
+                           description="distance run by the first wheelset before the defect, m")
+
+    def irregularity(self, speed_ms: float, duration_s: float) -> IsolatedIrregularity:
+        return IsolatedIrregularity(self.amplitude_mm * 1e-3, self.length_m, self.start_m)
+
+    def front_wheelset_start(self, a_c: float, a_b: float) -> float:
+        return 0.0  # the origin of eq. (59)
+
+    def default_duration_s(self, speed_ms: float) -> float:
+        return isolated_duration_s(self.start_m, self.length_m, speed_ms)
+
+    def describe(self, speed_ms: float) -> str:
+        return f"isolated defect {self.amplitude_mm:g} mm over {self.length_m:g} m"

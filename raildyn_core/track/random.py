@@ -41,17 +41,22 @@ slope and curvature at the nodes. The interpolant is C2 and its error is O(h^6),
 zeta, zeta', zeta''; with 30 nodes per shortest wavelength it stays below about 1e-6 of each signal's
 peak (tests/test_track.py states the tolerances). By default dOmega is small enough that P covers the
 whole track: a run never sees the track repeat.
+
+The track type ``random`` (:class:`RandomTrack`, the request) is registered here.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 import scipy.fft
+from pydantic import Field, field_validator
 
 from .base import Irregularity
 from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, hermite5_table_into, quintic_fade
+from .spec import TrackSpec, register
 from .spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
@@ -310,15 +315,61 @@ class RandomIrregularity(Irregularity):
         return self.K * g, self.K * dg, self.K * d2g
 
 
-def from_spec(spec, speed_ms: float, length_m: float) -> RandomIrregularity:
-    """The irregularity of a ``scenario.RandomTrack`` (every option of the spec applied)."""
+def from_spec(spec: RandomTrack, speed_ms: float, length_m: float) -> RandomIrregularity:
+    """The irregularity of a :class:`RandomTrack` (every option of the spec applied)."""
+    lo, hi = spec.wavelength_band_m  # two items (the schema's min and max length)
     return RandomIrregularity(zeta_adm_mm(spec, speed_ms * 3.6) * 1e-3, length_m, seed=spec.seed,
                               fade_in_m=spec.fade_in_m, level=QUALITY_SPECTRUM_LEVEL[spec.quality],
-                              wavelength_band_m=tuple(spec.wavelength_band_m), scaling=spec.scaling)
+                              wavelength_band_m=(lo, hi), scaling=spec.scaling)
+
+
+@register
+class RandomTrack(TrackSpec):
+    """Pseudo-random alignment, eq. (60)-(63): ORE B176 spectrum scaled to the UIC 518 limit."""
+
+    type: Literal["random"]
+    quality: Literal["QN1", "QN2"] = "QN1"
+    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
+    length_m: float | None = Field(default=None, gt=0, le=200_000,
+                                   description="track length, m (default: speed x duration)")
+    amplitude_limit_mm: float | None = Field(default=None, gt=0, le=100,
+                                             description="zeta_adm, mm, overriding the quality preset")
+    fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
+    scaling: Literal["paper", "spectrum"] = Field(
+        default="paper", description="'paper': eq. (61), max |zeta| = zeta_adm; 'spectrum': the ORE B176 "
+        "level of the quality, unscaled (a sample of the PSD)")
+    wavelength_band_m: list[float] = Field(
+        default_factory=lambda: [3.0, 150.0], min_length=2, max_length=2,
+        description="[shortest, longest] wavelength of the components, m (1-1000 m)")
+    amplitude_table: Literal["paper", "uic518"] = Field(
+        default="paper", description="zeta_adm preset with 'paper' scaling: 'paper' 4 / 6 mm (QN1 / QN2), "
+        "'uic518' the UIC 518 speed bands")
+
+    @field_validator("wavelength_band_m")
+    @classmethod
+    def _band(cls, v: list[float]) -> list[float]:
+        lo, hi = v
+        if not (1.0 <= lo < hi <= 1000.0):
+            raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
+                             f"<= 1000 m, got [{lo}, {hi}]")
+        return v
+
+    def irregularity(self, speed_ms: float, duration_s: float) -> RandomIrregularity:
+        length_m = self.length_m if self.length_m is not None else speed_ms * duration_s
+        return from_spec(self, speed_ms, length_m)  # scaling, band and amplitude table applied there
+
+    def front_wheelset_start(self, a_c: float, a_b: float) -> float:
+        return 0.0  # the origin of eq. (63)
+
+    def default_duration_s(self, speed_ms: float) -> float:
+        return (self.length_m / speed_ms) if self.length_m is not None else 60.0
+
+    def describe(self, speed_ms: float) -> str:
+        return f"random track {self.quality} (seed {self.seed})"
 
 
 # re-exported: the published tables and the interpolation lived here before they had modules of their own
 __all__ = ["ALIGNMENT_LIMITS_MM", "AMPLITUDE_TABLES", "DEFAULT_POINTS_PER_WAVELENGTH", "DEFAULT_WAVELENGTH_BAND_M",
            "MIN_COMPONENTS", "ORE_B176_ALIGNMENT", "PAPER_ALIGNMENT_LIMITS_MM", "QUALITY_SPECTRUM_LEVEL",
-           "RandomIrregularity", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm", "from_spec",
-           "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
+           "RandomIrregularity", "RandomTrack", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm",
+           "from_spec", "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
