@@ -113,7 +113,7 @@ class Scenario(Request):
     @classmethod
     def _track_type(cls, v: object) -> object:
         # pydantic's own message for a missing tag names neither the field nor the choices
-        if isinstance(v, dict) and v.get("type") not in TRACK_TYPES:
+        if isinstance(v, dict) and v.get("type") not in TRACK_TAGS:  # a tuple: an unhashable "type" is no tag
             given = "is missing" if "type" not in v else f"is {v['type']!r}"
             raise PydanticCustomError("track_type", "track.type {given}: give one of {choices}",
                                       {"given": given, "choices": ", ".join(TRACK_TAGS)})

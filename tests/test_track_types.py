@@ -56,10 +56,12 @@ def test_every_type_validates_to_its_class_and_builds_titles_and_runs(tag):
     assert 0 <= sc.track.default_evaluation_start_s(duration) < duration
 
 
-def test_an_unknown_tag_names_every_registered_choice():
+@pytest.mark.parametrize("tag, given", [("sine", "'sine'"), ({}, "{}"), (["harmonic"], "['harmonic']")])
+def test_an_unknown_tag_names_every_registered_choice(tag, given):
+    # an unhashable tag (found by the schema fuzzing) is refused like any other, not a TypeError
     with pytest.raises(ValidationError) as e:
-        Scenario.model_validate({"speed_kmh": 100.0, "track": {"type": "sine"}})
-    assert "track.type is 'sine': give one of " + ", ".join(track.TRACK_TAGS) in str(e.value)
+        Scenario.model_validate({"speed_kmh": 100.0, "track": {"type": tag}})
+    assert f"track.type is {given}: give one of " + ", ".join(track.TRACK_TAGS) in str(e.value)
 
 
 def test_the_api_strips_every_registered_tag_from_a_field_location():
