@@ -25,6 +25,17 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.analysis import DomainRequest
+from raildyn_core.analysis.results import (  # noqa: F401  (re-exported: the API's schemas by these names)
+    CriticalSpeedResult,
+    DomainResult,
+    DomainRow,
+    LeastDamped,
+    Linearisation,
+    Mode,
+    ModesResult,
+    Participation,
+    StochasticValidity,
+)
 from raildyn_core.contact.geometry_request import ContactGeometry
 from raildyn_core.ensemble import EnsembleSpec
 from raildyn_core.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
@@ -334,134 +345,15 @@ class CriticalSpeedRequest(Request):
     contact_geometry: GeometryField
 
 
-class Linearisation(BaseModel):
-    """Where and how the linear model was linearised on a contact table (raildyn_core/table_vehicle.py)."""
-
-    model_config = ConfigDict(extra="allow")
-    linearisation_amplitude_mm: float = Field(description="amplitude of the EN 15302 conicity and of the "
-                                              "harmonic linearisation, mm")
-    linearisation_centre_mm: float = Field(description="the wheelset's centre position (Delta r = 0), mm")
-    equivalent_conicity: float = Field(description="EN 15302 Annex B at the amplitude, -")
-    gamma_w: float = Field(description="contact angle at the centre, rad")
-    eps_r: float = Field(description="eq. (45) contact-angle parameter, track frame, -")
-    eps_w: float = Field(description="eq. (45) contact-angle parameter, wheelset frame, -")
-    # "lambda" is a Python keyword: it arrives as an extra key
+# the analyses' results are the core's (raildyn_core.analysis.results); the API's names for the top-level ones
 
 
-class Participation(BaseModel):
-    """Share of the mode's kinetic energy per motion group (sums to 1)."""
-
-    carbody_lateral: float
-    carbody_roll: float
-    carbody_yaw: float
-    bogie_lateral: float
-    bogie_roll: float
-    bogie_yaw: float
-    wheelset_lateral: float
-    wheelset_yaw: float
-    wheelset_spin: float
+class ModesPublic(ModesResult):
+    pass
 
 
-class Mode(BaseModel):
-    frequency_hz: float = Field(description="damped natural frequency |Im lambda| / 2 pi, Hz (0: real eigenvalue)")
-    natural_frequency_hz: float = Field(description="undamped natural frequency |lambda| / 2 pi, Hz")
-    damping_ratio: float = Field(description="damping ratio -Re lambda / |lambda|, - (negative: unstable)")
-    eigenvalue_re: float = Field(description="Re lambda, 1/s")
-    eigenvalue_im: float = Field(description="Im lambda, 1/s")
-    label: str = Field(description="name of the mode from its energy participation (carbody yaw, bogie hunting, ...)")
-    participation: Participation
-    front_share: float = Field(description="front bogie and its wheelsets' part of the running-gear energy, -")
-    roll_centre_below_cg_m: float | None = Field(default=None, description="carbody sway modes: roll centre "
-                                                 "height below the carbody centre of gravity, m")
-
-
-class ModesPublic(BaseModel):
-    speed_kmh: float = Field(description="speed of the analysis, km/h")
-    stable: bool = Field(description="every eigenvalue has a negative real part")
-    modes: list[Mode] = Field(description="sorted by frequency; real (overdamped) eigenvalues have frequency 0")
-    linearisation: Linearisation | None = Field(default=None, description="on a profile contact_geometry")
-
-
-class LeastDamped(BaseModel):
-    """The least-damped oscillatory mode on one side of the critical speed."""
-
-    speed_kmh: float
-    eigenvalue_re: float = Field(description="Re lambda, 1/s")
-    eigenvalue_im: float = Field(description="Im lambda, 1/s")
-    frequency_hz: float
-    damping_ratio: float
-    label: str
-    max_real_part_real_modes: float | None = Field(default=None, description="largest Re of the real modes, 1/s")
-
-
-class CriticalSpeedPublic(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    critical_speed_kmh: float | None = Field(description="lowest speed of an unstable linear mode, km/h")
-    frequency_hz: float | None = Field(default=None, description="frequency of the mode going unstable, Hz")
-    label: str | None = Field(default=None, description="name of the mode going unstable")
-    bracket_kmh: list[float] | None = Field(default=None, description="[below, above] speeds of the sign change")
-    v_min_kmh: float | None = Field(default=None, description="lower end of the searched speed range, km/h")
-    v_max_kmh: float | None = Field(default=None, description="upper end of the searched speed range, km/h")
-    real_instability_kmh: float | None = Field(default=None, description="speed where a real mode goes unstable")
-    sign_change_verified: bool | None = None
-    note: str | None = None
-    eigenvalue_im: float | None = Field(default=None, description="Im lambda at the critical speed, 1/s")
-    below: LeastDamped | None = None
-    above: LeastDamped | None = None
-    linearisation: Linearisation | None = Field(default=None, description="on a profile contact_geometry")
-
-
-class DomainRow(BaseModel):
-    """One speed and frequency (harmonic), one speed (isolated) or one speed and quality (random)."""
-
-    model_config = ConfigDict(extra="allow")
-    speed_kmh: float
-    frequency_hz: float | None = Field(default=None, description="harmonic: excitation frequency, Hz")
-    wavelength_m: float | None = Field(default=None, description="harmonic: wavelength V / f, m")
-    quality: str | None = Field(default=None, description="random: QN1 or QN2")
-    max_valid_amplitude_mm: float | None = Field(
-        default=None, description="harmonic, isolated: largest amplitude keeping the linear model valid, mm")
-    limited_by: str | None = Field(default=None, description="creepage, flange, failure, max_amplitude or "
-                                                             "instability")
-    linear_estimate_mm: float | None = Field(default=None, description="the linear model's own estimate, mm")
-    converged: bool | None = None
-    runs: int | None = Field(default=None, description="simulations made for this row")
-    linear_model_valid: bool | None = Field(default=None, description="random: the verdict of the non-linear "
-                                            "run, creepage below the limit and no flange contact")
-    max_creepage: float | None = Field(default=None, description="random: largest creepage, -")
-    note: str | None = None
-
-
-class StochasticValidity(BaseModel):
-    """The stochastic verdict (raildyn_core.analysis.stochastic, results.stochastic_verdict): P(valid) =
-    P(no creepage exceedance and no flange contact over the track), valid when P(valid) >= confidence."""
-
-    model_config = ConfigDict(extra="allow")
-    creepage_limit: float
-    duration_s: float = Field(description="run time over the track, L / V, s")
-    expected_exceedances: float = Field(description="Rice: expected crossings of the creepage limit, all contacts")
-    per_contact_expected_exceedances: list[float] = Field(description="the same per contact (8 values)")
-    exceedance_probability: float = Field(description="P(some contact's creepage reaches the limit)")
-    expected_flange_contacts: float = Field(description="Rice: expected crossings of sigma/2 by |y_w - zeta|, "
-                                                        "all wheelsets")
-    flange_contact_probability: float = Field(description="P(some wheelset reaches flange contact)")
-    linear_model_valid_probability: float = Field(
-        description="P(valid) = (1 - exceedance_probability) (1 - flange_contact_probability): the parts combined "
-                    "as independent, a lower bound for the Gaussian response")
-    confidence: float = Field(description="the request's confidence (default 0.95)")
-    linear_model_valid: bool = Field(description="linear_model_valid_probability >= confidence")
-    limited_by: list[Literal["creepage", "flange"]] = Field(
-        description="the parts that fail the confidence alone (or, when only together, those that add)")
-    method: str
-
-
-class DomainResult(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    rows: list[DomainRow]
-    creepage_limit: float
-    half_clearance_mm: float = Field(description="sigma / 2, mm")
-    wall_time_s: float
-    method: str
+class CriticalSpeedPublic(CriticalSpeedResult):
+    model_config = ConfigDict(extra="allow")  # a cached answer (store.cached) is served as it was stored
 
 
 class DomainPublic(BaseModel):

@@ -11,6 +11,15 @@ from app.problems import ProblemError
 from app.storage import NewTask, Record, Status, Storage
 from app.tasks import TaskQueue
 
+#: the formats of the figure routes and their media types
+FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
+
+
+def figure_response(description: str) -> dict[str, Any]:
+    """The OpenAPI 200 entry of a figure route: PNG or SVG bytes, by the extension."""
+    return {"content": {m: {"schema": {"type": "string", "format": "binary"}} for m in FIGURE_MEDIA.values()},
+            "description": description}
+
 
 def finished_result(store: Storage, tasks: TaskQueue, kind: str, task_id: str, noun: str
                     ) -> tuple[Record, dict[str, Any]]:

@@ -12,8 +12,9 @@ from typing import Literal
 
 from fastapi import APIRouter, Response
 
+from app.api.common import FIGURE_MEDIA, figure_response
 from app.api.deps import StoreDep, TasksDep
-from app.api.routes.scenarios import FIGURE_MEDIA, _series, load_finished
+from app.api.routes.scenarios import _series, load_finished
 from app.problems import ProblemError, responses
 from app.storage import Record, Storage
 from raildyn_core.scenario import Result, Scenario
@@ -37,8 +38,7 @@ def _all_series(store: Storage, scenario_id: str, rec: Record, result: Result) -
 
 
 @router.get("/{scenario_id}/figures/compare.{fmt}", response_class=Response,
-            responses={**responses(404, 409, 410, 503), 200: {"content": {m: _BINARY for m in FIGURE_MEDIA.values()},
-                                                               "description": "the figure: PNG or SVG bytes"}})
+            responses={**responses(404, 409, 410, 503), 200: figure_response("the figure: PNG or SVG bytes")})
 def compare_figure(scenario_id: str, fmt: Literal["png", "svg"], store: StoreDep, tasks: TasksDep) -> Response:
     """Linear and non-linear model on the same axes, one row per quantity, with their difference: the
     three carbody accelerations, the creepage of the critical contact, Y/Q and sum Y, and |y_w - zeta|

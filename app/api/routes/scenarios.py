@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from app import examples, storage_tracks
-from app.api.common import accept, finished_result, location
+from app.api.common import FIGURE_MEDIA, accept, figure_response, finished_result, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
@@ -28,7 +28,6 @@ router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
 KIND = "scenario"
 FigureFormat = Literal["png", "svg"]
-FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
 
 
 def load(tasks: TaskQueue, scenario_id: str) -> Record:
@@ -212,9 +211,8 @@ def timeseries(
 
 
 @router.get("/{scenario_id}/figures/{name}.{fmt}", response_class=Response,
-            responses={**responses(404, 409, 410, 503), 200: {"content": {
-                media: {"schema": {"type": "string", "format": "binary"}} for media in FIGURE_MEDIA.values()},
-                "description": "the figure: PNG or SVG bytes, by the extension"}})
+            responses={**responses(404, 409, 410, 503), 200: figure_response("the figure: PNG or SVG bytes, by the "
+                                                                               "extension")})
 def figure(scenario_id: str, name: Annotated[str, Path(json_schema_extra={"enum": list(FIGURE_NAMES)})],
            fmt: FigureFormat, store: StoreDep, tasks: TasksDep) -> Response:
     """A figure of a finished scenario (both models side by side): acceleration, creepage, track, psd,

@@ -6,17 +6,18 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
+from app.api.common import FIGURE_MEDIA, figure_response
 from app.api.deps import StoreDep
 from app.models import SpeedKmh, VehicleOverrides
 from app.problems import FieldError, ProblemError, responses
 from app.storage import Storage
+from raildyn_core.analysis.results import SensitivityResult
 from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 
-FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}
 CACHE = "sensitivity"
 DEFAULT_SPEED_KMH = 200.0
 
@@ -30,29 +31,8 @@ class SensitivityRequest(Request):
                                                                  "value's scale K, not the elasticities)")
 
 
-class SensitivityRow(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    parameter: str = Field(description="vehicle parameter by the paper's symbol")
-    value: float = Field(description="the value the derivatives are taken at, SI (Q_w: the derived wheel load)")
-    unit: str
-    critical_speed_elasticity: float | None = Field(description="d ln V_cr / d ln p (null at p = 0)")
-    critical_speed_derivative: float | None = Field(default=None, description="d V_cr / d p, km/h per unit")
-    comfort_elasticity: float | None = Field(default=None, description="d ln a_Wd / d ln p, ride comfort on QN1")
-    sperling_wz_elasticity: float | None = Field(default=None, description="d ln Wz / d ln p")
-    comfort_derivative: float | None = Field(default=None, description="d a_Wd / d p, m/s^2 per unit")
-    note: str = ""
-
-
-class SensitivityPublic(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    critical_speed_kmh: float | None = Field(description="linear critical speed, km/h")
-    speed_kmh: float = Field(description="speed of the comfort evaluation, km/h")
-    comfort: dict[str, Any] | None = Field(description="nominal comfort: a_Wd r.m.s. (m/s^2) and Sperling Wz at "
-                                                       "the worst reference point; null at or above V_cr")
-    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|")
-    comfort_ranking: list[str] = Field(description="parameters by |comfort elasticity|")
-    method: dict[str, str]
-    note: str = ""
+class SensitivityPublic(SensitivityResult):
+    model_config = ConfigDict(extra="allow")  # a cached answer (store.cached) is served as it was stored
 
 
 def _sensitivity(store: Storage, req: SensitivityRequest) -> dict[str, Any]:
@@ -93,9 +73,8 @@ def sensitivity(body: Annotated[SensitivityRequest, Body(openapi_examples=_EXAMP
     return _sensitivity(store, body)
 
 
-_FIGURE_RESPONSES = {**responses(422, 503), 200: {"content": {
-    m: {"schema": {"type": "string", "format": "binary"}} for m in FIGURE_MEDIA.values()},
-    "description": "the tornado chart: PNG or SVG bytes, by the extension"}}
+_FIGURE_RESPONSES = {**responses(422, 503), 200: figure_response("the tornado chart: PNG or SVG bytes, by the "
+                                                                   "extension")}
 
 
 def _tornado(store: Storage, req: SensitivityRequest, fmt: str) -> Response:

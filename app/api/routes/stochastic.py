@@ -6,11 +6,10 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body
-from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import StoreDep, TasksDep
-from app.models import StochasticValidity
 from app.problems import FieldError, ProblemError, numerical_failure, responses
+from raildyn_core.analysis.results import StochasticResult
 from raildyn_core.analysis.stochastic import StochasticRequest
 from raildyn_core.errors import SimulationError
 
@@ -21,18 +20,8 @@ _EXAMPLE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "len
             "confidence": 0.95}
 
 
-class StochasticPublic(BaseModel):
-    """Expected (ensemble) values of the linear model's stationary response; more keys follow
-    (``creepage_components_rms``, ``comfort``, ``psd``, ``flange``, ``track``, ``modes``...)."""
-
-    model_config = ConfigDict(extra="allow")
-
-    speed_kmh: float
-    acceleration_rms: dict[str, float] = Field(description="centre, front, rear, m/s^2")
-    creepage_rms: list[float] = Field(description="per contact, sqrt(E[nu_x^2] + E[nu_y^2]) (8 values)")
-    displacement_rms_mm: list[float] = Field(description="RMS of y_w - zeta per wheelset, mm")
-    validity: StochasticValidity = Field(description="Rice estimate of P(valid) = P(no creepage exceedance and no "
-                                                     "flange contact over the track length), and the verdict")
+class StochasticPublic(StochasticResult):
+    """Expected (ensemble) values of the linear model's stationary response (raildyn_core.analysis.results)."""
 
 
 @router.post("/analysis/stochastic", response_model=StochasticPublic, responses=responses(422))
