@@ -180,21 +180,13 @@ def wd_sos(fs: float) -> np.ndarray:
 
 @lru_cache(maxsize=32)
 def _wd_sos_designed(fs: float) -> np.ndarray:
-    # designed once per sample rate: the design (9 ms) was a third of a short sweep scenario's time
+    # designed once per sample rate: the design was a third of a short sweep scenario's time
     sos = []
     for b, a, f_warp in _wd_sections():
         if f_warp >= _LOWPASS_MAX_NYQUIST_FRACTION * fs / 2:
             continue
         sos.append(_bilinear_biquad(b, a, fs, f_warp))
     return np.vstack(sos)
-
-
-def wd_digital_gain(f_hz: np.ndarray | float, fs: float) -> np.ndarray:
-    """Magnitude of the digital Wd filter of :func:`wd_sos` at the given frequencies, dimensionless."""
-    from scipy.signal import sosfreqz  # not on the run path: scipy.signal's import is a third of start-up
-
-    _, h = sosfreqz(wd_sos(fs), worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=fs)
-    return np.abs(h)
 
 
 def wd_weighted(acc: np.ndarray, fs: float) -> np.ndarray:
@@ -247,6 +239,12 @@ def sperling_weighting_lateral(f_hz: np.ndarray | float) -> np.ndarray:
     num = SPERLING_B_N1 * f**2 + (SPERLING_B_N2 * f**2) ** 2
     den = (1 - SPERLING_B_D1 * f**2) ** 2 + (SPERLING_B_D2 * f - SPERLING_B_D3 * f**3) ** 2
     return SPERLING_LATERAL_FACTOR * SPERLING_B_GAIN * np.sqrt(num / den)
+
+
+def sperling_wz_of_mean_square(weighted_ms: np.ndarray | float) -> np.ndarray:
+    """Wz from the mean square of the B-weighted acceleration, (m/s^2)^2 (a spectral integral of B^2 S_a):
+    the "energy" reading of :func:`sperling_wz`, peak amplitude^2 = 2 x mean square, in cm/s^2."""
+    return (2.0 * _CM_PER_M**2 * np.asarray(weighted_ms, dtype=float)) ** 0.15
 
 
 def sperling_wz(acc: np.ndarray, fs: float, method: str = "energy") -> float | None:

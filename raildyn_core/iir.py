@@ -15,7 +15,7 @@ from numba import njit
 def _sosfilt_rows(sos: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
     # direct form II transposed, from rest, each row of x on its own; sections in cascade per sample. The
     # rows advance together, a sample at a time: their recursions are independent chains the core overlaps
-    # (a row at a time waited on each multiply-add's latency: 1.2 against 0.65 ms for 3 x 60,000 samples)
+    # (a row at a time waited on each multiply-add's latency: nearly twice the time)
     n_sec = sos.shape[0]
     z = np.zeros((x.shape[0], n_sec, 2))
     for k in range(x.shape[1]):

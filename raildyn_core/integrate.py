@@ -54,8 +54,9 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
 
     The bracket [stable, unstable] shrinks by ``_STEP_GRID`` per round: every grid point of it is tried
     for all eigenvalues at once, and the first unstable point and the one before it are the next
-    bracket. Six rounds give the limit to 1e-11 relative in 0.5 ms, where 60 halvings took 2 ms: a
-    forked work horse runs it for every job, since its cache dies with it."""
+    bracket. Six rounds give the limit to 1e-11 relative, a quarter of the time of bisection
+    (docs/performance.md#measured-reasons-in-the-code): a forked work horse runs it for every job, since
+    its cache dies with it."""
     lam = np.concatenate([eigenvalues, 1j * np.asarray(extra_freqs, dtype=float)])
     lam = lam[np.abs(lam) > 0]
     lo, hi = 0.0, 3.0 / np.abs(lam).max()

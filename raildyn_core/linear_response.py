@@ -42,8 +42,8 @@ from .status import NON_FINITE, OK
 #: Largest step of the exact discretisation: it only limits the first-order hold of the track input;
 #: 5 ms changes maxima and RMS of a 160 km/h QN1 run by 0.05 % against 1 ms.
 LINEAR_MAX_STEP_S = 5.0e-3
-#: Output samples and steps per chunk: the work arrays of a chunk (about 1 MB) stay in the 2 MB L2 cache
-#: of the development machine; 2048 samples ran the input product 2.5x faster than 8192.
+#: Output samples and steps per chunk: the work arrays of a chunk (about 1 MB) stay in a 2 MB L2 cache
+#: (docs/performance.md#measured-reasons-in-the-code).
 CHUNK_SAMPLES = 2048
 CHUNK_STEPS = 4096
 #: The modal march is used when the eigenbasis's condition number is below this (rounding of the march
@@ -240,7 +240,7 @@ def linear_system(P: Params | np.ndarray, dt_out: float) -> LinearSystem:
 def modal_run(x, n_pairs, diag, off, W, n_sub, n_out, X):
     """March x+ = Phi x + W[i] in modal coordinates: complex pairs first, as rows (2p, 2p + 1) with the
     2 x 2 step block [[diag[a], off[a]], [off[b], diag[b]]], then real modes with step diag[r].
-    Time-major arrays (a row per step, measured 2x faster here than a row per state): W (n_sub n_out, n)
+    Time-major arrays (a row per step, faster than a row per state): W (n_sub n_out, n)
     the input part of each step, X (n_out, >= n) the state at each sample start in its first n columns.
     Returns (status, failing sample)."""
     n = x.shape[0]
@@ -365,7 +365,7 @@ def _norm_row(a, c, out):
 def contact_creepages_into(nu, out):
     """out (8, n): creepage sqrt(nu_x^2 + nu_y^2) per contact from nu (12, n) = [nu_x1, nu_x2, nu_y] per
     wheelset (the ``creepage`` output block). The numpy form's numbers (same operations) in a quarter of
-    its time: it made three passes and two temporaries (1.4 against 0.4 ms per 300 s run)."""
+    its time: it made three passes and two temporaries."""
     for w in range(nu.shape[0] // 3):
         for side in range(2):
             _norm_row(nu[3 * w + side], nu[3 * w + 2], out[2 * w + side])
@@ -392,23 +392,3 @@ def harmonic(sys_: LinearSystem, excitation: Excitation, omega: float, x_hat: np
 def split(sys_: LinearSystem, Y: np.ndarray) -> dict[str, np.ndarray]:
     """Output name -> its rows of Y."""
     return {name: Y[sys_.slices[name]] for name in sys_.names}
-
-
-def reference_march(sys_: LinearSystem, excitation: Excitation, x0: np.ndarray, n: int, dt: float,
-                    h_max: float = LINEAR_MAX_STEP_S) -> tuple[np.ndarray, np.ndarray]:
-    """(Y, U) by the original path: the exact step in the original coordinates, one 38 x 38 product per
-    step, at steps of at most h_max. The fast paths are tested against it."""
-    n_sub = max(1, math.ceil(dt / h_max - 1e-9))
-    Phi, G0, G1 = foh_discretisation(sys_.A, sys_.B, dt / n_sub)
-    t = np.arange((n - 1) * n_sub + 1) / n_sub * dt
-    z, zd, _ = excitation(t)
-    U = np.vstack([z, zd])
-    W = np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:])
-    W = np.hstack([W, np.zeros((N_STATE, n_sub))])
-    X = np.empty((N_STATE, n))
-    st, k = linear_run(np.array(x0, dtype=float), Phi, W, n_sub, n, X)
-    if st != OK:
-        raise NonFiniteError(f"reference march produced a non-finite state at t = {(k + 1) * dt:.3f} s",
-                             t_s=(k + 1) * dt)
-    Us = U[:, ::n_sub]
-    return sys_.C @ X + sys_.D @ Us + sys_.y0[:, None], Us

@@ -47,8 +47,8 @@ def sample_rate_hz(t_s: np.ndarray) -> float:
     t = np.asarray(t_s, dtype=float)
     if t.size < 2:
         raise ValueError("need at least two samples to know the sample rate")
-    # the mean step, (t_n - t_0) / (n - 1); for a uniform vector it is the median's (which took 0.25 ms
-    # of a 300 s run, called twice), and every step is checked against it as before
+    # the mean step, (t_n - t_0) / (n - 1); for a uniform vector it is the median's (which needs a sort,
+    # twice per run), and every step is checked against it as before
     step = float(t[-1] - t[0]) / (t.size - 1)
     if not step > 0 or np.max(np.abs(np.diff(t) - step)) > 1e-6 * step:
         raise ValueError("time vector is not uniformly sampled")
@@ -98,7 +98,7 @@ def _welch_hann(x: np.ndarray, fs: float, nperseg: int) -> np.ndarray:
     with every segment in one batched FFT: scipy's runs a Python loop over the segments, which took half
     the time of a whole 300 s linear run's post-processing; tests/test_spectra.py checks the two agree.
     The segments' mean removal and window, and the power's sum over segments, are compiled passes
-    (numpy's made temporaries of every segment: 1.9 against 1.6 ms for a 300 s run's three points)."""
+    (numpy's made temporaries of every segment; docs/performance.md#measured-reasons-in-the-code)."""
     rows = np.ascontiguousarray(x.reshape(-1, x.shape[-1]), dtype=np.float64)
     step = nperseg - nperseg // 2
     n_seg = (rows.shape[1] - nperseg) // step + 1
@@ -182,9 +182,10 @@ def dominant_frequencies(f: np.ndarray, p: np.ndarray, n: int = 3,
 
 def _compact(values: np.ndarray) -> list[float]:
     """The values to six significant digits (more than a PSD estimate can support; it keeps the JSON
-    small), as float(f"{v:.6g}") gives them, without formatting and parsing each (3 ms of a 40 ms sweep
-    scenario): the integer round(v 10^k), k = 5 - floor(log10 |v|), divided (or multiplied) by the exact
-    power of ten is the double nearest the six-digit decimal, which is what parsing that decimal gives."""
+    small), as float(f"{v:.6g}") gives them, without formatting and parsing each (a sweep scenario's
+    largest post-processing cost): the integer round(v 10^k), k = 5 - floor(log10 |v|), divided (or
+    multiplied) by the exact power of ten is the double nearest the six-digit decimal, which is what
+    parsing that decimal gives."""
     out = np.array(values, dtype=float)
     live = np.flatnonzero(np.isfinite(out) & (out != 0.0))
     k = 5 - np.floor(np.log10(np.abs(out[live]))).astype(np.int64)

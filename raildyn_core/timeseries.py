@@ -67,9 +67,9 @@ class TimeSeries:
         return np.maximum(self.creepage[0::2], self.creepage[1::2])
 
     def to_npz_bytes(self) -> bytes:
-        """The series as an .npz archive, stored without compression: zlib shrank these float64 rows by
-        only 17-19 % and cost more than the run (60 s of the non-linear model: 200 ms to compress, the
-        run itself about 90 ms; 2.8 ms stored). ``from_npz_bytes`` reads either kind."""
+        """The series as an .npz archive, stored without compression: zlib shrinks these float64 rows by
+        less than a fifth and costs more than the run itself (docs/performance.md#measured-reasons-in-the-code).
+        ``from_npz_bytes`` reads either kind."""
         buf = io.BytesIO()
         np.savez(buf, **{k: getattr(self, k) for k in self.__dataclass_fields__
                          if getattr(self, k) is not None and k not in TRANSIENT})

@@ -54,18 +54,26 @@ def test_wd_defining_frequencies_and_constants():
     assert band_at_f4 == pytest.approx(1.0, abs=0.01)  # the band limits hardly act at 2 Hz
 
 
+def wd_digital_gain(f_hz, fs: float) -> np.ndarray:
+    """Magnitude of the digital Wd filter of ``comfort.wd_sos`` at the given frequencies, dimensionless."""
+    from scipy.signal import sosfreqz
+
+    _, h = sosfreqz(c.wd_sos(fs), worN=np.atleast_1d(np.asarray(f_hz, dtype=float)), fs=fs)
+    return np.abs(h)
+
+
 @pytest.mark.parametrize("fs", [200.0, 500.0, 1000.0])
 def test_digital_wd_gain_matches_the_standard_table(fs):
     # Tolerance: 0.6 % up to 4 Hz (table rounding plus prewarped bilinear error), and the bilinear
     # warping bound (pi f / fs)^2 / 3 + 0.6 % above, e.g. 3.9 % at 20 Hz for fs = 200 Hz.
     f = np.array([k for k in sorted(c.WD_TABLE3) if k <= 20.0])
     table = np.array([c.WD_TABLE3[k] for k in f])
-    digital = c.wd_digital_gain(f, fs)
+    digital = wd_digital_gain(f, fs)
     tol = 6e-3 + np.where(f > 4.0, (math.pi * f / fs) ** 2 / 3, 0.0)
     assert np.all(np.abs(digital / table - 1) <= tol), np.abs(digital / table - 1)
     # and the corners are exact (prewarping)
     for f_corner in (c.WD_F1_HZ, c.WD_F4_HZ):
-        assert c.wd_digital_gain(f_corner, fs)[0] == pytest.approx(float(c.wd_gain(f_corner)), rel=1e-4)
+        assert wd_digital_gain(f_corner, fs)[0] == pytest.approx(float(c.wd_gain(f_corner)), rel=1e-4)
 
 
 def test_weighted_sine_has_the_table_gain_in_steady_state():

@@ -5,12 +5,38 @@ Linear model: the modal march against the original-coordinate march of the same 
 against a fine-step march (the closed form has no first-order hold of the input; 1e-4 relative).
 """
 
+import math
+
 import numpy as np
 import pytest
 
 from raildyn_core import linear_response as lr
+from raildyn_core.errors import NonFiniteError
+from raildyn_core.integrate import foh_discretisation, linear_run
+from raildyn_core.models.params import N_STATE
 from raildyn_core.scenario import Scenario
 from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, linear_inputs, prepare, simulate
+from raildyn_core.status import OK
+
+
+def reference_march(sys_: lr.LinearSystem, excitation, x0: np.ndarray, n: int, dt: float,
+                    h_max: float = lr.LINEAR_MAX_STEP_S) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, U) by the original path: the exact step in the original coordinates, one 38 x 38 product per
+    step, at steps of at most h_max: the path the fast ones replaced, kept here to test them against."""
+    n_sub = max(1, math.ceil(dt / h_max - 1e-9))
+    Phi, G0, G1 = foh_discretisation(sys_.A, sys_.B, dt / n_sub)
+    t = np.arange((n - 1) * n_sub + 1) / n_sub * dt
+    z, zd, _ = excitation(t)
+    U = np.vstack([z, zd])
+    W = np.ascontiguousarray(G0 @ U[:, :-1] + G1 @ U[:, 1:])
+    W = np.hstack([W, np.zeros((N_STATE, n_sub))])
+    X = np.empty((N_STATE, n))
+    st, k = linear_run(np.array(x0, dtype=float), Phi, W, n_sub, n, X)
+    if st != OK:
+        raise NonFiniteError(f"reference march produced a non-finite state at t = {(k + 1) * dt:.3f} s",
+                             t_s=(k + 1) * dt)
+    Us = U[:, ::n_sub]
+    return sys_.C @ X + sys_.D @ Us + sys_.y0[:, None], Us
 
 
 def _measured():
@@ -48,7 +74,7 @@ def test_modal_march_equals_the_original_coordinate_march(track, rate):
         return excitation(s, t)
 
     Y, U = lr.march(lin, exc, initial_state(s), s.n_out, s.dt_out)
-    Y_ref, U_ref = lr.reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out)
+    Y_ref, U_ref = reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out)
     np.testing.assert_array_equal(U, U_ref)
     _assert_rows_agree(Y, Y_ref, 1e-6)
     # the input rows written by the track itself (run_linear's route, compiled for the random track) are
@@ -109,7 +135,7 @@ def test_harmonic_closed_form_equals_a_fine_step_march(speed, freq):
     omega, x_hat = harmonic_steady_state(s)
     Y, U = lr.harmonic(lin, exc, omega, x_hat, s.n_out, s.dt_out)
     # 0.25 ms steps: the first-order hold's own error, (omega h)^2 / 12, is below 1e-6 at 4 Hz
-    Y_ref, U_ref = lr.reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out, h_max=2.5e-4)
+    Y_ref, U_ref = reference_march(lin, exc, initial_state(s), s.n_out, s.dt_out, h_max=2.5e-4)
     np.testing.assert_allclose(U, U_ref, rtol=0, atol=1e-15)
     _assert_rows_agree(Y, Y_ref, 1e-4)
 
@@ -121,7 +147,7 @@ def test_simulate_uses_the_fast_paths_and_reports_the_reference_numbers():
     res = simulate(sc).result.models["linear"]
     s = prepare(sc)
     lin = lr.linear_system(s.P, s.dt_out)
-    Y_ref, _ = lr.reference_march(lin, lambda t: excitation(s, t), initial_state(s), s.n_out, s.dt_out)
+    Y_ref, _ = reference_march(lin, lambda t: excitation(s, t), initial_state(s), s.n_out, s.dt_out)
     acc = Y_ref[lin.slices["acc"]]
     for i, p in enumerate(("centre", "front", "rear")):
         assert res.acceleration[p].max == pytest.approx(np.abs(acc[i]).max(), rel=1e-6)

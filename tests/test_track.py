@@ -221,6 +221,25 @@ def test_random_track_max_equals_zeta_adm_and_is_zero_before_the_origin(fade_in_
         assert np.abs(irr.evaluate(np.array([1e-3]))[0]).max() < 1e-10
 
 
+def direct_sum(irr: RandomIrregularity, s: np.ndarray, block: int = 512) -> tuple[np.ndarray, ...]:
+    """zeta, dzeta/ds, d2zeta/ds2 of a random track from the direct sum of eq. (60), faded in by eq. (62)
+    with the product rule: len(s) x n_components cosines and sines, for a few thousand points."""
+    s = np.asarray(s, dtype=float).reshape(-1)
+    r = np.empty((3, s.size))
+    u1 = irr.amplitude * irr.omega
+    u2 = u1 * irr.omega
+    for start in range(0, s.size, block):
+        arg = np.outer(s[start:start + block], irr.omega) + irr.phase
+        cos, sin = np.cos(arg), np.sin(arg)
+        r[0, start:start + block] = cos @ irr.amplitude
+        r[1, start:start + block] = -(sin @ u1)
+        r[2, start:start + block] = -(cos @ u2)
+    k, f, df, d2f = irr._fade(s)
+    g0, g1, g2 = r[0, k], r[1, k], r[2, k]
+    r[0, k], r[1, k], r[2, k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
+    return irr.K * r[0], irr.K * r[1], irr.K * r[2]
+
+
 def test_random_interpolation_matches_direct_sum():
     """Quintic Hermite interpolation of the FFT grid against the direct sum of eq. (60).
 
@@ -230,7 +249,7 @@ def test_random_interpolation_matches_direct_sum():
     length = 5000.0
     irr = RandomIrregularity(4e-3, length, seed=2)
     s = np.random.default_rng(1).uniform(-10.0, length, 1500)
-    for q, q_direct, tol in zip(irr.evaluate(s), irr.evaluate_direct(s), [1e-9, 1e-7, 2e-6], strict=True):
+    for q, q_direct, tol in zip(irr.evaluate(s), direct_sum(irr, s), [1e-9, 1e-7, 2e-6], strict=True):
         np.testing.assert_allclose(q, q_direct, rtol=0, atol=tol * np.abs(q_direct).max())
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.linalg
 
 from ..models.linear import acceleration_rows, linear_creepages
-from ..models.params import N_Q, N_STATE, Params, as_params, wheelset_index
+from ..models.params import N_Q, N_STATE, WHEELSET_LATERAL, Params, as_params, wheelset_index
 from ..timeseries import CONTACT_LABELS, POINTS
 from ..vehicle import Vehicle
 from .modes import linear_system
@@ -63,7 +63,7 @@ def shifted_solve(A: np.ndarray, R: np.ndarray, omega: np.ndarray) -> np.ndarray
     A = S Z T Z^H S^-1 (diagonal balancing S, scipy.linalg.matrix_balance; complex Schur T upper
     triangular) turns each shifted system into a triangular one, solved for all frequencies at once by
     back substitution (n row steps over m columns): O(n^2 m) against O(n^3 m) for a solve per frequency
-    (1.4-1.8 ms against 21 ms for n = 38, m = 800). Unitary Z keeps it backward stable whatever the
+    (an order of magnitude faster for n = 38, m = 800). Unitary Z keeps it backward stable whatever the
     eigenvectors' conditioning; the balancing keeps the stiffness and mass rows' different scales out of
     the error (without it the answer agreed with per-frequency LU solves to 1e-11, with it to 3e-14).
     """
@@ -142,7 +142,7 @@ def harmonic_response(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, freq
     acc = C @ x + D @ u
     nx, ny = creepage_phasors(P, x, u)
     creep = ellipse_max(nx, ny)
-    disp = np.abs(x[9:17:2] - u[:4])  # |y_w - zeta| amplitude per mm, m
+    disp = np.abs(x[WHEELSET_LATERAL] - u[:4])  # |y_w - zeta| amplitude per mm, m
     return {"acc": acc, "creepage": creep, "displacement_m": disp, "x": x, "u": u}
 
 

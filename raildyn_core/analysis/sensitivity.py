@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from ..linear_response import few_blas_threads
 from ..models.linear import acceleration_rows, state_space
 from ..models.params import SPEED, pack
@@ -94,8 +94,6 @@ MAX_MODAL_CONDITION = 1e8
 DEFAULT_SPEED_KMH = 200.0
 #: default duration of a random-track scenario, s (scenario.Scenario.resolved_duration_s): sets K
 RANDOM_DURATION_S = 60.0
-#: m/s^2 -> cm/s^2 for Sperling's formula (comfort.sperling_wz)
-_CM_PER_M = 100.0
 
 PARAMETERS = tuple(f.name for f in fields(Vehicle))
 
@@ -203,8 +201,7 @@ def spectral_comfort(vehicle: Vehicle, speed_kmh: float, K: float, level: str = 
     rms = np.sqrt(np.trapezoid(H2 * (wd_gain(f) ** 2 * S)[:, None], Om, axis=0))
     band = (f >= SPERLING_BAND_HZ[0]) & (f <= SPERLING_BAND_HZ[1])
     b2 = np.where(band, sperling_weighting_lateral(f) ** 2, 0.0)
-    # peak amplitude^2 = 2 x mean square, in cm/s^2 (comfort.sperling_wz, "energy")
-    wz = (2.0 * _CM_PER_M**2 * np.trapezoid(H2 * (b2 * S)[:, None], Om, axis=0)) ** 0.15
+    wz = sperling_wz_of_mean_square(np.trapezoid(H2 * (b2 * S)[:, None], Om, axis=0))
     return {"rms": rms, "wz": wz}
 
 

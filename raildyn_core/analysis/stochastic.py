@@ -85,10 +85,10 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from ..errors import SimulationError
 from ..models.linear import acceleration_rows
-from ..models.params import SIGMA, SPEED
+from ..models.params import SIGMA, SPEED, WHEELSET_LATERAL
 from ..scenario import RandomTrack, Scenario
 from ..timeseries import CONTACT_LABELS, POINTS
 from ..track import random as rt
@@ -261,7 +261,7 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     Ca, Da = acceleration_rows(P, A, B)
     acc = Ca @ x + Da @ u
     nx, ny = creepage_components(P, x, u)
-    disp = x[9:17:2] - u[:4]
+    disp = x[WHEELSET_LATERAL] - u[:4]
     weight = K * K * s_zeta(om, level)  # m^2/(rad/m), times |G|^2 below
 
     def var(G: np.ndarray, extra: np.ndarray | float = 1.0) -> np.ndarray:
@@ -279,9 +279,8 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     comfort = {}
     for i, p in enumerate(POINTS):
         wd_rms = math.sqrt(float(var(acc[i], wd2)))
-        wz_arg = 2.0 * 1e4 * float(var(acc[i], sp_b2))  # (cm/s^2)^2, peak amplitude squared = 2 x mean square
         comfort[p] = {"en12299_weighted_rms_ms2": wd_rms, "en12299_cc_y_expected_ms2": wd_rms,
-                      "sperling_wz": wz_arg ** 0.15 if wz_arg > 0 else 0.0}
+                      "sperling_wz": float(sperling_wz_of_mean_square(float(var(acc[i], sp_b2))))}
 
     limit = float(sc.creepage_limit)
     creep_m0 = nx_var + ny_var

@@ -41,7 +41,7 @@ MAX_ITER = 50
 #: the run accepts anyway. Measured on a 300 s 160 km/h QN1 run against 1e-7: maxima and RMS of creepage
 #: and Y move by <= 7e-6 relative, the accelerations by 5e-7, where halving the step moves them by
 #: 7.5e-4 and 3.6e-6; a good load prediction (integrate.rk4_run) then ends 95 % of the first-stage calls
-#: after one iteration instead of two, and the run is 1.36x faster.
+#: after one iteration instead of two (the speed-up: docs/performance.md#measured-reasons-in-the-code).
 TOL = 1e-4
 
 #: Columns of ``wheelset_forces``'s output row (the kernels' ``aux``, one row per wheelset).
@@ -76,7 +76,7 @@ def load_transfer_moment(dal, phib, dphib, P):
 @register_jitable(inline="always")
 def cbrt_near_one(r):
     """r^(1/3) for the load ratios N / Q_w: within 0.25 of 1, a cubic Taylor start and two Halley steps
-    (cubic convergence: the start's 4e-5 error falls below rounding), 2-3.5x faster than np.cbrt in the
+    (cubic convergence: the start's 4e-5 error falls below rounding), faster than np.cbrt in the
     kernel, where the cube roots were a quarter of the right-hand side; np.cbrt elsewhere.
     Within 8 ulp of np.cbrt, 5 measured (tests/test_models.py)."""
     d = r - 1.0

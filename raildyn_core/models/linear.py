@@ -100,11 +100,6 @@ def linear_rates_batch(X: np.ndarray, U: np.ndarray, P: ParamsLike) -> np.ndarra
     return xdot
 
 
-def linear_rates(x: np.ndarray, u: np.ndarray, P: ParamsLike) -> np.ndarray:
-    """x' of the linear model at state x and input u (both 1-D)."""
-    return linear_rates_batch(x[:, None], u[:, None], P)[:, 0]
-
-
 def _unit_batch() -> tuple[np.ndarray, np.ndarray]:
     """States and inputs, as columns: the unit vectors of x, then those of u."""
     n = N_STATE + N_INPUT

@@ -115,6 +115,10 @@ def wheelset_index(j: int) -> int:
     return 9 + 2 * j
 
 
+#: y_w1..y_w4 in q (and in a state x, which starts with q): ``x[WHEELSET_LATERAL]`` is wheelset_index(0..3)
+WHEELSET_LATERAL = slice(9, 17, 2)
+
+
 @register_jitable
 def bogie_of_wheelset(j: int) -> int:
     """Index of y_bi in q of the bogie carrying wheelset j."""

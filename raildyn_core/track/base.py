@@ -19,7 +19,7 @@ class Irregularity:
     """
 
     #: points handed to ``_evaluate`` at a time: bounds its temporaries to a few tens of MB even for
-    #: the 4 x 1.2 million abscissae of a 300 s run at 0.25 ms.
+    #: the 4 x 1.2 million abscissae of a 300 s run at a 0.25 ms step.
     block_size = 1 << 17
 
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

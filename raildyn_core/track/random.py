@@ -51,7 +51,6 @@ import math
 from typing import Literal
 
 import numpy as np
-import scipy.fft
 from pydantic import Field, field_validator
 
 from .base import Irregularity
@@ -176,6 +175,10 @@ class RandomIrregularity(Irregularity):
         self.amplitude = np.sqrt(2.0 * np.maximum(ore_b176_alignment_integral(edges[:, 0], edges[:, 1], level), 0.0))
         self.phase = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, n_components)
 
+        # here, not at the top: the scenario schema imports this module (its RandomTrack), and a process
+        # that only validates scenarios (the API) need not load scipy.fft
+        import scipy.fft
+
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2
         n_min = math.ceil(points_per_wavelength * self.period_m / lam_min)
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
@@ -186,7 +189,7 @@ class RandomIrregularity(Irregularity):
         coef = 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase)
         i_omega_h = 1j * self.omega * h
         # column per spectrum: the transform along axis 0 writes the interleaved (N, 3) nodes that
-        # hermite.hermite5_table_into reads, without a transposing copy (0.7 ms of a 300 s run's 3 ms)
+        # hermite.hermite5_table_into reads, without a transposing copy (a quarter of the track's build)
         spectra = np.zeros((n_grid // 2 + 1, 3), dtype=complex)
         distinct = bool(np.all(np.diff(m) > 0))  # not where the band's low end was clipped to Omega = dOmega
         for col, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
@@ -219,16 +222,6 @@ class RandomIrregularity(Irregularity):
         f, df, d2f = quintic_fade(s[k], self.fade_in_m)
         f[s[k] <= 0.0] = 0.0
         return k, f, df, d2f
-
-    def _faded(self, s: np.ndarray, r0: np.ndarray, r1: np.ndarray, r2: np.ndarray):
-        """f(s) times the sum, with derivatives by the product rule (the numpy form, for evaluate_direct)."""
-        k, f, df, d2f = self._fade(s)
-        if k.size == 0:
-            return r0, r1, r2
-        g0, g1, g2 = r0[k], r1[k], r2[k]
-        r0, r1, r2 = r0.copy(), r1.copy(), r2.copy()
-        r0[k], r1[k], r2[k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
-        return r0, r1, r2
 
     def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
         out = np.empty((3, s.size))
@@ -284,35 +277,6 @@ class RandomIrregularity(Irregularity):
                              np.minimum(self.length_m, sn + h))
             peak = max(peak, float(np.abs(self._evaluate_unscaled(s_star)[0]).max()))
         return peak
-
-    def evaluate_direct(self, s: np.ndarray, block: int = 512) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """zeta, dzeta/ds, d2zeta/ds2 from the direct sum of eq. (60), for validation.
-
-        Costs len(s) x n_components cosines and sines; use on a few thousand points.
-
-        Parameters
-        ----------
-        s : array_like, shape (n,)
-            Track abscissae, m.
-        block : int
-            Points summed at a time.
-
-        Returns
-        -------
-        zeta, dzeta_ds, d2zeta_ds2 : ndarray, shape (n,)
-        """
-        s = np.asarray(s, dtype=float).reshape(-1)
-        r = np.empty((3, s.size))
-        u1 = self.amplitude * self.omega
-        u2 = u1 * self.omega
-        for start in range(0, s.size, block):
-            arg = np.outer(s[start:start + block], self.omega) + self.phase
-            cos, sin = np.cos(arg), np.sin(arg)
-            r[0, start:start + block] = cos @ self.amplitude
-            r[1, start:start + block] = -(sin @ u1)
-            r[2, start:start + block] = -(cos @ u2)
-        g, dg, d2g = self._faded(s, r[0], r[1], r[2])
-        return self.K * g, self.K * dg, self.K * d2g
 
 
 def from_spec(spec: RandomTrack, speed_ms: float, length_m: float) -> RandomIrregularity:
