@@ -73,8 +73,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         blob_sweeper = asyncio.create_task(_sweep_blobs_forever(app.state.tasks.store, settings))
         # the status poll's client, made here to belong to the server's event loop
         store = app.state.tasks.store
-        store.attach_async(AsyncRedis.from_url(settings.redis_url, socket_connect_timeout=2,
-                                               socket_timeout=getattr(settings, "redis_timeout_s", 30)))
+        # the same time-outs as the synchronous client below (a 30 s fallback here once outlived the 3 s default)
+        store.attach_async(AsyncRedis.from_url(settings.redis_url,
+                                               socket_connect_timeout=min(2.0, settings.redis_timeout_s),
+                                               socket_timeout=settings.redis_timeout_s))
         follower = asyncio.create_task(store.follow_invalidations(settings.redis_url))
         try:
             yield

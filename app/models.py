@@ -41,7 +41,7 @@ from raildyn_core.ensemble import EnsembleSpec
 from raildyn_core.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
 
 from .limits import BATCH_LIMIT
-from .storage import FailureKind, Record, Status
+from .storage import FailureKind, Record, TaskStatus
 from .table import COLUMNS
 
 
@@ -73,7 +73,7 @@ class HealthPublic(BaseModel):
 
 class TaskAccepted(BaseModel):
     id: str = Field(description="task id: the fingerprint of the normalised request")
-    status: Status
+    status: TaskStatus
     deduplicated: bool = Field(description="an identical request was already stored: its job and result "
                                            "are shared instead of running again")
 
@@ -87,7 +87,7 @@ FAILURE_T_DESCRIPTION = "time into the simulated run at which it failed, s; null
 
 class ScenarioPublic(BaseModel):
     id: str
-    status: Status
+    status: TaskStatus
     progress: float = Field(ge=0, le=1, description="fraction of the simulation done")
     scenario: Scenario = Field(description="the normalised scenario (defaults filled in)")
     result: Result | None = Field(default=None, description="result document, when finished")
@@ -112,7 +112,7 @@ class ScenarioPublic(BaseModel):
                 "failure_t_s": rec.failure_t_s, "attempts": rec.attempts, "data_lost": rec.data_lost,
                 "created_at": iso(rec.created_at),
                 "started_at": iso(rec.started_at), "finished_at": iso(rec.finished_at)}
-        result = result_json if rec.status == Status.FINISHED and result_json is not None else b"null"
+        result = result_json if rec.status == TaskStatus.FINISHED and result_json is not None else b"null"
         return (json.dumps(head)[:-1] + ', "scenario": ' + rec.request + ', "result": ').encode() + result + b"}"
 
 
@@ -265,7 +265,7 @@ class BatchCreate(Request):
 
 class BatchAccepted(BaseModel):
     id: str
-    status: Status
+    status: TaskStatus
     total: int = Field(description="scenarios in the batch")
     new: int = Field(description="scenarios not stored before (the others reuse stored results)")
     scenario_ids: list[str] = Field(description="scenario ids, in submission order")
@@ -284,7 +284,7 @@ ResultRow = create_model(
 class BatchPublic(BaseModel):
     id: str
     title: str
-    status: Status = Field(description="queued: none started; started: some running or waiting; "
+    status: TaskStatus = Field(description="queued: none started; started: some running or waiting; "
                                        "finished: every scenario finished or failed")
     total: int
     queued: int
@@ -358,7 +358,7 @@ class CriticalSpeedPublic(CriticalSpeedResult):
 
 class DomainPublic(BaseModel):
     id: str
-    status: Status
+    status: TaskStatus
     progress: float = Field(ge=0, le=1)
     request: DomainRequest = Field(description="the normalised request")
     result: DomainResult | None = Field(default=None, description="the rows, when finished")

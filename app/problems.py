@@ -24,7 +24,7 @@ from raildyn_core.errors import InputError, SimulationError
 
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.scenario import LIMIT_EXCEEDED
-from raildyn_core.status import Status
+from raildyn_core.status import RunStatus
 from raildyn_core.track import TRACK_TAGS
 
 log = logging.getLogger(__name__)
@@ -78,7 +78,7 @@ def numerical_failure(exc: SimulationError) -> bool:
     """A run whose inputs were valid failed numerically (divergence, non-finite state, wheel lift):
     not the caller's error. ``InputError`` kinds, and the unclassified ``SimulationError(message)`` that
     raise sites not yet given a kind still use, stay the caller's (422), as they were."""
-    return not isinstance(exc, InputError) and exc.status != Status.FAILED
+    return not isinstance(exc, InputError) and exc.status != RunStatus.FAILED
 
 
 def simulation_problem(exc: SimulationError) -> tuple[int, str]:

@@ -63,6 +63,7 @@ from .storage_records import (
     NewTask,
     Record,
     Status,
+    TaskStatus,
     job_id_for,
     new_blob_token,
     reply_text,
@@ -78,6 +79,7 @@ log = logging.getLogger(__name__)
 
 # the names other modules import from here
 __all__ = ["LIGHT_FIELDS", "TERMINAL", "Batch", "DocCache", "FailureKind", "NewTask", "Record", "Status", "Storage",
+           "TaskStatus",
            "job_id_for", "new_blob_token", "split_psd", "token_age_s"]
 
 
@@ -150,7 +152,7 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         pipe = self.redis.pipeline(transaction=False)
         for t in tasks:
             fields = {
-                "kind": t.kind, "id": t.id, "status": Status.QUEUED.value, "request": t.request,
+                "kind": t.kind, "id": t.id, "status": TaskStatus.QUEUED.value, "request": t.request,
                 "job_id": job_id_for(t.kind, t.id, 1), "queue": t.queue, "timeout_s": str(t.timeout_s),
                 "attempts": "1", "created_at": now, "enqueued_at": now, "progress": "0",
             }

@@ -9,9 +9,11 @@ import uuid
 from dataclasses import dataclass
 from enum import StrEnum
 
+from raildyn_core.status import RunStatus
 
-class Status(StrEnum):
-    """Life cycle of a task record, as shown by the API."""
+
+class TaskStatus(StrEnum):
+    """Life cycle of a task record, as shown by the API (a run's outcome is the core's ``RunStatus``)."""
 
     QUEUED = "queued"
     STARTED = "started"
@@ -19,10 +21,20 @@ class Status(StrEnum):
     FAILED = "failed"
 
 
-TERMINAL = frozenset({Status.FINISHED, Status.FAILED})
+#: the name before TaskStatus, while code written against it (other branches) still says Status
+Status = TaskStatus
 
+TERMINAL = frozenset({TaskStatus.FINISHED, TaskStatus.FAILED})
 
-class FailureKind(StrEnum):
+#: the kinds of failure the service adds to the core's: its own names, in the order of the enum
+SERVICE_FAILURES = ("timeout", "storage", "internal")
+
+# every failing status of the core is a kind (its name in lower case), then the service's own: a status
+# the core gains is a kind at once. Functional form: the members come from RunStatus
+FailureKind = StrEnum(  # type: ignore[misc]
+    "FailureKind", [(s.name, s.name.lower()) for s in RunStatus if s is not RunStatus.OK]
+    + [(k.upper(), k) for k in SERVICE_FAILURES], module=__name__)
+FailureKind.__doc__ = (
     """What made a run fail, for counting failures without reading the message. A numerical failure of
     the core is its status: ``diverged`` (a wheelset left the track), ``non_finite`` (a NaN or infinite
     state), ``wheel_lift`` (a wheel unloaded completely), ``no_convergence`` (the normal-load iteration),
@@ -30,19 +42,7 @@ class FailureKind(StrEnum):
     (a user step out of range), ``failed`` (a core failure not classified further); ``timeout``: the
     job time-out; ``storage``: the blob store failed to take the run's data for ``RAILDYN_BLOB_RETRY_S``
     (permission, full disk, a time-out): retryable, a resubmission runs it again; ``internal``: any other
-    exception (a bug: see the worker's log)."""
-
-    DIVERGED = "diverged"
-    NON_FINITE = "non_finite"
-    WHEEL_LIFT = "wheel_lift"
-    NO_CONVERGENCE = "no_convergence"
-    UNSTABLE = "unstable"
-    STEP_TOO_LARGE = "step_too_large"
-    STEP_TOO_SMALL = "step_too_small"
-    FAILED = "failed"
-    TIMEOUT = "timeout"
-    STORAGE = "storage"
-    INTERNAL = "internal"
+    exception (a bug: see the worker's log).""")
 
 
 def job_id_for(kind: str, task_id: str, attempt: int) -> str:
@@ -56,7 +56,7 @@ class Record:
 
     kind: str
     id: str
-    status: Status
+    status: TaskStatus
     request: str
     job_id: str
     queue: str
@@ -103,7 +103,7 @@ class Record:
             return float(s[name]) if s.get(name) else None
 
         return cls(
-            kind=s["kind"], id=s["id"], status=Status(s["status"]), request=s.get("request", ""),
+            kind=s["kind"], id=s["id"], status=TaskStatus(s["status"]), request=s.get("request", ""),
             job_id=s["job_id"], queue=s["queue"], timeout_s=int(s["timeout_s"]),
             attempts=int(s["attempts"]), created_at=float(s["created_at"]),
             enqueued_at=float(s["enqueued_at"]), progress=float(s.get("progress") or 0.0),

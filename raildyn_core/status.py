@@ -1,7 +1,7 @@
 """Status codes of the compiled kernels, in one home.
 
 The kernels return plain ints (numba compiles these module-level constants in); Python code reads them
-through ``Status``, whose members have the same values. ``errors.error_for`` turns a failing status
+through ``RunStatus``, whose members have the same values. ``errors.error_for`` turns a failing status
 into the exception of its kind.
 """
 
@@ -20,8 +20,9 @@ DIVERGED = 10
 NON_FINITE = 11
 
 
-class Status(IntEnum):
-    """scipy-style status of a run: 0 success, positive a failure of the kind named."""
+class RunStatus(IntEnum):
+    """scipy-style status of a run: 0 success, positive a failure of the kind named (the service's task
+    life cycle is another enum, ``app.storage.TaskStatus``; its failure kinds derive from this one)."""
 
     OK = OK
     WHEEL_LIFT = WHEEL_LIFT
@@ -33,3 +34,7 @@ class Status(IntEnum):
     STEP_TOO_LARGE = 30  # a user step beyond the Runge-Kutta stability limit
     STEP_TOO_SMALL = 31  # a user step far below the automatic one
     FAILED = 99  # a failure not classified further (``SimulationError(message)``)
+
+
+#: the name before RunStatus, while code written against it (other branches) still says Status
+Status = RunStatus

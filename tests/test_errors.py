@@ -19,7 +19,7 @@ from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import N_STATE, mass_diagonal, pack, wheelset_index
 from raildyn_core.scenario import Scenario
 from raildyn_core.simulate import simulate
-from raildyn_core.status import Status
+from raildyn_core.status import RunStatus
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 
 
@@ -38,7 +38,7 @@ def test_a_hunting_run_without_flange_diverges_and_raises_divergence_at_its_time
     st, k = rk4_run(x, h, n_sub, n, Z, Z, Z, P, 1.0 / mass_diagonal(P), *outs)
     err = failure(st, k * dt)
     assert isinstance(err, DivergenceError) and not isinstance(err, ValueError)
-    assert err.status == Status.DIVERGED and err.t_s == pytest.approx(k * dt)
+    assert err.status == RunStatus.DIVERGED and err.t_s == pytest.approx(k * dt)
     assert 0.1 < err.t_s < 10.0 and f"t = {err.t_s:.3f} s" in str(err)
     # the failing sample is where the hunting had grown far beyond its start, not an early refusal
     y = np.abs(state[[wheelset_index(j) for j in range(4)], k])
@@ -46,10 +46,10 @@ def test_a_hunting_run_without_flange_diverges_and_raises_divergence_at_its_time
 
 
 def test_the_kernel_statuses_map_to_their_kinds():
-    assert type(failure(Status.WHEEL_LIFT, 1.0)) is WheelLiftError
-    assert type(failure(Status.NON_FINITE, 1.0)) is NonFiniteError
+    assert type(failure(RunStatus.WHEEL_LIFT, 1.0)) is WheelLiftError
+    assert type(failure(RunStatus.NON_FINITE, 1.0)) is NonFiniteError
     unknown = error_for(12345, "odd", 2.0)
-    assert type(unknown) is SimulationError and unknown.status == Status.FAILED and unknown.t_s == 2.0
+    assert type(unknown) is SimulationError and unknown.status == RunStatus.FAILED and unknown.t_s == 2.0
 
 
 def test_a_step_beyond_the_stability_limit_is_an_input_error_through_simulate():
@@ -59,10 +59,10 @@ def test_a_step_beyond_the_stability_limit_is_an_input_error_through_simulate():
     with pytest.raises(StepTooLargeError) as info:
         simulate(sc)
     assert isinstance(info.value, InputError) and isinstance(info.value, ValueError)
-    assert info.value.status == Status.STEP_TOO_LARGE and "stability limit" in info.value.message
+    assert info.value.status == RunStatus.STEP_TOO_LARGE and "stability limit" in info.value.message
 
 
 def test_the_old_construction_still_works_and_is_no_value_error():
     e = SimulationError("linear model produced a non-finite state")
-    assert str(e) == e.message and e.status == Status.FAILED and e.t_s is None
+    assert str(e) == e.message and e.status == RunStatus.FAILED and e.t_s is None
     assert not isinstance(e, ValueError)

@@ -7,7 +7,7 @@ import pytest
 from raildyn_core.errors import InputError, UnstableModelError
 from raildyn_core.scenario import Scenario
 from raildyn_core.simulate import simulate
-from raildyn_core.status import Status
+from raildyn_core.status import RunStatus
 
 TRACK = {"type": "harmonic", "amplitude_mm": 0.5, "frequency_hz": 1.0}
 
@@ -17,7 +17,7 @@ def test_a_linear_run_above_the_critical_speed_is_an_unstable_model_error():
     with pytest.raises(UnstableModelError) as e:
         simulate(Scenario(speed_kmh=300, models=["linear"], duration_s=1, track=TRACK))
     assert isinstance(e.value, InputError)  # the caller can change it: a lower speed or the non-linear model
-    assert e.value.status == Status.UNSTABLE
+    assert e.value.status == RunStatus.UNSTABLE
     assert "bogie hunting mode" in str(e.value) and "grows without bound" in str(e.value)
     # below the critical speed the same run goes through
     assert simulate(Scenario(speed_kmh=200, models=["linear"], duration_s=1, track=TRACK)).result.models["linear"]

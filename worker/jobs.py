@@ -134,16 +134,16 @@ def failure_kind(exc: BaseException) -> tuple[FailureKind, float | None]:
     if isinstance(exc, SimulationError):
         try:
             kind = FailureKind(exc.status.name.lower())
-        except ValueError:  # OK, or a status newer than FailureKind (its test says so)
-            kind = FailureKind.FAILED
+        except ValueError:  # RunStatus.OK: the only status that is no kind (FailureKind is derived from the rest)
+            kind = FailureKind("failed")
         t_s = exc.t_s
         # a NaN would make the status document invalid JSON
         return kind, (float(t_s) if t_s is not None and math.isfinite(t_s) else None)
     if isinstance(exc, JobTimeoutException):
-        return FailureKind.TIMEOUT, None
+        return FailureKind("timeout"), None
     if isinstance(exc, BlobUnavailable):
-        return FailureKind.STORAGE, None
-    return FailureKind.INTERNAL, None
+        return FailureKind("storage"), None
+    return FailureKind("internal"), None
 
 
 def timeout_reason(timeout_s: float | None) -> str:

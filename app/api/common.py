@@ -8,7 +8,7 @@ from fastapi import Request, Response
 
 from app.models import TaskAccepted
 from app.problems import ProblemError
-from app.storage import NewTask, Record, Status, Storage
+from app.storage import NewTask, Record, Storage, TaskStatus
 from app.tasks import TaskQueue
 
 #: the formats of the figure routes and their media types
@@ -28,9 +28,9 @@ def finished_result(store: Storage, tasks: TaskQueue, kind: str, task_id: str, n
     rec = tasks.load(kind, task_id)
     if rec is None:
         raise ProblemError(404, f"no {noun} with id {task_id!r}")
-    if rec.status == Status.FAILED:
+    if rec.status == TaskStatus.FAILED:
         raise ProblemError(409, f"{noun} {task_id} failed: {rec.error}")
-    result = store.result(kind, task_id) if rec.status == Status.FINISHED else None
+    result = store.result(kind, task_id) if rec.status == TaskStatus.FINISHED else None
     if result is None:
         raise ProblemError(409, f"{noun} {task_id} is {rec.status.value}, not finished yet "
                                 f"(progress {rec.progress:.0%})")
@@ -42,7 +42,7 @@ def accept(tasks: TaskQueue, task: NewTask, response: Response, location: str) -
     (created,) = tasks.submit([task])
     rec = tasks.store.get(task.kind, task.id)
     response.headers["Location"] = location
-    return TaskAccepted(id=task.id, status=rec.status if rec else Status.QUEUED, deduplicated=not created)
+    return TaskAccepted(id=task.id, status=rec.status if rec else TaskStatus.QUEUED, deduplicated=not created)
 
 
 def location(request: Request, name: str, **params: str) -> str:

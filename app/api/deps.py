@@ -11,7 +11,6 @@ from typing import Annotated
 from fastapi import Depends, Request, Security
 from fastapi.params import Depends as DependsParam
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from redis import Redis
 
 from app.core.config import Settings
 from app.problems import ProblemError
@@ -24,16 +23,11 @@ def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_redis(request: Request) -> Redis:
-    return request.app.state.redis
-
-
 def get_tasks(request: Request) -> TaskQueue:
     return request.app.state.tasks
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-RedisDep = Annotated[Redis, Depends(get_redis)]
 TasksDep = Annotated[TaskQueue, Depends(get_tasks)]
 
 
@@ -83,8 +77,6 @@ async def require_key(request: Request,
     current_owner.set(owner)
     return owner
 
-
-OwnerDep = Annotated[str, Depends(require_key)]
 
 # ---------------------------------------------------------------- ids in paths
 

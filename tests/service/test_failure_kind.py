@@ -14,11 +14,11 @@ from app.models import ScenarioPublic
 from app.storage import FailureKind, NewTask, Storage
 from raildyn_core.errors import SimulationError, error_for
 from raildyn_core.integrate import failure
-from raildyn_core.status import Status
+from raildyn_core.status import RunStatus
 from worker.jobs import failure_kind
 
 # every failure status has a kind of its own name; OK is no failure: an error carrying it is unclassified
-FAILING = [s for s in Status if s != Status.OK]
+FAILING = [s for s in RunStatus if s != RunStatus.OK]
 
 
 @pytest.mark.parametrize("status", FAILING, ids=lambda s: s.name)
@@ -33,15 +33,15 @@ def test_the_kinds_are_the_statuses_and_the_three_of_the_service_nothing_else():
 
 
 def test_the_error_types_of_the_core_map_by_their_status_and_keep_their_time():
-    assert failure_kind(failure(Status.DIVERGED, 12.34)) == (FailureKind.DIVERGED, 12.34)
-    assert failure_kind(failure(Status.WHEEL_LIFT, 0.205)) == (FailureKind.WHEEL_LIFT, 0.205)
+    assert failure_kind(failure(RunStatus.DIVERGED, 12.34)) == (FailureKind.DIVERGED, 12.34)
+    assert failure_kind(failure(RunStatus.WHEEL_LIFT, 0.205)) == (FailureKind.WHEEL_LIFT, 0.205)
     assert failure_kind(error_for(12345, "odd")) == (FailureKind.FAILED, None)  # unknown status, no time
     assert failure_kind(SimulationError("unclassified")) == (FailureKind.FAILED, None)
-    assert failure_kind(SimulationError("odd", status=Status.OK, t_s=3.0)) == (FailureKind.FAILED, 3.0)
+    assert failure_kind(SimulationError("odd", status=RunStatus.OK, t_s=3.0)) == (FailureKind.FAILED, 3.0)
 
 
 def test_a_non_finite_time_is_not_known_rather_than_invalid_json():
-    assert failure_kind(failure(Status.NON_FINITE, math.nan)) == (FailureKind.NON_FINITE, None)
+    assert failure_kind(failure(RunStatus.NON_FINITE, math.nan)) == (FailureKind.NON_FINITE, None)
 
 
 def test_a_time_out_and_any_other_exception():

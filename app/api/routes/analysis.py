@@ -23,7 +23,7 @@ from app.models import (
     timestamp,
 )
 from app.problems import FieldError, ProblemError, responses
-from app.storage import NewTask, Status, Storage
+from app.storage import NewTask, Storage, TaskStatus
 from app.tasks import domain_plan
 from raildyn_core.analysis import DomainRequest
 from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, fingerprint
@@ -119,7 +119,7 @@ def get_domain(analysis_id: str, store: StoreDep, tasks: TasksDep) -> DomainPubl
     if rec is None:
         raise ProblemError(404, f"no domain analysis with id {analysis_id!r}")
     return DomainPublic(id=rec.id, status=rec.status, progress=rec.progress, request=json.loads(rec.request),
-                        result=store.result(KIND, rec.id) if rec.status == Status.FINISHED else None,
+                        result=store.result(KIND, rec.id) if rec.status == TaskStatus.FINISHED else None,
                         error=rec.error, failure_kind=rec.failure_kind, failure_t_s=rec.failure_t_s,
                         created_at=timestamp(rec.created_at),
                         finished_at=timestamp(rec.finished_at))

@@ -24,7 +24,7 @@ from app.api.listing import LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, timestamp
 from app.problems import ProblemError, responses
 from app.quota import current_owner
-from app.storage import Batch, Status, Storage
+from app.storage import Batch, Storage, TaskStatus
 from app.tasks import TaskQueue, batch_scenario_tasks
 from raildyn_core.scenario import fingerprint
 
@@ -60,7 +60,7 @@ def submit_batch(
     tasks.store.put_batch(batch)
     response.headers["Location"] = location(request, "get_batch", batch_id=batch.id)
     # a resubmitted batch may share only finished scenarios: say what it is, not "queued"
-    status = Status.QUEUED if all(created) else _state(tasks.store, tasks, batch, False)[0].status
+    status = TaskStatus.QUEUED if all(created) else _state(tasks.store, tasks, batch, False)[0].status
     return BatchAccepted(id=batch.id, status=status, total=len(ids), new=sum(created), scenario_ids=ids)
 
 
@@ -137,11 +137,11 @@ def _state(store: Storage, tasks: TaskQueue, batch: Batch, with_results: bool, o
     counts = {"queued": int(q), "started": int(st), "finished": int(f), "failed": int(x), "deleted": int(d)}
     total = len(batch.scenario_ids)
     if counts["queued"] + counts["started"] == 0:
-        status = Status.FINISHED
+        status = TaskStatus.FINISHED
     elif counts["queued"] == total:
-        status = Status.QUEUED
+        status = TaskStatus.QUEUED
     else:
-        status = Status.STARTED
+        status = TaskStatus.STARTED
     end = total if limit is None else min(total, offset + limit)
     entries = _entries(store, batch, offset, end, tasks) if with_results else []
     return BatchPublic(id=batch.id, title=batch.title, status=status, total=total,
@@ -158,7 +158,7 @@ def _entries(store: Storage, batch: Batch, start: int, end: int, tasks: TaskQueu
     if tasks is not None:
         found = tasks.reconcile(found)
     records = dict(zip(unique, found, strict=True))
-    done = [i for i, rec in records.items() if rec is not None and rec.status == Status.FINISHED]
+    done = [i for i, rec in records.items() if rec is not None and rec.status == TaskStatus.FINISHED]
     results = dict(zip(done, store.results("scenario", done), strict=True))
     out = []
     for index, sid in enumerate(ids, start):
@@ -332,12 +332,12 @@ def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLRespons
     batch = _load(store, batch_id)
     state, _ = _state(store, tasks, batch, False)
     digest = f"{state.finished}-{state.failed}-{state.deleted}"
-    if state.status == Status.FINISHED and (cached := store.report(batch_id, digest)) is not None:
+    if state.status == TaskStatus.FINISHED and (cached := store.report(batch_id, digest)) is not None:
         return HTMLResponse(cached)
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
              "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
     html = batch_report_html(rows, batch.title or f"batch {batch_id}")
-    if state.status == Status.FINISHED:
+    if state.status == TaskStatus.FINISHED:
         store.put_report(batch_id, digest, html.encode())
     return HTMLResponse(html)
 
