@@ -16,7 +16,7 @@ from pydantic import TypeAdapter, ValidationError
 
 import raildyn_core
 from raildyn_core import track
-from raildyn_core.scenario import Scenario
+from raildyn_core.schema.scenario import Scenario
 from raildyn_core.track.spec import TrackSpec, register
 
 # one valid spec of every registered type: the test fails when a type is added without one here
@@ -125,7 +125,7 @@ class StraightTrack(TrackSpec):
 
 _USE_IT = """
 import json
-from raildyn_core.scenario import Scenario
+from raildyn_core.schema.scenario import Scenario
 from raildyn_core.track import build_irregularity
 from app.problems import field_errors
 sc = Scenario.model_validate({"speed_kmh": 72, "track": {"type": "straight", "length_m": 200}})

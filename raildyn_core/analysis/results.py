@@ -41,7 +41,7 @@ class AnalysisResult(BaseModel):
 
 
 class Linearisation(AnalysisResult):
-    """Where and how the linear model was linearised on a contact table (raildyn_core/table_vehicle.py)."""
+    """Where and how the linear model was linearised on a contact table (raildyn_core/models/table_vehicle.py)."""
 
     linearisation_amplitude_mm: float = Field(description="amplitude of the EN 15302 conicity and of the "
                                               "harmonic linearisation, mm")

@@ -22,13 +22,13 @@ import numpy as np
 
 # the track types, each registering itself (track/spec.py): a new type is its module and its name here;
 # this order is the order of the scenario schema's oneOf
-from . import harmonic, isolated, random, measured  # noqa: F401  isort: skip
-from .base import Irregularity
-from .harmonic import HarmonicIrregularity, HarmonicTrack
-from .isolated import IsolatedIrregularity, IsolatedTrack
-from .measured import MeasuredIrregularity, MeasuredTrack
-from .random import RandomIrregularity, RandomTrack
-from .spec import TRACK_TYPES, TrackSpec, track_union
+from raildyn_core.track import harmonic, isolated, random, measured  # noqa: F401  isort: skip
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.harmonic import HarmonicIrregularity, HarmonicTrack
+from raildyn_core.track.isolated import IsolatedIrregularity, IsolatedTrack
+from raildyn_core.track.measured import MeasuredIrregularity, MeasuredTrack
+from raildyn_core.track.random import RandomIrregularity, RandomTrack
+from raildyn_core.track.spec import TRACK_TYPES, TrackSpec, track_union
 
 if TYPE_CHECKING:
     Track: TypeAlias = TrackSpec  # for the type checker: the base every registered type derives from

@@ -16,8 +16,8 @@ import numpy as np
 from pydantic import Field, model_validator
 from pydantic_core import PydanticCustomError
 
-from .base import Irregularity
-from .spec import TrackSpec, register
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.spec import TrackSpec, register
 
 #: Largest harmonic excitation frequency V / Lambda, Hz (as frequency_hz): beyond it the track input
 #: is finer than any wheel-rail contact patch resolves and the time step would have to follow it.

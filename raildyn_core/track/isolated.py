@@ -18,8 +18,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from .base import Irregularity
-from .spec import TrackSpec, register
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.spec import TrackSpec, register
 
 
 def isolated_duration_s(start_m: float, length_m: float, speed_ms: float) -> float:

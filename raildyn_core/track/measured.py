@@ -19,10 +19,10 @@ import numpy as np
 from pydantic import Field, model_serializer, model_validator
 from pydantic_core import PydanticCustomError
 
-from ..request_base import limit_error
-from .base import Irregularity
-from .hermite import quintic_fade
-from .spec import TrackSpec, register
+from raildyn_core.schema.request_base import limit_error
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.hermite import quintic_fade
+from raildyn_core.track.spec import TrackSpec, register
 
 #: Largest measured-track sample count accepted.
 MAX_MEASURED_SAMPLES = 200_000

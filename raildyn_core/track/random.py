@@ -53,10 +53,15 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from .base import Irregularity
-from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, hermite5_table_into, quintic_fade
-from .spec import TrackSpec, register
-from .spectrum import (
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.hermite import (
+    faded_hermite5_inputs_into,
+    faded_hermite5_into,
+    hermite5_table_into,
+    quintic_fade,
+)
+from raildyn_core.track.spec import TrackSpec, register
+from raildyn_core.track.spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
     ORE_B176_ALIGNMENT,

@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeVar, Union, get_a
 
 from pydantic import Field
 
-from ..request_base import Request
+from raildyn_core.schema.request_base import Request
 
 if TYPE_CHECKING:
-    from .base import Irregularity
+    from raildyn_core.track.base import Irregularity
 
 
 class TrackSpec(Request):
