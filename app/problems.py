@@ -24,14 +24,15 @@ from raildyn_core.errors import InputError, SimulationError
 
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.schema.scenario import LIMIT_EXCEEDED
-from raildyn_core.status import Status
+from raildyn_core.status import RunStatus
+from raildyn_core.track import TRACK_TAGS
 
 log = logging.getLogger(__name__)
 
 PROBLEM_JSON = "application/problem+json"
 
-#: Track types: the discriminator tag pydantic puts in the location of a track field.
-_TRACK_TAGS = {"harmonic", "isolated", "random", "measured"}
+#: Track types (the core's registry): the discriminator tag pydantic puts in the location of a track field.
+_TRACK_TAGS = frozenset(TRACK_TAGS)
 
 
 class FieldError(BaseModel):
@@ -77,7 +78,7 @@ def numerical_failure(exc: SimulationError) -> bool:
     """A run whose inputs were valid failed numerically (divergence, non-finite state, wheel lift):
     not the caller's error. ``InputError`` kinds, and the unclassified ``SimulationError(message)`` that
     raise sites not yet given a kind still use, stay the caller's (422), as they were."""
-    return not isinstance(exc, InputError) and exc.status != Status.FAILED
+    return not isinstance(exc, InputError) and exc.status != RunStatus.FAILED
 
 
 def simulation_problem(exc: SimulationError) -> tuple[int, str]:

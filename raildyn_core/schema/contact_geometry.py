@@ -13,7 +13,7 @@ from pydantic_core import PydanticCustomError
 
 from raildyn_core.contact.contact_table import ContactTable, Geometry, contact_table
 from raildyn_core.contact.profiles import Profile, ProfileError, profile_from_spec
-from raildyn_core.schema.request_base import Request
+from raildyn_core.request_base import Request
 
 #: Vehicle parameters that a profile geometry replaces: sent with one, they are refused (422) naming them.
 #: sigma is the paper's flange clearance, which the profiles give; k_yr (the rail's lateral stiffness) is not

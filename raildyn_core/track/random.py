@@ -41,14 +41,17 @@ slope and curvature at the nodes. The interpolant is C2 and its error is O(h^6),
 zeta, zeta', zeta''; with 30 nodes per shortest wavelength it stays below about 1e-6 of each signal's
 peak (tests/test_track.py states the tolerances). By default dOmega is small enough that P covers the
 whole track: a run never sees the track repeat.
+
+The track type ``random`` (:class:`RandomTrack`, the request) is registered here.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
-import scipy.fft
+from pydantic import Field, field_validator
 
 from raildyn_core.track.base import Irregularity
 from raildyn_core.track.hermite import (
@@ -57,6 +60,7 @@ from raildyn_core.track.hermite import (
     hermite5_table_into,
     quintic_fade,
 )
+from raildyn_core.track.spec import TrackSpec, register
 from raildyn_core.track.spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
@@ -176,6 +180,10 @@ class RandomIrregularity(Irregularity):
         self.amplitude = np.sqrt(2.0 * np.maximum(ore_b176_alignment_integral(edges[:, 0], edges[:, 1], level), 0.0))
         self.phase = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, n_components)
 
+        # here, not at the top: the scenario schema imports this module (its RandomTrack), and a process
+        # that only validates scenarios (the API) need not load scipy.fft
+        import scipy.fft
+
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2
         n_min = math.ceil(points_per_wavelength * self.period_m / lam_min)
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
@@ -186,7 +194,7 @@ class RandomIrregularity(Irregularity):
         coef = 0.5 * n_grid * self.amplitude * np.exp(1j * self.phase)
         i_omega_h = 1j * self.omega * h
         # column per spectrum: the transform along axis 0 writes the interleaved (N, 3) nodes that
-        # hermite.hermite5_table_into reads, without a transposing copy (0.7 ms of a 300 s run's 3 ms)
+        # hermite.hermite5_table_into reads, without a transposing copy (a quarter of the track's build)
         spectra = np.zeros((n_grid // 2 + 1, 3), dtype=complex)
         distinct = bool(np.all(np.diff(m) > 0))  # not where the band's low end was clipped to Omega = dOmega
         for col, c in enumerate((coef, coef * i_omega_h, coef * i_omega_h * i_omega_h)):
@@ -219,16 +227,6 @@ class RandomIrregularity(Irregularity):
         f, df, d2f = quintic_fade(s[k], self.fade_in_m)
         f[s[k] <= 0.0] = 0.0
         return k, f, df, d2f
-
-    def _faded(self, s: np.ndarray, r0: np.ndarray, r1: np.ndarray, r2: np.ndarray):
-        """f(s) times the sum, with derivatives by the product rule (the numpy form, for evaluate_direct)."""
-        k, f, df, d2f = self._fade(s)
-        if k.size == 0:
-            return r0, r1, r2
-        g0, g1, g2 = r0[k], r1[k], r2[k]
-        r0, r1, r2 = r0.copy(), r1.copy(), r2.copy()
-        r0[k], r1[k], r2[k] = f * g0, df * g0 + f * g1, d2f * g0 + 2.0 * df * g1 + f * g2
-        return r0, r1, r2
 
     def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
         out = np.empty((3, s.size))
@@ -285,45 +283,62 @@ class RandomIrregularity(Irregularity):
             peak = max(peak, float(np.abs(self._evaluate_unscaled(s_star)[0]).max()))
         return peak
 
-    def evaluate_direct(self, s: np.ndarray, block: int = 512) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """zeta, dzeta/ds, d2zeta/ds2 from the direct sum of eq. (60), for validation.
 
-        Costs len(s) x n_components cosines and sines; use on a few thousand points.
-
-        Parameters
-        ----------
-        s : array_like, shape (n,)
-            Track abscissae, m.
-        block : int
-            Points summed at a time.
-
-        Returns
-        -------
-        zeta, dzeta_ds, d2zeta_ds2 : ndarray, shape (n,)
-        """
-        s = np.asarray(s, dtype=float).reshape(-1)
-        r = np.empty((3, s.size))
-        u1 = self.amplitude * self.omega
-        u2 = u1 * self.omega
-        for start in range(0, s.size, block):
-            arg = np.outer(s[start:start + block], self.omega) + self.phase
-            cos, sin = np.cos(arg), np.sin(arg)
-            r[0, start:start + block] = cos @ self.amplitude
-            r[1, start:start + block] = -(sin @ u1)
-            r[2, start:start + block] = -(cos @ u2)
-        g, dg, d2g = self._faded(s, r[0], r[1], r[2])
-        return self.K * g, self.K * dg, self.K * d2g
-
-
-def from_spec(spec, speed_ms: float, length_m: float) -> RandomIrregularity:
-    """The irregularity of a ``scenario.RandomTrack`` (every option of the spec applied)."""
+def from_spec(spec: RandomTrack, speed_ms: float, length_m: float) -> RandomIrregularity:
+    """The irregularity of a :class:`RandomTrack` (every option of the spec applied)."""
+    lo, hi = spec.wavelength_band_m  # two items (the schema's min and max length)
     return RandomIrregularity(zeta_adm_mm(spec, speed_ms * 3.6) * 1e-3, length_m, seed=spec.seed,
                               fade_in_m=spec.fade_in_m, level=QUALITY_SPECTRUM_LEVEL[spec.quality],
-                              wavelength_band_m=tuple(spec.wavelength_band_m), scaling=spec.scaling)
+                              wavelength_band_m=(lo, hi), scaling=spec.scaling)
+
+
+@register
+class RandomTrack(TrackSpec):
+    """Pseudo-random alignment, eq. (60)-(63): ORE B176 spectrum scaled to the UIC 518 limit."""
+
+    type: Literal["random"]
+    quality: Literal["QN1", "QN2"] = "QN1"
+    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
+    length_m: float | None = Field(default=None, gt=0, le=200_000,
+                                   description="track length, m (default: speed x duration)")
+    amplitude_limit_mm: float | None = Field(default=None, gt=0, le=100,
+                                             description="zeta_adm, mm, overriding the quality preset")
+    fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
+    scaling: Literal["paper", "spectrum"] = Field(
+        default="paper", description="'paper': eq. (61), max |zeta| = zeta_adm; 'spectrum': the ORE B176 "
+        "level of the quality, unscaled (a sample of the PSD)")
+    wavelength_band_m: list[float] = Field(
+        default_factory=lambda: [3.0, 150.0], min_length=2, max_length=2,
+        description="[shortest, longest] wavelength of the components, m (1-1000 m)")
+    amplitude_table: Literal["paper", "uic518"] = Field(
+        default="paper", description="zeta_adm preset with 'paper' scaling: 'paper' 4 / 6 mm (QN1 / QN2), "
+        "'uic518' the UIC 518 speed bands")
+
+    @field_validator("wavelength_band_m")
+    @classmethod
+    def _band(cls, v: list[float]) -> list[float]:
+        lo, hi = v
+        if not (1.0 <= lo < hi <= 1000.0):
+            raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
+                             f"<= 1000 m, got [{lo}, {hi}]")
+        return v
+
+    def irregularity(self, speed_ms: float, duration_s: float) -> RandomIrregularity:
+        length_m = self.length_m if self.length_m is not None else speed_ms * duration_s
+        return from_spec(self, speed_ms, length_m)  # scaling, band and amplitude table applied there
+
+    def front_wheelset_start(self, a_c: float, a_b: float) -> float:
+        return 0.0  # the origin of eq. (63)
+
+    def default_duration_s(self, speed_ms: float) -> float:
+        return (self.length_m / speed_ms) if self.length_m is not None else 60.0
+
+    def describe(self, speed_ms: float) -> str:
+        return f"random track {self.quality} (seed {self.seed})"
 
 
 # re-exported: the published tables and the interpolation lived here before they had modules of their own
 __all__ = ["ALIGNMENT_LIMITS_MM", "AMPLITUDE_TABLES", "DEFAULT_POINTS_PER_WAVELENGTH", "DEFAULT_WAVELENGTH_BAND_M",
            "MIN_COMPONENTS", "ORE_B176_ALIGNMENT", "PAPER_ALIGNMENT_LIMITS_MM", "QUALITY_SPECTRUM_LEVEL",
-           "RandomIrregularity", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm", "from_spec",
-           "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
+           "RandomIrregularity", "RandomTrack", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm",
+           "from_spec", "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
