@@ -24,14 +24,13 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from raildyn_core.analysis import DomainRequest
-from raildyn_core.schema.contact_geometry import ContactGeometry
-from raildyn_core.analysis.ensemble import EnsembleSpec
-from raildyn_core.schema.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
-
 from app.limits import BATCH_LIMIT
 from app.storage import FailureKind, Record, Status
 from app.table import COLUMNS
+from raildyn_core.analysis import DomainRequest
+from raildyn_core.analysis.ensemble import EnsembleSpec
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.schema.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
 
 
 def timestamp(t: float | None) -> datetime | None:

@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from app.storage.records import FailureKind
 from raildyn_core.post.timeseries import POINTS
 from raildyn_core.verdict import verdict_of
-
-from app.storage.records import FailureKind
 
 MODELS = ("linear", "nonlinear")
 

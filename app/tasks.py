@@ -51,9 +51,8 @@ def make_queue(redis: Redis, name: str) -> Queue:
 def scenario_timeout_s(scenario: Scenario, settings: Settings) -> int:
     """Job timeout of one scenario, s: a multiple of the core's wall-time estimate plus a margin, never above
     ``max_job_timeout_s`` (admission refuses a scenario whose estimate asks for more)."""
-    from raildyn_core.simulation.simulate import estimate_wall_time_s
-
     from app.admission import timeout_s
+    from raildyn_core.simulation.simulate import estimate_wall_time_s
 
     return min(timeout_s(estimate_wall_time_s(scenario), settings), settings.max_job_timeout_s)
 
@@ -74,10 +73,9 @@ def domain_plan(request: DomainRequest, settings: Settings) -> tuple[int, int]:
     """
     from pydantic import ValidationError
 
-    from raildyn_core.analysis.domain import estimate_wall_time_s, planned_work
-
     from app.admission import check_planned, check_timeout
     from app.problems import FieldError, ProblemError, field_errors, unprocessable
+    from raildyn_core.analysis.domain import estimate_wall_time_s, planned_work
 
     try:
         work = planned_work(request, strict=True)

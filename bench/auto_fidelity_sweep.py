@@ -51,9 +51,9 @@ NAMED = [
 def evaluate(case: dict, name: str = "") -> dict:
     """Both models on one case: the rule's verdict from the linear run, and the truth."""
     from raildyn_core.errors import SimulationError
-    from raildyn_core.simulation.fidelity import predict_run
     from raildyn_core.post.statistics import validity
     from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.fidelity import predict_run
     from raildyn_core.simulation.simulate import simulate
 
     sc = Scenario.model_validate({**case, "models": ["linear"]})

@@ -69,8 +69,8 @@ def timed(f, n=REPEAT) -> tuple[float, float]:
 
 
 def whole_run_rtf(model: str) -> dict:
-    from raildyn_core.simulation.linear_response import few_blas_threads
     from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.linear_response import few_blas_threads
     from raildyn_core.simulation.simulate import RUNNERS, prepare
 
     raildyn_run(scenario_doc([model], 1.0))  # warm-up: kernels loaded
@@ -123,10 +123,10 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     evaluation can need), times 4 per RK4 step."""
     from numba import njit
 
-    from raildyn_core.simulation.integrate import choose_step, rk4_run
     from raildyn_core.models.nonlinear import N_AUX, rhs
     from raildyn_core.models.params import N_STATE, mass_diagonal
     from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.integrate import choose_step, rk4_run
     from raildyn_core.simulation.simulate import excitation, prepare
 
     @njit
@@ -160,9 +160,9 @@ def linear_limit_rtf() -> float:
     """Real-time factor if a linear run cost only the modal recursion and one product of the output map
     over all samples of the 300 s run (the march's own two products and kernel, no track, no
     post-processing)."""
-    from raildyn_core.simulation import linear_response as lr
     from raildyn_core.models.params import N_STATE
     from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation import linear_response as lr
     from raildyn_core.simulation.simulate import prepare
 
     s = prepare(Scenario.model_validate(scenario_doc(["linear"], 1.0)))

@@ -41,8 +41,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from app.storage.blobs import open_blob_store  # noqa: E402
 from app.core.config import Settings  # noqa: E402
+from app.storage.blobs import open_blob_store  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
 
 TRIVIAL = "/bench/trivial"

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from raildyn_core.simulation import fidelity as F
 from raildyn_core.errors import SimulationError
 from raildyn_core.models import linear
 from raildyn_core.models.params import N_Q, N_STATE, wheelset_index
-from raildyn_core.schema.scenario import Scenario
-from raildyn_core.simulation.simulate import estimate_wall_time_s, simulate
 from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation import fidelity as F
+from raildyn_core.simulation.simulate import estimate_wall_time_s, simulate
 
 
 def _auto(**kw):

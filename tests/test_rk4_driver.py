@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from raildyn_core.errors import SimulationError
-from raildyn_core.simulation.integrate import choose_step
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import N_STATE, pack, wheelset_index
+from raildyn_core.simulation.integrate import choose_step
 from raildyn_core.simulation.rk4_driver import rk4_chunks
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 

@@ -34,9 +34,9 @@ from raildyn_core.post.safety import (
     wheel_label,
     window_samples,
 )
+from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
-from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 MODELS = ["linear", "nonlinear"]
@@ -235,9 +235,9 @@ def test_wheel_forces_of_the_run_equal_their_rebuild_from_state_and_loads(track)
     change, so the rebuild (creep forces recomputed at the final loads, safety.nonlinear_wheel_forces)
     agrees to mu TOL Q_w; the normal-force parts are the same numbers."""
     from raildyn_core.contact.normal_load import TOL
+    from raildyn_core.post.safety import nonlinear_wheel_forces
     from raildyn_core.simulation.integrate import choose_step
     from raildyn_core.simulation.rk4_driver import rk4_chunks
-    from raildyn_core.post.safety import nonlinear_wheel_forces
     from raildyn_core.simulation.simulate import excitation, initial_state, prepare
 
     s = prepare(Scenario(speed_kmh=100.0, track=track, models=["nonlinear"], duration_s=4.0))

@@ -10,9 +10,9 @@ import pytest
 from raildyn_core.analysis import critical_speed
 from raildyn_core.analysis.sensitivity import qn1_scale, sensitivity, spectral_comfort
 from raildyn_core.post.comfort import wd_weighted
+from raildyn_core.post.spectra import sample_rate_hz
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
-from raildyn_core.post.spectra import sample_rate_hz
 from raildyn_core.vehicle import DEFAULT_VEHICLE, PARAMETER_NAMES
 
 SPEED = 200.0

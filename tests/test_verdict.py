@@ -17,8 +17,7 @@ import numpy as np
 import pytest
 
 from app import table
-from raildyn_core.analysis import ensemble
-from raildyn_core.analysis import domain_rows, domain_search
+from raildyn_core.analysis import domain_rows, domain_search, ensemble
 from raildyn_core.analysis.domain_schema import DomainRequest
 from raildyn_core.analysis.stochastic import StochasticRequest, stochastic
 from raildyn_core.report.batch import write_report

@@ -32,9 +32,9 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.storage.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage
+from app.storage.blobs import BlobUnavailable, retry
 
 log = logging.getLogger(__name__)
 

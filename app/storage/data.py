@@ -15,10 +15,10 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from app.storage.blobs import BlobCorrupt, BlobError, BlobMissing, BlobUnavailable
-from app.storage.series import NpzSeries
 from app.storage.base import StorageBase
+from app.storage.blobs import BlobCorrupt, BlobError, BlobMissing, BlobUnavailable
 from app.storage.records import Batch, Record
+from app.storage.series import NpzSeries
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")

@@ -23,10 +23,9 @@ from typing import IO
 
 import numpy as np
 
-from raildyn_core.post.timeseries import TimeSeries
-
 from app.storage.blobs import BlobCorrupt
 from app.table import csv_header
+from raildyn_core.post.timeseries import TimeSeries
 
 #: Rows of one chunk of a streamed response: about 0.7 MB of CSV for the 37 columns of a run with its wheel
 #: forces, a few MB of transient memory per chunk in all (measured: tests/service/test_timeseries_stream.py).

@@ -21,10 +21,9 @@ from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
-from raildyn_core.schema.scenario import MeasuredTrack, Scenario, fingerprint
-
 from app.problems import ProblemError, unprocessable
 from app.storage.records import TERMINAL
+from raildyn_core.schema.scenario import MeasuredTrack, Scenario, fingerprint
 
 if TYPE_CHECKING:
     from app.storage import Storage

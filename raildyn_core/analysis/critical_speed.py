@@ -19,13 +19,13 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.analysis.modes import describe, linearisation_of, resolve_vehicle, vehicle_on
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import N_STATE, pack, wheelset_index
 from raildyn_core.models.stability import eigensystem, first_crossing, oscillatory
+from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.schema.request_base import Request
 from raildyn_core.vehicle import Vehicle
-from raildyn_core.analysis.modes import describe, linearisation_of, resolve_vehicle, vehicle_on
 
 
 class CriticalSpeedRequest(Request):

@@ -34,11 +34,11 @@ from typing import Any
 import numpy as np
 
 from raildyn_core.errors import SimulationError
+from raildyn_core.models.params import A_C, H_B2, H_C, N_STATE
+from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.integrate import choose_step, foh_discretisation, linear_run
 from raildyn_core.simulation.linear_response import linear_step
-from raildyn_core.models.params import A_C, H_B2, H_C, N_STATE
 from raildyn_core.simulation.rk4_driver import default_chunk, rk4_chunks
-from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import evaluation_start, excitation, initial_state, prepare
 from raildyn_core.track.random import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
 

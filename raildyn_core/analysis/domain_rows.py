@@ -13,11 +13,6 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from raildyn_core.errors import SimulationError
-from raildyn_core.models.params import SIGMA
-from raildyn_core.schema.scenario import Scenario
-from raildyn_core.simulation.simulate import simulate
-from raildyn_core.verdict import invalid_reasons, linear_model_valid
 from raildyn_core.analysis.domain_context import limit_context, random_context, run_summary
 from raildyn_core.analysis.domain_schema import (
     DomainRequest,
@@ -29,6 +24,11 @@ from raildyn_core.analysis.domain_schema import (
 from raildyn_core.analysis.domain_search import largest_valid_amplitude, limited_by
 from raildyn_core.analysis.frequency_response import harmonic_response
 from raildyn_core.analysis.modes import linear_system
+from raildyn_core.errors import SimulationError
+from raildyn_core.models.params import SIGMA
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
+from raildyn_core.verdict import invalid_reasons, linear_model_valid
 
 Progress = Callable[[float], None]
 

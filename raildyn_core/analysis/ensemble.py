@@ -27,8 +27,8 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy import stats as sps
 
-from raildyn_core.schema.scenario import RandomTrack, Request, Scenario
 from raildyn_core.post.timeseries import POINTS
+from raildyn_core.schema.scenario import RandomTrack, Request, Scenario
 from raildyn_core.verdict import verdict_of
 
 #: Largest ensemble accepted in one request (the batch limit of the service applies too).

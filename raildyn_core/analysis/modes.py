@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.modal import (
     GROUPS,
@@ -36,6 +35,7 @@ from raildyn_core.models.modal import (
 )
 from raildyn_core.models.params import Params, pack
 from raildyn_core.models.table_vehicle import conflicting_overrides, on_geometry
+from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.vehicle import DEFAULT_VEHICLE, Vehicle
 
 

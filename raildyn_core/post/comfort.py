@@ -44,8 +44,8 @@ import numpy as np
 import scipy.fft
 
 from raildyn_core.post.iir import sosfilt
-from raildyn_core.post.statistics import pct
 from raildyn_core.post.spectra import sample_rate_hz, window_indices
+from raildyn_core.post.statistics import pct
 from raildyn_core.post.timeseries import POINTS, TimeSeries
 
 # ---------------------------------------------------------------------------------------------- Wd

@@ -49,16 +49,16 @@ import math
 import numpy as np
 from numba import njit
 
-from raildyn_core.post import en14363
 from raildyn_core.contact.flange import flange_force
 from raildyn_core.contact.geometry import contact_angles, creepages
 from raildyn_core.contact.normal_load import load_transfer_moment, wheel_forces
 from raildyn_core.contact.polach import creep_forces
 from raildyn_core.models.linear import N_INPUT, kalker_constants
 from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
-from raildyn_core.schema.scenario import Safety
+from raildyn_core.post import en14363
 from raildyn_core.post.spectra import window_indices
 from raildyn_core.post.timeseries import WHEEL_SIDES, TimeSeries
+from raildyn_core.schema.scenario import Safety
 
 #: EN 14363:2016, derailment quotient limit (Y/Q)_lim.
 Y_Q_LIMIT = 0.8

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from raildyn_core.schema.scenario import Compare, CreepageSummary, ModelResult, PointStats, Validity
 from raildyn_core.post.spectra import window_indices
 from raildyn_core.post.timeseries import POINTS, TimeSeries
+from raildyn_core.schema.scenario import Compare, CreepageSummary, ModelResult, PointStats, Validity
 from raildyn_core.verdict import linear_model_valid
 
 

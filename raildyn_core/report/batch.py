@@ -31,9 +31,9 @@ from pathlib import Path
 from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
 
 from raildyn_core import __version__
+from raildyn_core.post.timeseries import MODEL_NAMES, POINTS
 from raildyn_core.report.ensemble import ensemble_groups
 from raildyn_core.report.rows import as_dict, creep, normalise, num, pct
-from raildyn_core.post.timeseries import MODEL_NAMES, POINTS
 
 POINT_HEADERS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

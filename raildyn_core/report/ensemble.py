@@ -8,8 +8,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from raildyn_core.report.rows import MODELS, as_dict, creep, num
 from raildyn_core.post.timeseries import MODEL_NAMES, POINTS
+from raildyn_core.report.rows import MODELS, as_dict, creep, num
 
 #: statistics of an ensemble shown in the report (keys of ``ensemble.STATISTICS``); the template names them
 STATISTICS = (*(f"acceleration_rms.{p}" for p in POINTS), *(f"acceleration_max.{p}" for p in POINTS),

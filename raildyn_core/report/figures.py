@@ -35,9 +35,18 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from raildyn_core.post import spectra
-from raildyn_core.report.figure_names import FIGURE_NAMES
-from raildyn_core.report.figures_base import DPI, FORMATS, MAX_POINTS_PER_LINE, check_fmt, new_figure, scale_to_data, thin, to_bytes
 from raildyn_core.post.timeseries import MODEL_LABELS, POINTS, TimeSeries
+from raildyn_core.report.figure_names import FIGURE_NAMES
+from raildyn_core.report.figures_base import (
+    DPI,
+    FORMATS,
+    MAX_POINTS_PER_LINE,
+    check_fmt,
+    new_figure,
+    scale_to_data,
+    thin,
+    to_bytes,
+)
 
 #: Figure size per name, inches (width, height); a function of the number of models where it says so.
 SIZE_IN = {

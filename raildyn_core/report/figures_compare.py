@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
-from raildyn_core.report.figures_base import check_fmt, new_figure, scale_to_data, thin, to_bytes
 from raildyn_core.post.timeseries import MODEL_LABELS, POINTS, TimeSeries
+from raildyn_core.report.figures_base import check_fmt, new_figure, scale_to_data, thin, to_bytes
 
 #: The two models, in drawing order, and their colours (the same as every other figure: C0, C1).
 MODELS = ("linear", "nonlinear")

@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from raildyn_core.report import figures
-from raildyn_core.report.paper_tables import POINTS, TABLE_ROWS
 from raildyn_core.report.batch import write_report
+from raildyn_core.report.paper_tables import POINTS, TABLE_ROWS
 from raildyn_core.report.reproduce import table_scenario
 from raildyn_core.schema.scenario import HarmonicTrack, Scenario
 from raildyn_core.simulation.simulate import Simulation, simulate

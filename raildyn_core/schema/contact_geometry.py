@@ -11,9 +11,9 @@ from typing import Annotated
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from raildyn_core.schema.request_base import Request
 from raildyn_core.contact.contact_table import ContactTable, Geometry, contact_table
 from raildyn_core.contact.profiles import Profile, ProfileError, profile_from_spec
+from raildyn_core.schema.request_base import Request
 
 
 class PointTable(Request):

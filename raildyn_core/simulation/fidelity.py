@@ -59,12 +59,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from raildyn_core.errors import SimulationError
-from raildyn_core.schema.scenario import Fidelity, HarmonicTrack, IsolatedTrack, MeasuredTrack, RandomTrack, Scenario
 from raildyn_core.post.spectra import window_indices
+from raildyn_core.schema.scenario import Fidelity, HarmonicTrack, IsolatedTrack, MeasuredTrack, RandomTrack, Scenario
 
 if TYPE_CHECKING:
-    from raildyn_core.simulation.simulate import Simulation
     from raildyn_core.post.timeseries import TimeSeries
+    from raildyn_core.simulation.simulate import Simulation
 
 # ------------------------------------------------------------------ the calibrated region
 #: friction coefficients swept (dry rail 0.4-0.5 down to wet leaves ~0.1)

@@ -34,9 +34,9 @@ import scipy.linalg
 from numba import njit
 
 from raildyn_core.errors import NonFiniteError
-from raildyn_core.simulation.integrate import foh_discretisation, linear_run
 from raildyn_core.models import linear
 from raildyn_core.models.params import N_STATE, Params, as_params
+from raildyn_core.simulation.integrate import foh_discretisation, linear_run
 from raildyn_core.status import NON_FINITE, OK
 
 #: Largest step of the exact discretisation: it only limits the first-order hold of the track input;

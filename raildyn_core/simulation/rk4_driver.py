@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from raildyn_core.simulation.integrate import failure, rk4_run
 from raildyn_core.models.params import N_STATE, mass_diagonal
+from raildyn_core.simulation.integrate import failure, rk4_run
 
 #: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
 #: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.

@@ -13,15 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from raildyn_core.simulation import linear_response
-
-from raildyn_core.post import safety
 from raildyn_core import track as trackmod
-from raildyn_core.post.comfort import comfort, comfort_compare
-from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.errors import InputError, SimulationError, UnstableModelError
-from raildyn_core.simulation.fidelity import simulate_auto
-from raildyn_core.simulation.integrate import choose_step
 from raildyn_core.models import linear
 from raildyn_core.models.params import (
     A_B,
@@ -30,12 +23,18 @@ from raildyn_core.models.params import (
     SIGMA,
     pack,
 )
-from raildyn_core.post.statistics import compare, model_summary, validity
-from raildyn_core.simulation.rk4_driver import rk4_chunks
-from raildyn_core.schema.scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
-from raildyn_core.post.spectra import psd
 from raildyn_core.models.table_vehicle import GeometryVehicle, on_geometry
+from raildyn_core.post import safety
+from raildyn_core.post.comfort import comfort, comfort_compare
+from raildyn_core.post.spectra import psd
+from raildyn_core.post.statistics import compare, model_summary, validity
 from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.schema.scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
+from raildyn_core.simulation import linear_response
+from raildyn_core.simulation.fidelity import simulate_auto
+from raildyn_core.simulation.integrate import choose_step
+from raildyn_core.simulation.rk4_driver import rk4_chunks
 from raildyn_core.vehicle import DEFAULT_VEHICLE, derived_dict
 
 #: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's

@@ -51,7 +51,12 @@ import numpy as np
 import scipy.fft
 
 from raildyn_core.track.base import Irregularity
-from raildyn_core.track.hermite import faded_hermite5_inputs_into, faded_hermite5_into, hermite5_table_into, quintic_fade
+from raildyn_core.track.hermite import (
+    faded_hermite5_inputs_into,
+    faded_hermite5_into,
+    hermite5_table_into,
+    quintic_fade,
+)
 from raildyn_core.track.spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,

@@ -13,8 +13,8 @@ import time
 import pytest
 from redis import Redis
 
-from app.storage.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
 from app.storage import NewTask, Storage, job_id_for, new_blob_token
+from app.storage.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
 
 from .utils import ROOT, wait_until
 

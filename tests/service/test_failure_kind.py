@@ -9,9 +9,9 @@ import math
 import pytest
 from rq.timeouts import JobTimeoutException
 
-from app.storage.blobs import BlobUnavailable
 from app.models import ScenarioPublic
 from app.storage import FailureKind, NewTask, Storage
+from app.storage.blobs import BlobUnavailable
 from raildyn_core.errors import SimulationError, error_for
 from raildyn_core.simulation.integrate import failure
 from raildyn_core.status import Status

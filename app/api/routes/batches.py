@@ -17,8 +17,6 @@ from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
 from app import examples, table
-
-from app.storage import tracks as storage_tracks
 from app.api import listing
 from app.api.common import location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
@@ -27,6 +25,7 @@ from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, times
 from app.problems import ProblemError, responses
 from app.quota import current_owner
 from app.storage import Batch, Status, Storage
+from app.storage import tracks as storage_tracks
 from app.tasks import TaskQueue, batch_scenario_tasks
 from raildyn_core.schema.scenario import fingerprint
 
