@@ -19,6 +19,9 @@ from app.api.routes.health import health_client
 from app.blobs import open_blob_store
 from app.core.config import Settings, get_settings
 from app.limits import BodyLimit
+from app.logging_json import configure_logging
+from app.metrics import HttpMetrics, JobMetrics, MeteredBlobStore, request_histogram
+from app.redis_url import check_redis
 from app.storage import Storage
 from app.tasks import TaskQueue
 
@@ -69,6 +72,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # refused credentials or TLS fail the start-up, naming the URL without its secret; a Redis
+        # that is only away does not (the API answers 503 until it is back)
+        await run_in_threadpool(check_redis, settings.redis_url)
         sweeper = asyncio.create_task(_sweep_forever(app.state.tasks, settings.sweep_interval_s))
         blob_sweeper = asyncio.create_task(_sweep_blobs_forever(app.state.tasks.store, settings))
         # the status poll's client, made here to belong to the server's event loop
@@ -92,14 +98,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                   generate_unique_id_function=openapi.operation_id)
     # the client connects lazily: the app starts (and answers 503) while Redis is down
     # socket timeout: a hung Redis costs a request redis_timeout_s (then 503), not 30 s
+    configure_logging(settings.log_format)
     redis = Redis.from_url(settings.redis_url, socket_connect_timeout=min(2.0, settings.redis_timeout_s),
                            socket_timeout=settings.redis_timeout_s, health_check_interval=30)
     app.state.settings = settings
     app.state.redis = redis
     app.state.health_redis = health_client(settings)
-    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, open_blob_store(settings.blob_url)), settings)
+    job_metrics = JobMetrics(redis, settings.key_prefix)  # the API writes figures and reports
+    blobs = MeteredBlobStore(open_blob_store(settings.blob_url), job_metrics.blob_bytes)
+    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, blobs), settings)
+    app.state.http_metrics = request_histogram()
     problems.install(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, max_batch_size=settings.max_batch_size)
+    app.add_middleware(HttpMetrics, histogram=app.state.http_metrics)  # outermost: 413s are timed too
     openapi.install(app)
     docs.install(app)
     app.include_router(api_router)

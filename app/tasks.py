@@ -31,6 +31,8 @@ from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
 from .core.config import Settings
+from .logging_json import job_event
+from .metrics import JobMetrics
 from .quota import Quota, current_owner
 from .storage import NewTask, Record, Storage, job_id_for
 
@@ -299,7 +301,9 @@ class TaskQueue:
         new_job = self.store.replace_job(rec, lost)
         if new_job is None:
             return False
-        log.warning("%s %s: %s; enqueued job %s", rec.kind, rec.id, lost, new_job)
+        job_event(log, "job_retry", rec.kind, rec.id, new_job, logging.WARNING,
+                  f"{rec.kind} {rec.id}: {lost}; enqueued job {new_job}", reason=lost, replaces=rec.job_id, by="api")
+        JobMetrics(self.redis, self.settings.key_prefix).retried(rec.kind)
         self._enqueue([(rec.kind, rec.id, new_job, rec.queue, rec.timeout_s)])
         return True
 

@@ -29,6 +29,8 @@ from rq import Worker
 from rq.serializers import JSONSerializer
 
 from app.core.config import Settings, get_settings
+from app.logging_json import configure_logging
+from app.redis_url import config_error, redact
 from app.tasks import make_queue
 
 log = logging.getLogger("worker")
@@ -93,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    configure_logging(settings.log_format)
+    where = redact(args.url)  # the URL as logs may show it: no password
     from raildyn_core.memory import keep_freed_memory
 
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/memory.py)
@@ -113,8 +117,12 @@ def main(argv: list[str] | None = None) -> int:
                 conn.ping()
             except RedisError as e:
                 conn.close()
+                fatal = config_error(args.url, e)
+                if fatal is not None:  # waiting cannot fix credentials or a TLS set-up
+                    log.error("%s", fatal)
+                    return 2
                 delay = backoff.next_delay()
-                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", args.url, e, delay)
+                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", where, e, delay)
                 time.sleep(delay)
                 continue
             backoff.reset()

@@ -25,6 +25,7 @@ import math
 import time
 from datetime import UTC
 from types import TracebackType
+from typing import Any
 
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
@@ -32,8 +33,10 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.blobs import BlobUnavailable, retry
+from app.blobs import BlobUnavailable, open_blob_store, retry
 from app.core.config import get_settings
+from app.logging_json import job_event
+from app.metrics import JobMetrics, MeteredBlobStore
 from app.storage import FailureKind, Storage
 
 log = logging.getLogger(__name__)
@@ -54,14 +57,34 @@ class TaskRun:
         if job is None:
             raise RuntimeError("TaskRun runs inside an RQ job")
         self.job: Job = job
-        self.store = Storage(self.job.connection, self.settings.key_prefix)
+        # the counters every API process serves at /metrics (app.metrics), kept in Redis
+        self.metrics = JobMetrics(self.job.connection, self.settings.key_prefix)
+        self.blob_bytes = 0
+        blobs = MeteredBlobStore(open_blob_store(self.settings.blob_url), self._wrote)
+        self.store = Storage(self.job.connection, self.settings.key_prefix, blobs)
         self.request: str | None = None
         self.outcome = "started"
         self._last_progress = 0.0
+        self._t0 = time.monotonic()
+
+    def _wrote(self, n: int) -> None:
+        self.blob_bytes += n
 
     def __enter__(self) -> TaskRun:
         self.outcome, self.request = self.store.claim(self.kind, self.task_id, self.job.id)
+        if self.request is not None:
+            self._t0 = time.monotonic()
+            self.metrics.started(self.kind)
+            job_event(log, "job_started", self.kind, self.task_id, self.job.id, queue=self.job.origin)
         return self
+
+    def _ended(self, outcome: str, **fields: Any) -> None:
+        duration = time.monotonic() - self._t0
+        self.metrics.ended(self.kind, outcome, duration, self.blob_bytes)
+        reason = f": {fields['reason']}" if "reason" in fields else ""
+        job_event(log, f"job_{outcome}", self.kind, self.task_id, self.job.id,
+                  msg=f"{self.kind} {self.task_id}: {outcome} in {duration:.2f} s{reason}",
+                  duration_s=round(duration, 4), blob_bytes=self.blob_bytes, **fields)
 
     def progress(self, fraction: float) -> None:
         """Progress callback for the core, throttled to one write per ``progress_interval_s``."""
@@ -79,6 +102,10 @@ class TaskRun:
         stored = retry(lambda: self.store.finish(self.kind, self.task_id, self.job.id, result_json, blobs),
                        f"{self.kind} {self.task_id}: storing its results", self.retry_budget_s())
         self.outcome = "finished" if stored else "discarded"
+        if stored:
+            self._ended("finished")
+        else:
+            self.metrics.blob_bytes(self.blob_bytes)
 
     def retry_budget_s(self) -> float:
         """``blob_retry_s``, cut to leave 5 s of the job's time-out to store a failure in."""
@@ -96,14 +123,18 @@ class TaskRun:
         if isinstance(exc, RedisConnectionError | RedisTimeoutError):
             # Redis went away under the run: not the scenario's fault, and nothing can be stored now;
             # let RQ retry the job (Retry), or the API re-enqueue it once the job is seen lost
-            log.warning("%s %s: Redis unreachable, leaving the job to be retried: %s", self.kind, self.task_id, exc)
+            job_event(log, "job_retry", self.kind, self.task_id, self.job.id, logging.WARNING,
+                      f"{self.kind} {self.task_id}: Redis unreachable, leaving the job to be retried: {exc}",
+                      reason=str(exc), by="worker")
+            self.metrics.retried(self.kind)  # lost too if Redis is still away
             return False
         reason = failure_reason(exc, self.job.timeout)
         kind, t_s = failure_kind(exc)
         self.store.fail(self.kind, self.task_id, reason, job_id=self.job.id, failure_kind=kind, failure_t_s=t_s)
         self.outcome = "failed"
-        log.log(logging.INFO if _expected(exc) else logging.ERROR, "%s %s failed: %s", self.kind,
-                self.task_id, reason, exc_info=not _expected(exc))
+        self._ended("failed", reason=reason, failure_kind=kind.value)
+        if not _expected(exc):  # a fault of ours: its traceback too
+            log.error("%s %s failed: %s", self.kind, self.task_id, reason, exc_info=True)
         return True
 
 

@@ -7,6 +7,7 @@ from app.api.routes import (
     conicity,
     domain_figure,
     health,
+    metrics,
     scenarios,
     sensitivity,
     stochastic,
@@ -17,6 +18,7 @@ from app.api.routes.exports import router as exports_router
 
 api_router = APIRouter()
 api_router.include_router(health.router)  # public: no API key
+api_router.include_router(metrics.router)  # its own check: API keys or the metrics key
 api_router.include_router(exports_router, dependencies=PROTECTED)  # before scenarios: figures/compare.{fmt}
 api_router.include_router(scenarios.router, dependencies=PROTECTED)
 api_router.include_router(batches.router, dependencies=PROTECTED)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -90,6 +91,13 @@ class Settings(BaseSettings):
         default=10_000_000_000, ge=1, description="most integration steps the unfinished tasks of one API key may "
         "plan together (429 beyond): ten requests at RAILDYN_MAX_PLANNED_STEPS")
     queue_full_retry_after_s: int = Field(default=30, ge=1, description="Retry-After of that 429, s")
+    # operating on several machines (issue 27)
+    metrics_key: str = Field(
+        default="", description="bearer key that GET /metrics also accepts (for the scraper, which then needs no "
+        "user's API key); with neither this nor RAILDYN_API_KEYS set, /metrics is open")
+    log_format: Literal["text", "json"] = Field(
+        default="text", description="log lines of the API and the workers: text, or json (one JSON object a line, "
+        "with an event, ids and times for every job start, finish, failure and retry)")
 
     @property
     def api_key_list(self) -> list[str]:
