@@ -26,7 +26,7 @@ def redact(url: str) -> str:
             userinfo, _, hostport = netloc.rpartition("@")
             user = userinfo.partition(":")[0]
             netloc = f"{user}:***@{hostport}"
-        query = urlencode([(k, "***" if k in _SECRET_QUERY else v) for k, v in parse_qsl(u.query)], safe="/")
+        query = urlencode([(k, "***" if k in _SECRET_QUERY else v) for k, v in parse_qsl(u.query)], safe="/*")
         return urlunsplit((u.scheme, netloc, u.path, query, u.fragment))
     except ValueError:  # not a URL we can take apart: print none of it
         return "<unparsable Redis URL>"

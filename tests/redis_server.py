@@ -23,15 +23,18 @@ class RedisServer:
     """``redis-server`` on a free port in a directory of its own; restartable on the same port and data.
 
     ``persistent=True`` turns on append-only persistence with fsync always (restart tests); otherwise
-    nothing is written to disk.
+    nothing is written to disk. ``password`` is the default user's ``requirepass``; ``extra`` more
+    command-line options (ACL users, a TLS port).
     """
 
-    def __init__(self, persistent: bool = False, port: int | None = None) -> None:
+    def __init__(self, persistent: bool = False, port: int | None = None, password: str | None = None,
+                 extra: tuple[str, ...] = ()) -> None:
         if shutil.which("redis-server") is None:
             raise RuntimeError("redis-server is not installed (Debian: apt-get install redis-server)")
         self.port = port or free_port()
         self.dir = tempfile.mkdtemp(prefix="raildyn-test-redis-")
         self.persistent = persistent
+        self.password, self.extra = password, extra
         self.proc: subprocess.Popen | None = None
 
     @property
@@ -43,8 +46,10 @@ class RedisServer:
                        else ["--appendonly", "no"])
         self.proc = subprocess.Popen(
             ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1", "--dir", self.dir, "--save", "",
-             *persistence, "--logfile", "redis.log"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        conn = Redis(port=self.port, socket_connect_timeout=1, socket_timeout=2)
+             *persistence, "--logfile", "redis.log",
+             *(["--requirepass", self.password] if self.password else []), *self.extra],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        conn = Redis(port=self.port, password=self.password, socket_connect_timeout=1, socket_timeout=2)
         deadline = time.monotonic() + timeout_s
         try:
             while True:
