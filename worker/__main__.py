@@ -18,6 +18,7 @@ import random
 import signal
 import sys
 import time
+from urllib.parse import urlparse
 
 from redis import Redis
 from redis.backoff import ExponentialBackoff
@@ -48,6 +49,16 @@ def warm_up() -> None:
         return
     warmup()
     log.info("core warmed up in %.1f s", time.perf_counter() - t0)
+
+
+def preload_blob_store(url: str) -> None:
+    """Import the fsspec protocol package of an object-store URL before forking: each work horse would
+    import s3fs and aiobotocore again (about a second a job here); no connection is opened."""
+    scheme = urlparse(url).scheme
+    if scheme and scheme != "file":
+        import fsspec
+
+        fsspec.get_filesystem_class(scheme)
 
 
 def connect(url: str, settings: Settings) -> Redis:
@@ -102,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/memory.py)
     if not args.no_warmup:
         warm_up()
+    preload_blob_store(settings.blob_url)
 
     # SIGTERM/SIGINT while waiting for Redis end the process; inside work() RQ installs its own handlers
     def _stop(signum, frame):
