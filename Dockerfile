@@ -14,7 +14,8 @@ WORKDIR /srv/raildyn
 # Dependencies first, in a layer of their own: it depends on pyproject.toml only, so a source change
 # reuses it from the build cache instead of reinstalling numba, scipy and matplotlib.
 COPY pyproject.toml ./
-RUN python -c "import tomllib; print('\\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+# with the s3 extra: the blob store on S3-compatible object storage (docker-compose.yml uses it)
+RUN python -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; print('\\n'.join(p['dependencies'] + p['optional-dependencies']['s3']))" \
         > /tmp/requirements.txt \
     && pip install --no-cache-dir -r /tmp/requirements.txt \
     && rm /tmp/requirements.txt

@@ -211,6 +211,8 @@ class RedisCollector(Collector):
 def request_histogram() -> Histogram:
     """The API's request latency, by method, route template (never the raw path: ids would make a series
     each) and status class; in no global registry, so every app (and test) has its own."""
+    if directory := os.environ.get("PROMETHEUS_MULTIPROC_DIR"):
+        os.makedirs(directory, exist_ok=True)  # multiprocess mode writes each process's values there
     return Histogram("raildyn_http_request_duration_seconds", "API request latency, s (to the response's end)",
                      ["method", "route", "status"], registry=None,
                      buckets=(0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0))

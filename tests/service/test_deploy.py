@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
 import re
 import shutil
 import subprocess
@@ -21,6 +22,7 @@ from pathlib import Path
 import pytest
 import yaml
 from redis import Redis
+from redis.exceptions import AuthenticationError
 from redis_server import free_port
 
 from app.core.config import Settings
@@ -28,6 +30,25 @@ from app.core.config import Settings
 from .utils import ROOT
 
 COMPOSE_FILE = ROOT / "docker-compose.yml"
+#: Variables the built services may pass besides settings: read by the S3 client (botocore) and by
+#: prometheus_client's multiprocess mode.
+LIBRARY_VARIABLES = {"AWS_ENDPOINT_URL", "AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY", "AWS_DEFAULT_REGION",
+                     "PROMETHEUS_MULTIPROC_DIR"}
+TEST_PASSWORD = "composeTest0password"
+
+
+def interpolate(text: str, env: dict[str, str]) -> str:
+    """Compose's ``${VAR}``, ``${VAR:-default}`` and ``${VAR:?error}`` with ``env`` (a missing required
+    variable fails, as compose does)."""
+    def one(m: re.Match) -> str:
+        var, op, arg = m.group(1), m.group(2) or "", m.group(3) or ""
+        if env.get(var):
+            return env[var]
+        if op == ":?":
+            raise AssertionError(f"{var} is required: {arg}")
+        return arg if op == ":-" else ""
+
+    return re.sub(r"\$\{(\w+)(?:(:[-?])([^}]*))?\}", one, text)
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +138,8 @@ def test_every_variable_passed_is_a_setting(compose):
     fields = set(Settings.model_fields)
     for name, service in _built(compose["services"]).items():
         for var, value in service["environment"].items():
+            if var in LIBRARY_VARIABLES:
+                continue
             assert var.startswith("RAILDYN_") and var.removeprefix("RAILDYN_").lower() in fields, (name, var)
             # the value must validate as that setting
             if "${" not in str(value):
@@ -138,8 +161,40 @@ def test_volumes_exist_and_the_blob_volume_is_where_the_settings_look(compose):
     image_blob = _image_env()["RAILDYN_BLOB_URL"]
     for name, service in _built(compose["services"]).items():
         blob = service["environment"]["RAILDYN_BLOB_URL"]
+        if "://" in blob:  # an object store: test_the_s3_service_is_the_one_the_blob_settings_name
+            continue
         assert blob == image_blob, f"{name}: blob store {blob}, the image prepares {image_blob}"
         assert any(v.split(":")[1] == blob for v in service["volumes"]), f"{name}: {blob} is not a volume"
+
+
+def test_the_s3_service_is_the_one_the_blob_settings_name(compose):
+    from urllib.parse import urlsplit
+
+    services = compose["services"]
+    env = {"S3_SECRET_ACCESS_KEY": "s3-secret", "REDIS_PASSWORD": TEST_PASSWORD}
+    for name, service in _built(services).items():
+        e = service["environment"]
+        blob = urlsplit(e["RAILDYN_BLOB_URL"])
+        if blob.scheme != "s3":
+            continue
+        endpoint = urlsplit(e["AWS_ENDPOINT_URL"])
+        store = services[endpoint.hostname]  # a service of this file
+        assert f":{endpoint.port}" in store["command"], f"{name}: {endpoint.netloc} is not where it listens"
+        creds = {k: interpolate(v, env) for k, v in store["environment"].items()}
+        assert interpolate(e["AWS_ACCESS_KEY_ID"], env) == creds["MINIO_ROOT_USER"], name
+        assert interpolate(e["AWS_SECRET_ACCESS_KEY"], env) == creds["MINIO_ROOT_PASSWORD"], name
+        # the bucket exists before the service starts: made by a one-shot service it waits for
+        waits = {d for d, c in service["depends_on"].items() if c["condition"] == "service_completed_successfully"}
+        made = [d for d in waits if f"s3/{blob.hostname}" in services[d]["entrypoint"]]
+        assert made, f"{name}: nothing it waits for makes the bucket {blob.hostname}"
+        init = services[made[0]]
+        host = urlsplit(interpolate(init["environment"]["MC_HOST_s3"], env))
+        assert (host.hostname, host.port) == (endpoint.hostname, endpoint.port), made[0]
+        assert (host.username, host.password) == (creds["MINIO_ROOT_USER"], creds["MINIO_ROOT_PASSWORD"])
+    # the image installs the s3 extra (s3fs), which an s3:// store needs
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert any("s3fs" in d for d in project["optional-dependencies"]["s3"])
+    assert any("['optional-dependencies']['s3']" in i for i in _dockerfile() if i.startswith("RUN "))
 
 
 def test_dependencies_wait_for_a_health_check_that_exists(compose):
@@ -151,7 +206,13 @@ def test_dependencies_wait_for_a_health_check_that_exists(compose):
                 assert services[dep].get("healthcheck", {}).get("test"), f"{dep} has no health check"
         redis_url = service.get("environment", {}).get("RAILDYN_REDIS_URL")
         if redis_url:
-            assert re.match(r"redis://(\w+):", redis_url).group(1) in services, f"{name}: {redis_url}"
+            from urllib.parse import urlsplit
+
+            url = urlsplit(interpolate(redis_url, {"REDIS_PASSWORD": TEST_PASSWORD}))
+            assert url.hostname in services, f"{name}: {redis_url}"
+            # the password the URL carries is the one that Redis requires
+            redis_cmd = [interpolate(a, {"REDIS_PASSWORD": TEST_PASSWORD}) for a in services[url.hostname]["command"]]
+            assert redis_cmd[redis_cmd.index("--requirepass") + 1] == url.password == TEST_PASSWORD, name
 
 
 def test_health_checks_compile_and_hit_a_route(compose):
@@ -180,13 +241,15 @@ def test_workers_scale(compose):
 def test_redis_accepts_the_compose_command_line(compose, tmp_path: Path):
     if shutil.which("redis-server") is None:
         pytest.skip("redis-server is not installed")
-    cmd = compose["services"]["redis"]["command"]
+    redis = compose["services"]["redis"]
+    env = {"REDIS_PASSWORD": TEST_PASSWORD}
+    cmd = [interpolate(a, env) for a in redis["command"]]
     assert cmd[0] == "redis-server"
     port = free_port()
     proc = subprocess.Popen([*cmd, "--port", str(port), "--bind", "127.0.0.1", "--dir", str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        conn = Redis(port=port, socket_connect_timeout=1, socket_timeout=2)
+        conn = Redis(port=port, password=TEST_PASSWORD, socket_connect_timeout=1, socket_timeout=2)
         for _ in range(100):
             if proc.poll() is not None:
                 pytest.fail(f"redis-server refused the compose options: {proc.stdout.read().decode()[-500:]}")
@@ -197,6 +260,16 @@ def test_redis_accepts_the_compose_command_line(compose, tmp_path: Path):
                 time.sleep(0.1)
         assert conn.config_get("appendonly")["appendonly"] == "yes"  # what docs/service.md promises
         assert conn.config_get("save")["save"] == ""
+        with pytest.raises(AuthenticationError):  # without the password: refused
+            Redis(port=port, socket_connect_timeout=1).ping()
+        # the health check, pointed at this port: healthy with the service's password, not with another
+        test = redis["healthcheck"]["test"]
+        assert test[0] == "CMD-SHELL"
+        line = test[1].replace("redis-cli", f"redis-cli -p {port}")
+        auth = {k: interpolate(v, env) for k, v in redis["environment"].items()}
+        assert subprocess.run(["sh", "-c", line], env={**os.environ, **auth}).returncode == 0
+        wrong = {**auth, "REDISCLI_AUTH": "not-the-password"}
+        assert subprocess.run(["sh", "-c", line], env={**os.environ, **wrong}, capture_output=True).returncode != 0
     finally:
         proc.terminate()
         proc.wait(timeout=10)

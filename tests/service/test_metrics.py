@@ -4,16 +4,20 @@ is protected by the API keys or the metrics key."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
 
+from app.core.config import Settings
 from app.main import create_app
 from app.metrics import DURATION_BUCKETS, RATE_SLOT_S, RATE_SLOTS, JobMetrics, RedisCollector, exposition
 
-from .utils import poll_status, short_scenario, wait_until
+from .utils import ROOT, poll_status, service_env, short_scenario, wait_until
 
 KEY, METRICS_KEY = "user-key-0123456789", "scraper-key-0123456789"
 # a 25 mm isolated defect at 200 km/h unloads a wheel within 0.3 s (test_simulation_errors)
@@ -50,7 +54,7 @@ def test_counters_kept_in_redis_expose_as_a_consistent_histogram_and_rate(redis)
     jm.started("domain")
     jm.ended("domain", "failed", 1.0)
     # three finished in a complete slot of the last minute count for the rate; one older does not
-    now = __import__("time").time()
+    now = time.time()
     for _ in range(3):
         jm.ended("scenario", "finished", 0.1, now=now - RATE_SLOT_S)
     jm.ended("scenario", "finished", 0.1, now=now - RATE_SLOT_S * (RATE_SLOTS + 3))
@@ -139,3 +143,18 @@ def test_metrics_need_a_key_when_keys_are_set(settings):
                 assert r.headers["content-type"].startswith("application/problem+json")
             for key in good:
                 scrape(c, Authorization=f"Bearer {key}")
+
+
+def test_request_latency_of_several_processes_is_summed_in_multiprocess_mode(tmp_path, monkeypatch):
+    from app.metrics import request_histogram
+
+    d = tmp_path / "prometheus"  # made by the first process that needs it
+    code = ("from app.metrics import request_histogram\n"
+            "h = request_histogram()\n"
+            "for _ in range({n}): h.labels('GET', '/health', '2xx').observe(0.003)\n")
+    env = {**service_env(Settings()), "PROMETHEUS_MULTIPROC_DIR": str(d)}
+    for n in (2, 5):  # two API processes, one after the other (their files stay)
+        subprocess.run([sys.executable, "-c", code.format(n=n)], cwd=ROOT, env=env, check=True, timeout=60)
+    monkeypatch.setenv("PROMETHEUS_MULTIPROC_DIR", str(d))
+    m = parse(exposition([], request_histogram()).decode())
+    assert value(m, "raildyn_http_request_duration_seconds_count", method="GET", route="/health", status="2xx") == 7
