@@ -176,7 +176,8 @@ class RedisCollector(Collector):
         for q in self.queues:
             queue = make_queue(self.redis, q)
             depth.add_metric([q], queue.count)
-            running.add_metric([q], StartedJobRegistry(q, connection=self.redis).count)
+            # no cleanup: a scrape only reads (the workers clean their registries)
+            running.add_metric([q], StartedJobRegistry(q, connection=self.redis).get_job_count(cleanup=False))
         yield depth
         yield running
         yield GaugeMetricFamily("raildyn_tasks_pending", "accepted tasks not yet finished or failed",

@@ -142,3 +142,13 @@ def test_an_unreachable_redis_with_a_password_keeps_it_out_of_health_and_problem
         assert "raildyn_redis_up 0.0" in metrics.text
         _no_secret(health.text, r.text, metrics.text)
     _no_secret(caplog.text)
+
+
+def test_serve_refuses_a_wrong_password_naming_the_url_without_it(server):
+    srv = server[0]
+    bad = f"redis://{USER}:{WRONG}@127.0.0.1:{srv.port}/0"
+    env = {**service_env(_settings(bad, Path("/nonexistent"))), "PY": sys.executable, "RAILDYN_PORT": str(free_port())}
+    p = subprocess.run(["bash", "scripts/serve"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode != 0
+    assert f"redis://{USER}:***@127.0.0.1:{srv.port}/0 refused the credentials" in p.stderr
+    _no_secret(p.stdout, p.stderr)
