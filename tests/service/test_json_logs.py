@@ -54,7 +54,7 @@ def _events(path: Path, event: str) -> list[dict]:
     return [d for d in _lines(path) if d.get("event") == event]
 
 
-@pytest.mark.slow  # uvicorn, three workers in turn and a killed run: about 20 s
+@pytest.mark.slow  # uvicorn, two workers in turn and a killed run: 30-55 s on a loaded machine
 def test_api_and_worker_log_every_job_event_as_json(settings, tmp_path):
     s = settings.model_copy(update={"log_format": "json"})
     env = service_env(s)

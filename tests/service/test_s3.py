@@ -22,7 +22,7 @@ from app.main import create_app
 
 from .utils import FAST, Workers, poll_status, short_scenario, wait_until
 
-pytestmark = pytest.mark.slow  # an S3 server, workers and runs: about 30 s
+pytestmark = pytest.mark.slow  # an S3 server, workers and runs: about 50 s on a loaded machine
 
 
 @pytest.fixture(scope="module")
