@@ -16,13 +16,13 @@ import raildyn_core
 from app import docs, openapi, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
-from app.blobs import open_blob_store
 from app.core.config import Settings, get_settings
 from app.limits import BodyLimit
 from app.logging_json import configure_logging
 from app.metrics import HttpMetrics, JobMetrics, MeteredBlobStore, request_histogram
 from app.redis_url import check_redis
 from app.storage import Storage
+from app.storage.blobs import open_blob_store
 from app.tasks import TaskQueue
 
 log = logging.getLogger(__name__)

@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.blobs import default_blob_url
+from app.storage.blobs import default_blob_url
 
 
 class Settings(BaseSettings):
