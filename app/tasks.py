@@ -31,6 +31,8 @@ from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
 from app.core.config import Settings
+from app.logging_json import job_event
+from app.metrics import JobMetrics
 from app.quota import Quota, current_owner
 from app.storage import NewTask, Record, Storage, job_id_for
 
@@ -297,7 +299,9 @@ class TaskQueue:
         new_job = self.store.replace_job(rec, lost)
         if new_job is None:
             return False
-        log.warning("%s %s: %s; enqueued job %s", rec.kind, rec.id, lost, new_job)
+        job_event(log, "job_retry", rec.kind, rec.id, new_job, logging.WARNING,
+                  f"{rec.kind} {rec.id}: {lost}; enqueued job {new_job}", reason=lost, replaces=rec.job_id, by="api")
+        JobMetrics(self.redis, self.settings.key_prefix).retried(rec.kind)
         self._enqueue([(rec.kind, rec.id, new_job, rec.queue, rec.timeout_s)])
         return True
 

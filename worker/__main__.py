@@ -18,6 +18,7 @@ import random
 import signal
 import sys
 import time
+from urllib.parse import urlparse
 
 from redis import Redis
 from redis.backoff import ExponentialBackoff
@@ -29,6 +30,8 @@ from rq import Worker
 from rq.serializers import JSONSerializer
 
 from app.core.config import Settings, get_settings
+from app.logging_json import configure_logging
+from app.redis_url import config_error, redact
 from app.tasks import make_queue
 
 log = logging.getLogger("worker")
@@ -46,6 +49,16 @@ def warm_up() -> None:
         return
     warmup()
     log.info("core warmed up in %.1f s", time.perf_counter() - t0)
+
+
+def preload_blob_store(url: str) -> None:
+    """Import the fsspec protocol package of an object-store URL before forking: each work horse would
+    import s3fs and aiobotocore again (about a second a job here); no connection is opened."""
+    scheme = urlparse(url).scheme
+    if scheme and scheme != "file":
+        import fsspec
+
+        fsspec.get_filesystem_class(scheme)
 
 
 def connect(url: str, settings: Settings) -> Redis:
@@ -93,11 +106,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    configure_logging(settings.log_format)
+    where = redact(args.url)  # the URL as logs may show it: no password
     from raildyn_core.simulation.memory import keep_freed_memory
 
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/simulation/memory.py)
     if not args.no_warmup:
         warm_up()
+    preload_blob_store(settings.blob_url)
 
     # SIGTERM/SIGINT while waiting for Redis end the process; inside work() RQ installs its own handlers
     def _stop(signum, frame):
@@ -113,8 +129,12 @@ def main(argv: list[str] | None = None) -> int:
                 conn.ping()
             except RedisError as e:
                 conn.close()
+                fatal = config_error(args.url, e)
+                if fatal is not None:  # waiting cannot fix credentials or a TLS set-up
+                    log.error("%s", fatal)
+                    return 2
                 delay = backoff.next_delay()
-                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", args.url, e, delay)
+                log.warning("Redis at %s unreachable (%s); retrying in %.1f s", where, e, delay)
                 time.sleep(delay)
                 continue
             backoff.reset()
