@@ -107,7 +107,9 @@ ATOMIC_PUT_PROTOCOLS = frozenset({"s3", "s3a", "gs", "gcs", "az", "abfs", "abfss
 
 
 class BlobStore(Protocol):
-    url: str
+    @property
+    def url(self) -> str:
+        """Where the store is: its directory or URL."""
 
     def put(self, key: str, data: bytes) -> None:
         """Write ``data`` under ``key`` atomically, replacing any blob there."""

@@ -10,14 +10,15 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from redis import Redis
 from redis.asyncio import Redis as AsyncRedis
+from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
 from app import docs, openapi, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
-from app.blobs import open_blob_store
 from app.core.config import Settings, get_settings
+from app.deployment import DeploymentBlobs
 from app.limits import BodyLimit
 from app.storage import Storage
 from app.tasks import TaskQueue
@@ -69,6 +70,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # a store another deployment claims stops the start-up here (DeploymentConflict says why);
+        # with Redis down the identity is read on first use instead
+        resolve = getattr(app.state.tasks.store.blobs, "resolve", None)
+        try:
+            if resolve is not None:
+                await run_in_threadpool(resolve)
+        except RedisError as e:
+            log.warning("Redis unreachable at start-up (%s): the blob store's namespace is resolved later", e)
         sweeper = asyncio.create_task(_sweep_forever(app.state.tasks, settings.sweep_interval_s))
         blob_sweeper = asyncio.create_task(_sweep_blobs_forever(app.state.tasks.store, settings))
         # the status poll's client, made here to belong to the server's event loop
@@ -97,7 +106,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.redis = redis
     app.state.health_redis = health_client(settings)
-    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, open_blob_store(settings.blob_url)), settings)
+    blobs = DeploymentBlobs(redis, settings.key_prefix, settings.blob_url)
+    app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, blobs), settings)
     problems.install(app)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, max_batch_size=settings.max_batch_size)
     openapi.install(app)

@@ -6,18 +6,20 @@ from __future__ import annotations
 from redis import Redis
 
 from . import storage_scripts as lua
-from .blobs import BlobStore, open_blob_store
+from .blobs import BlobStore
 
 
 class StorageBase:
-    """The connection (``decode_responses=False``), the blob store (``RAILDYN_BLOB_URL``'s when not given)
+    """The connection (``decode_responses=False``), the blob store (when not given, this deployment's
+    namespace of ``RAILDYN_BLOB_URL``'s: ``app.deployment``)
     and the keys of ``app.storage``."""
 
     def __init__(self, redis: Redis, prefix: str = "raildyn", blobs: BlobStore | None = None) -> None:
         if blobs is None:
             from .core.config import get_settings
+            from .deployment import DeploymentBlobs
 
-            blobs = open_blob_store(get_settings().blob_url)
+            blobs = DeploymentBlobs(redis, prefix, get_settings().blob_url)
         self.redis = redis
         self.prefix = prefix
         self.blobs = blobs

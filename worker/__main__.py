@@ -29,6 +29,7 @@ from rq import Worker
 from rq.serializers import JSONSerializer
 
 from app.core.config import Settings, get_settings
+from app.deployment import DeploymentConflict, open_deployment_store
 from app.tasks import make_queue
 
 log = logging.getLogger("worker")
@@ -118,6 +119,12 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(delay)
                 continue
             backoff.reset()
+            try:  # refuse to serve on a blob store another deployment claims (app.deployment)
+                open_deployment_store(conn, settings.key_prefix, settings.blob_url)
+            except DeploymentConflict as e:
+                log.error("%s", e)
+                conn.close()
+                return 2
             worker = Worker([make_queue(conn, q) for q in args.queues], connection=conn,
                             name=args.name, serializer=JSONSerializer, worker_ttl=settings.worker_ttl_s,
                             job_monitoring_interval=monitoring_interval_s(settings))

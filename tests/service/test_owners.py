@@ -140,7 +140,7 @@ def test_two_keys_share_one_computation_and_one_delete_leaves_the_other(keyed, k
     assert done_a["status"] == "finished" and done_a["result"] == done_b["result"]
     assert _jobs(redis) == [f"rq:job:scenario-{sid}-1".encode()]  # still one: nothing ran twice
 
-    blobs = Path(keyed_settings.blob_url) / "scenario" / sid
+    blobs = Path(keyed.app.state.tasks.store.blobs.url) / "scenario" / sid
     assert any(blobs.rglob("*.npz"))
     assert b.delete(f"/scenarios/{sid}").status_code == 204
     problem(b.get(f"/scenarios/{sid}"), 404)

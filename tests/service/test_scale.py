@@ -13,8 +13,8 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.blobs import open_blob_store
 from app.core.config import Settings
+from app.deployment import open_deployment_store
 from app.main import create_app
 from app.storage import Storage, job_id_for
 
@@ -59,7 +59,7 @@ def test_redis_holds_at_most_100_kB_per_finished_default_scenario(client, worker
     assert per_key <= MAX_REDIS_BYTES_PER_SCENARIO, f"{per_key:.0f} bytes per scenario by MEMORY USAGE"
     assert per_info <= MAX_REDIS_BYTES_PER_SCENARIO, f"{per_info:.0f} bytes per scenario by INFO used_memory"
     # the bulk went to the blob store: two time series of 6001 samples per scenario
-    blobs = open_blob_store(settings.blob_url)
+    blobs = open_deployment_store(redis, settings.key_prefix, settings.blob_url)
     assert blobs.size("scenario") / (len(speeds) + 2) > 10 * per_key
     print(f"Redis per finished default scenario: {per_key / 1000:.1f} kB (MEMORY USAGE), "
           f"{per_info / 1000:.1f} kB (used_memory); blobs {blobs.size('scenario') / (len(speeds) + 2) / 1000:.0f} kB")
@@ -108,7 +108,7 @@ def test_time_series_and_figures_survive_an_api_and_worker_restart_and_delete_le
         png = client.get(f"/scenarios/{sid}/figures/acceleration.png").content
         psd = client.get(f"/scenarios/{sid}/psd").json()
     workers.kill(worker)  # the worker machine goes away
-    blobs = open_blob_store(settings.blob_url)
+    blobs = open_deployment_store(redis, settings.key_prefix, settings.blob_url)
     folder = f"scenario/{sid}/{redis.hget(f'raildyn:scenario:{sid}', 'blobs').decode()}"
     assert blobs.children(folder) == ["figures", "psd.json", "timeseries"]
     assert redis.hget(f"raildyn:scenario:{sid}:timeseries", "nonlinear") is None  # nothing bulk in Redis
@@ -119,7 +119,7 @@ def test_time_series_and_figures_survive_an_api_and_worker_restart_and_delete_le
         assert client.get(f"/scenarios/{sid}/figures/acceleration.png").content == png
         assert client.get(f"/scenarios/{sid}/psd").json() == psd
         assert client.delete(f"/scenarios/{sid}").status_code == 204
-        assert blobs.children("scenario") == [] and blobs.size() == 0
+        assert blobs.children("scenario") == [] and blobs.size() == blobs.size("deployment.json")  # its label only
         assert client.get(f"/scenarios/{sid}/timeseries").status_code == 404
 
 
@@ -143,7 +143,7 @@ def test_a_worker_killed_while_writing_leaves_no_finished_record_and_the_sweep_c
     proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, settings.redis_url, sid, job], cwd=ROOT,
                             env=service_env(settings), stdout=subprocess.PIPE)
     assert proc.stdout.readline().strip() == b"writing"
-    blobs = open_blob_store(settings.blob_url)
+    blobs = open_deployment_store(redis, settings.key_prefix, settings.blob_url)
     wait_until(lambda: os.listdir(os.path.join(blobs.url, ".tmp")), 30, 0.005, what="the write to start")
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(10)
@@ -151,7 +151,7 @@ def test_a_worker_killed_while_writing_leaves_no_finished_record_and_the_sweep_c
     assert client.get(f"/scenarios/{sid}").json()["status"] == "started"
     assert client.get(f"/scenarios/{sid}/timeseries").status_code == 409  # no partial series is served
     assert store.sweep_blobs(grace_s=0) >= 1
-    assert blobs.size() == 0 and blobs.children("scenario") == []
+    assert blobs.size() == blobs.size("deployment.json") and blobs.children("scenario") == []  # its label only
 
 
 def test_retention_answers_410_for_series_and_figures_and_keeps_the_result(client, workers):

@@ -18,8 +18,9 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, open_blob_store, retry
+from app.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, retry
 from app.core.config import Settings
+from app.deployment import open_deployment_store
 from app.main import create_app
 
 from .utils import poll_status, short_scenario, wait_until
@@ -117,7 +118,7 @@ def test_a_store_unwritable_for_seconds_during_a_batch_delays_it_and_every_scena
         for sid in batch["scenario_ids"][:3]:
             assert client.get(f"/scenarios/{sid}/timeseries", params={"limit": 5}).status_code == 200
     # each failed try wrote into a folder of its own and removed it: one folder per scenario is left
-    blobs = open_blob_store(settings.blob_url)
+    blobs = open_deployment_store(redis, settings.key_prefix, settings.blob_url)
     assert all(len(blobs.children(f"scenario/{sid}")) == 1 for sid in batch["scenario_ids"])
 
 
@@ -151,7 +152,8 @@ def test_a_persistent_fault_fails_as_storage_and_a_resubmission_after_it_runs_ag
 
 def _blob_path(settings: Settings, redis: Redis, sid: str, name: str) -> Path:
     token = redis.hget(f"raildyn:scenario:{sid}", "blobs").decode()
-    return Path(open_blob_store(settings.blob_url).url) / "scenario" / sid / token / name
+    root = open_deployment_store(redis, settings.key_prefix, settings.blob_url).url
+    return Path(root) / "scenario" / sid / token / name
 
 
 @pytest.mark.slow
