@@ -78,11 +78,10 @@ def check_planned(field: str, what: str, steps: int, samples: int, settings: Set
 
 def check_scenario(scenario: Scenario, settings: Settings) -> WorkEstimate:
     """Raise a 422 problem if the scenario cannot run within the service's limits; its work estimate."""
-    from raildyn_core.simulate import estimate_work, linear_unstable
+    from app.linear_setup import admission_work  # the core's estimate_work and linear_unstable, tabulated
 
     try:
-        work = estimate_work(scenario)
-        unstable = "linear" in scenario.models and linear_unstable(scenario)
+        work, unstable = admission_work(scenario)
     except InputError as e:  # only the user's step can be refused before the run
         raise unprocessable("step_s", str(e)) from None
     except (ValueError, ArithmeticError) as e:  # each parameter in range, the vehicle as a whole is not

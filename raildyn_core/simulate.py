@@ -281,13 +281,19 @@ def _geometry_key(scenario: Scenario) -> str:
     return g if isinstance(g, str) else g.model_dump_json()
 
 
+@lru_cache(maxsize=64)
+def _vehicle_on_geometry(vehicle: tuple[tuple[str, float], ...], geometry: str) -> tuple:
+    """The vehicle and its contact constants, the same at every speed (half of a linear set-up's cost)."""
+    geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
+    return on_geometry(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
+
+
 @lru_cache(maxsize=1024)
 def _linear_system(speed_kmh: float, vehicle: tuple[tuple[str, float], ...],
                    geometry: str = "paper") -> tuple[np.ndarray, np.ndarray]:
     """(A, P) of the linear model at a speed (cached: a batch sweep repeats a few speeds many times);
     geometry: "paper" or the contact geometry's JSON."""
-    geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
-    v, c = on_geometry(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
+    v, c = _vehicle_on_geometry(vehicle, geometry)
     P = pack(v, speed_kmh / 3.6, c)
     with np.errstate(over="ignore", invalid="ignore"):  # judged below, in words
         A = linear.state_space(P)[0]

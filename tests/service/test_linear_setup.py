@@ -1,0 +1,50 @@
+"""The tabulated linear set-up of admission (``app.linear_setup``) gives the core's own answers: the same
+work estimate and the same instability verdict as ``estimate_work`` and ``linear_unstable``, so the same
+refusals, at speeds across the range and crowded around the critical speed."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from app import linear_setup
+from app.admission import critical_speed_kmh
+from raildyn_core.errors import SimulationError
+from raildyn_core.scenario import Scenario
+from raildyn_core.simulate import estimate_work, linear_unstable
+
+
+def _scenario(speed: float, rate: float = 100, **extra) -> Scenario:
+    return Scenario.model_validate({"speed_kmh": speed, "duration_s": 2, "sample_rate_hz": rate, **extra,
+                                    "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22}})
+
+
+def _same(sc: Scenario) -> None:
+    work, unstable = linear_setup.admission_work(sc)
+    assert work == estimate_work(sc), sc.speed_kmh
+    assert unstable == ("linear" in sc.models and linear_unstable(sc)), sc.speed_kmh
+
+
+def test_table_matches_the_exact_set_up_across_speeds_and_at_the_critical_speed():
+    vcr = critical_speed_kmh(())
+    assert vcr is not None
+    rng = random.Random(24)
+    speeds = [rng.uniform(5, 400) for _ in range(60)] + [vcr + d for d in (-0.5, -0.05, -0.001, 0.001, 0.05, 0.5)]
+    for v in speeds:
+        for rate in (50, 100, 400):
+            _same(_scenario(v, rate))
+    # both sides of the critical speed are decided, each the core's way
+    assert linear_setup.admission_work(_scenario(vcr - 0.05))[1] is False
+    assert linear_setup.admission_work(_scenario(vcr + 0.05))[1] is True
+
+
+def test_other_vehicles_models_and_user_steps_take_the_same_answers():
+    stiff = {"k_xb": 20.0e6}  # a softer longitudinal primary suspension: another critical speed
+    for v in (60.0, 150.5, 230.25):
+        _same(_scenario(v, vehicle=stiff))
+        _same(_scenario(v, models=["nonlinear"]))
+        _same(_scenario(v, models=["auto"]))
+        _same(_scenario(v, models=["nonlinear"], step_s=1e-4))
+    with pytest.raises(SimulationError):  # a step beyond the stability limit is refused by the exact check
+        linear_setup.admission_work(_scenario(150.0, models=["nonlinear"], step_s=0.0099))  # h_max is about 8 ms there
