@@ -151,7 +151,7 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         for t in tasks:
             fields = {
                 "kind": t.kind, "id": t.id, "status": Status.QUEUED.value, "request": t.request,
-                "job_id": job_id_for(t.kind, t.id, 1), "queue": t.queue, "timeout_s": str(t.timeout_s),
+                "job_id": t.job_id or job_id_for(t.kind, t.id, 1), "queue": t.queue, "timeout_s": str(t.timeout_s),
                 "attempts": "1", "created_at": now, "enqueued_at": now, "progress": "0",
             }
             args = [f"{t.kind}:{t.id}"] + [x for kv in fields.items() for x in kv]
@@ -264,20 +264,13 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         result, go to a blob folder of this run's own, written completely before the record says
         finished; the result left for Redis is small. A refused run removes its folder again.
         """
-        files: dict[str, bytes] = {f"timeseries/{name}.npz": data for name, data in (blobs or {}).items()}
-        if kind == "scenario":
-            result_json, psd = split_psd(result_json)
-            if psd:
-                files["psd.json"] = json.dumps(psd, separators=(",", ":")).encode()
+        result_json, files = self.run_files(kind, result_json, blobs)
         token = new_blob_token() if files else ""
         folder = f"{kind}/{task_id}/{token}"
         try:
             for name, data in files.items():
                 self.blobs.put(f"{folder}/{name}", data)
-            keys = [self.key(kind, task_id), self.pending_key, self.key(kind, task_id, "result"),
-                    self.key(kind, task_id, "doc"), self.timeseries_key]
-            ok = bool(self._finish(keys=keys, args=[job_id, f"{kind}:{task_id}", repr(time.time()), result_json,
-                                                    token, self.invalidation_channel, self.prefix]))
+            ok = self.mark_finished(kind, task_id, job_id, result_json, token)
         except BaseException:
             if token:
                 self.blobs.delete(folder)
@@ -285,6 +278,24 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         if not ok and token:
             self.blobs.delete(folder)
         return ok
+
+    @staticmethod
+    def run_files(kind: str, result_json: str, blobs: dict[str, bytes] | None) -> tuple[str, dict[str, bytes]]:
+        """(the result left for Redis, the run's blob files by name in its folder)."""
+        files: dict[str, bytes] = {f"timeseries/{name}.npz": data for name, data in (blobs or {}).items()}
+        if kind == "scenario":
+            result_json, psd = split_psd(result_json)
+            if psd:
+                files["psd.json"] = json.dumps(psd, separators=(",", ":")).encode()
+        return result_json, files
+
+    def mark_finished(self, kind: str, task_id: str, job_id: str, result_json: str, token: str) -> bool:
+        """Mark the record finished with the run whose blobs are (durably) in folder ``token``; False if the
+        job no longer owns it."""
+        keys = [self.key(kind, task_id), self.pending_key, self.key(kind, task_id, "result"),
+                self.key(kind, task_id, "doc"), self.timeseries_key]
+        return bool(self._finish(keys=keys, args=[job_id, f"{kind}:{task_id}", repr(time.time()), result_json,
+                                                  token, self.invalidation_channel, self.prefix]))
 
     def fail(self, kind: str, task_id: str, reason: str, job_id: str = "", *,
              failure_kind: FailureKind | None = None, failure_t_s: float | None = None) -> bool:

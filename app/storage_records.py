@@ -164,6 +164,8 @@ class NewTask:
     queue: str
     timeout_s: int
     planned_steps: int = 0  # integration steps it plans (app.quota counts them per key)
+    estimate_s: float = 0.0  # its wall-time estimate (a batch's chunks are sized from them: app.chunking)
+    job_id: str = ""  # its first job; "" for its own (job_id_for(kind, id, 1)), else its chunk's
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
+from . import chunking
 from .core.config import Settings
 from .quota import Quota, current_owner
 from .storage import NewTask, Record, Storage, job_id_for
@@ -43,6 +44,7 @@ log = logging.getLogger(__name__)
 
 #: Job function of each task kind, by import path (what RQ stores; never pickled).
 JOB_FUNCTIONS = {"scenario": "worker.jobs.run_scenario", "domain": "worker.jobs.run_domain"}
+CHUNK_FUNCTION = "worker.chunks.run_chunk"
 
 def make_queue(redis: Redis, name: str) -> Queue:
     return Queue(name, connection=redis, serializer=JSONSerializer)
@@ -113,9 +115,10 @@ def scenario_task_and_work(scenario: Scenario, queue: str, settings: Settings) -
     from .admission import check_scenario, timeout_s
 
     work = check_scenario(scenario, settings)
+    estimate = work.wall_time_s()
     task = NewTask(kind="scenario", id=scenario.fingerprint(), request=scenario.canonical_json(), queue=queue,
-                   timeout_s=min(timeout_s(work.wall_time_s(), settings), settings.max_job_timeout_s),
-                   planned_steps=work.total_steps)
+                   timeout_s=min(timeout_s(estimate, settings), settings.max_job_timeout_s),
+                   planned_steps=work.total_steps, estimate_s=estimate)
     return task, work
 
 
@@ -161,7 +164,7 @@ class TaskQueue:
         self.quota = Quota(self.redis, settings.key_prefix, settings.max_queued_per_key,
                            settings.queue_full_retry_after_s, settings.max_queued_steps_per_key)
 
-    def submit(self, tasks: list[NewTask]) -> list[bool]:
+    def submit(self, tasks: list[NewTask], chunked: bool = False) -> list[bool]:
         """Store each task (if new) and enqueue its first job; True where the task is new, or was stored
         failed (or finished with its data gone) and is queued again under a new job.
 
@@ -169,9 +172,12 @@ class TaskQueue:
         its reservations taken and the tasks claimed for it in one atomic step first (``Quota.reserve``:
         429 taking nothing when over the cap), so the record is never without its owner. The record is
         written before its job, so a crash in between leaves a record without a job, which ``reconcile``
-        re-enqueues; never a job without a record.
+        re-enqueues; never a job without a record. ``chunked`` (a batch): new scenarios run in chunks
+        (``app.chunking``).
         """
         owner = current_owner.get()  # None: no cap, no owner (workers, scripts)
+        if chunked:
+            tasks = chunking.assign(tasks, self.settings)
         steps = {f"{t.kind}:{t.id}": t.planned_steps for t in tasks}
         members = list(steps)
         reserved = self.quota.reserve(owner, members, steps) if owner is not None else []
@@ -181,8 +187,9 @@ class TaskQueue:
             if owner is not None:
                 self.quota.release(owner, reserved)
             raise
-        jobs = [(t.kind, t.id, job_id_for(t.kind, t.id, 1), t.queue, t.timeout_s)
-                for t, new in zip(tasks, created, strict=True) if new]
+        chunks = chunking.chunk_jobs(tasks, created)  # before the reruns below: they get jobs of their own
+        jobs = [(t.kind, t.id, t.job_id or job_id_for(t.kind, t.id, 1), t.queue, t.timeout_s)
+                for t, new in zip(tasks, created, strict=True) if new and not t.job_id]
         # a stored failure (or a finished run whose data is gone) runs again: deduplication never pins it
         stored = list(dict.fromkeys((t.kind, t.id) for t, new in zip(tasks, created, strict=True) if not new))
         rerun = self.store.rerun(stored)
@@ -193,7 +200,7 @@ class TaskQueue:
         if reserved:  # reserved for a record that existed and has ended meanwhile (a failed one): give back
             self._release_ended(owner, reserved, {f"{t.kind}:{t.id}" for t, new in zip(tasks, created, strict=True)
                                                    if new})
-        self._enqueue(jobs)
+        self._enqueue(jobs, chunks)
         return created
 
     def _release_ended(self, owner: str | None, reserved: list[str], created: set[str]) -> None:
@@ -208,9 +215,11 @@ class TaskQueue:
         if ended:
             self.quota.release(owner, ended)
 
-    def _enqueue(self, jobs: list[tuple[str, str, str, str, int]]) -> None:
-        """Enqueue (kind, task id, job id, queue, timeout) in one round trip."""
-        if not jobs:
+    def _enqueue(self, jobs: list[tuple[str, str, str, str, int]],
+                 chunks: dict[str, tuple[str, int, list[str]]] | None = None) -> None:
+        """Enqueue (kind, task id, job id, queue, timeout) and the chunks (job id -> queue, timeout, scenario
+        ids) in one round trip."""
+        if not jobs and not chunks:
             return
         by_queue: dict[str, list] = defaultdict(list)
         retry = Retry(max=self.settings.job_retries) if self.settings.job_retries else None
@@ -218,6 +227,10 @@ class TaskQueue:
             by_queue[queue].append(Queue.prepare_data(
                 JOB_FUNCTIONS[kind], args=[task_id], job_id=job_id, timeout=timeout_s, retry=retry,
                 description=f"{kind} {task_id}"))
+        for job_id, (queue, timeout_s, ids) in (chunks or {}).items():
+            by_queue[queue].append(Queue.prepare_data(
+                CHUNK_FUNCTION, args=[ids], job_id=job_id, timeout=timeout_s, retry=retry,
+                description=f"chunk of {len(ids)} scenarios"))
         with self.redis.pipeline() as pipe:
             for name, datas in by_queue.items():
                 make_queue(self.redis, name).enqueue_many(datas, pipeline=pipe)
@@ -333,7 +346,10 @@ class TaskQueue:
         return rec is not None or left == 2
 
     def cancel(self, rec: Record) -> None:
-        """Stop or drop the record's current job (its writes are refused once the record is gone)."""
+        """Stop or drop the record's current job (its writes are refused once the record is gone); a
+        chunk's job is left to its other scenarios: it skips this one, or its finish is refused."""
+        if rec.job_id.startswith(chunking.CHUNK_PREFIX):
+            return
         try:
             job = Job.fetch(rec.job_id, connection=self.redis, serializer=JSONSerializer)
             if job.get_status() == JobStatus.STARTED:

@@ -5,7 +5,9 @@
 Starts a redis-server of its own (a free port, a temporary directory; or ``--redis-url`` to a DB it may
 flush), a blob directory of its own, uvicorn and ``python -m worker`` processes, and prints:
 
-1. accept: the time to accept a batch of 1000 scenarios (POST /batches until the 202, no worker);
+1. accept: the time to accept a batch of 1000 and of 10000 scenarios, each at its own speed (POST /batches
+   until the 202, no worker), on a service that has seen the vehicle (not the speeds), the speeds close
+   together and spread over 60-240 km/h;
 2. throughput: short scenarios (2 s of both models) with 1 and then 2 workers, and their ratio;
 3. poll: GET /scenarios/{id} of a finished scenario beside a trivial endpoint of the same app (a route
    added by this script that touches neither Redis nor the disk), in the same run: p50/p99 at 10
@@ -41,8 +43,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from app.blobs import open_blob_store  # noqa: E402
 from app.core.config import Settings  # noqa: E402
+from app.deployment import DeploymentBlobs  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
 
 TRIVIAL = "/bench/trivial"
@@ -91,13 +93,23 @@ def batch_state(http: httpx.Client, batch_id: str) -> dict:
     return http.get(f"/batches/{batch_id}", params={"include_results": "false"}).json()
 
 
-def bench_accept(http: httpx.Client, n: int) -> float:
-    body = {"title": "accept", "scenarios": [scenario(i) for i in range(n)]}
-    t0 = time.perf_counter()
-    r = http.post("/batches", json=body)
-    dt = time.perf_counter() - t0
+def bench_accept(base_url: str, n: int, offset: int, wide: bool = False) -> float:
+    """Seconds to accept n scenarios at n new speeds on a service that has seen the vehicle: each API process
+    has accepted one scenario of it first (at another speed). ``wide``: the speeds spread over 60-240 km/h,
+    so the admission's table of the vehicle gets a grid point per km/h on the way (``app.linear_setup``)."""
+    for _ in range(8):  # new connections: each uvicorn worker process gets one, most likely
+        with httpx.Client(base_url=base_url, timeout=120) as fresh:
+            fresh.post("/scenarios", json=scenario(99_999)).raise_for_status()
+    scs = [scenario(offset + i) for i in range(n)]
+    if wide:
+        for i, sc in enumerate(scs):
+            sc["speed_kmh"] = 60.0 + 180.0 * (i + 0.5) / n
+    with httpx.Client(base_url=base_url, timeout=120) as http:
+        t0 = time.perf_counter()
+        r = http.post("/batches", json={"title": "accept", "scenarios": scs})
+        dt = time.perf_counter() - t0
     r.raise_for_status()
-    assert r.json()["new"] == n
+    assert r.json()["new"] == n, r.json()
     return dt
 
 
@@ -188,7 +200,7 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
 
     scenarios = [scenario(20_000 + i) for i in range(n)]
     redis.flushdb()
-    blobs = open_blob_store(settings.blob_url)
+    blobs = DeploymentBlobs(redis, settings.key_prefix, settings.blob_url)  # the service's namespace
     mem0, blob0 = redis.info("memory")["used_memory"], blobs.size()
     t0 = time.perf_counter()
     batch_id, _ = run_batch(settings, http, 2, scenarios, timeout_s)
@@ -255,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--redis-url", default=None, help="a DB the bench may flush (default: a redis-server of its own)")
     p.add_argument("--only", default="accept,throughput,poll,sweep", help="comma-separated parts to run")
-    p.add_argument("--accept", type=int, default=1000, help="scenarios in the accepted batch")
+    p.add_argument("--accept", default="1000,10000", help="comma-separated sizes of the accepted batches")
     p.add_argument("--scenarios", type=int, default=200, help="scenarios per throughput run")
     p.add_argument("--sweep", type=int, default=1000, help="scenarios of the end-to-end sweep")
     p.add_argument("--requests", type=int, default=4000, help="GET requests per polling measurement")
@@ -273,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
         server.start()
         args.redis_url = server.url
     blob_dir = tempfile.mkdtemp(prefix="raildyn-bench-blobs-")
-    settings = Settings(redis_url=args.redis_url, blob_url=blob_dir, max_batch_size=max(5000, args.sweep))
+    settings = Settings(redis_url=args.redis_url, blob_url=blob_dir, max_batch_size=max(10_000, args.sweep),
+                        max_queued_per_key=1_000_000)
     redis = Redis.from_url(args.redis_url)
     redis.flushdb()
     try:
@@ -286,9 +299,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with httpx.Client(base_url=service.url, timeout=120) as http:
             if "accept" in parts:
-                dt = bench_accept(http, args.accept)
-                print(f"accept a batch of {args.accept}: {dt:.2f} s ({args.accept / dt:.0f} scenarios/s)")
-                redis.flushdb()
+                for k, n in enumerate(int(x) for x in args.accept.split(",")):
+                    for wide in (False, True):
+                        dt = bench_accept(service.url, n, 12_000 + 3_000 * k, wide)  # new speeds each time
+                        span = "60-240" if wide else f"{112 + 3 * k:g}-{112 + 3 * k + 0.001 * n:g}"
+                        print(f"accept a batch of {n} at {n} new speeds ({span} km/h), vehicle seen: {dt:.2f} s "
+                              f"({n / dt:.0f} scenarios/s)")
+                        redis.flushdb()
             if "throughput" in parts:
                 rates = {}
                 for i, n_workers in enumerate((1, 2)):

@@ -47,14 +47,14 @@ class TaskRun:
     with a reason and are not propagated.
     """
 
-    def __init__(self, kind: str, task_id: str) -> None:
+    def __init__(self, kind: str, task_id: str, store: Storage | None = None) -> None:
         self.kind, self.task_id = kind, task_id
         self.settings = get_settings()
         job = get_current_job()
         if job is None:
             raise RuntimeError("TaskRun runs inside an RQ job")
         self.job: Job = job
-        self.store = Storage(self.job.connection, self.settings.key_prefix)
+        self.store = store or Storage(self.job.connection, self.settings.key_prefix)
         self.request: str | None = None
         self.outcome = "started"
         self._last_progress = 0.0

@@ -90,6 +90,12 @@ class Settings(BaseSettings):
         default=10_000_000_000, ge=1, description="most integration steps the unfinished tasks of one API key may "
         "plan together (429 beyond): ten requests at RAILDYN_MAX_PLANNED_STEPS")
     queue_full_retry_after_s: int = Field(default=30, ge=1, description="Retry-After of that 429, s")
+    # chunked batches (issue 24): a batch's new scenarios run as RQ jobs of several scenarios each
+    chunk_target_s: float = Field(
+        default=5.0, ge=0, description="a batch's scenarios are run in RQ jobs (chunks) of about this much estimated "
+        "run time each, s (0: one job per scenario); a chunk's time-out is computed from the sum of its scenarios' "
+        "estimates")
+    chunk_max_scenarios: int = Field(default=200, ge=1, description="most scenarios in one chunk")
 
     @property
     def api_key_list(self) -> list[str]:

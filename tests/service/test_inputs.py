@@ -26,7 +26,7 @@ def test_harmonic_track_beyond_physical_range_is_422(client, redis, track, field
     assert fields(p) == [field], p
     p = problem(client.post("/batches", json={"scenarios": [short_scenario(), body]}), 422)
     assert fields(p) == [f"scenarios.1.{field}"], p
-    assert not redis.keys("raildyn:*")  # nothing stored
+    assert redis.keys("raildyn:*") == [b"raildyn:deployment"]  # nothing stored (the identity: app.deployment)
 
 
 def test_harmonic_track_at_its_limits_is_served_with_finite_numbers(client):

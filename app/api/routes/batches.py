@@ -51,7 +51,7 @@ def submit_batch(
     used = storage_tracks.resolve(tasks.store, current_owner.get(), scenarios, listed=body.scenarios is not None)
     new_tasks = batch_scenario_tasks(scenarios, settings.batch_queue, settings, listed=body.scenarios is not None,
                                      source=source)
-    created = tasks.submit(new_tasks)
+    created = tasks.submit(new_tasks, chunked=True)
     ids = [t.id for t in new_tasks]
     storage_tracks.record_users(tasks.store, used, ids)
     batch = Batch(id=batch_id_for(ids, body.title), title=body.title, created_at=time.time(), scenario_ids=ids)

@@ -1,0 +1,140 @@
+"""``run_chunk``: the RQ job of a chunk of a batch's scenarios (``app.chunking``), run one after another in
+one work horse that keeps the vehicle's linear set-up and the compiled kernels between them.
+
+Each scenario is claimed, run and stored on its own, as a single job does it (``worker.jobs.TaskRun``):
+its record names the chunk's job, so a scenario that is already finished or failed (a chunk run again
+after its work horse died: RQ's retry) is skipped, and one that was running is run again; none is
+finished twice. A chunk whose whole worker is lost is noticed per scenario by the API's sweep, which
+gives each unfinished one a job of its own.
+
+Storage, group-committed (``app.blob_group``): a finished run's blob files are staged without a flush,
+and every ``GROUP_S`` (or ``GROUP_MAX`` runs, and at the end of the chunk) the staged files are made
+durable together (syncfs, renames, syncfs); only then are those runs' records marked finished, one
+Redis script each. So a status poll sees a scenario finished at most ``GROUP_S`` after its run ended,
+and never before its data is on disk.
+
+Budget: the chunk's job time-out is computed from the sum of its scenarios' estimates. When it runs out
+(RQ's JobTimeoutException), the scenario running then and those not started yet fail with that reason
+and the kind ``timeout``; the runs already staged are committed and finished.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from rq import get_current_job
+from rq.job import Job
+from rq.timeouts import JobTimeoutException
+
+from app.blob_group import GroupWriter
+from app.blobs import retry
+from app.core.config import get_settings
+from app.storage import FailureKind, Storage, new_blob_token
+
+from .jobs import TaskRun
+
+log = logging.getLogger(__name__)
+
+GROUP_S = 0.5  # most time a finished run waits for its group's commit, s
+GROUP_MAX = 64  # most runs in one group
+
+
+class _Run(TaskRun):
+    """A scenario of the chunk; a job time-out is the chunk's business (``run_chunk``), not this run's."""
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if isinstance(exc, JobTimeoutException):
+            return False
+        return super().__exit__(exc_type, exc, tb)
+
+
+class _Group:
+    """Runs finished and staged, waiting for their commit."""
+
+    def __init__(self, store: Storage, job: Job, budget_s: float) -> None:
+        self.store, self.job, self.budget_s = store, job, budget_s
+        self.writer = GroupWriter(store.blobs)
+        self.runs: list[tuple[str, str, str]] = []  # (scenario id, result JSON for Redis, blob token)
+        self.since = 0.0
+
+    def add(self, sid: str, result_json: str, blobs: dict[str, bytes]) -> None:
+        result_json, files = self.store.run_files("scenario", result_json, blobs)
+        token = new_blob_token() if files else ""
+
+        def stage() -> None:
+            for name, data in files.items():
+                self.writer.stage(f"scenario/{sid}/{token}/{name}", data)
+
+        retry(stage, f"scenario {sid}: staging its results", self.budget_s)
+        if not self.runs:
+            self.since = time.monotonic()
+        self.runs.append((sid, result_json, token))
+
+    def due(self) -> bool:
+        return bool(self.runs) and (len(self.runs) >= GROUP_MAX or time.monotonic() - self.since >= GROUP_S)
+
+    def commit(self) -> dict[str, str]:
+        """Data durable first, then the records finished; the outcome of each run committed."""
+        if not self.runs:
+            return {}
+        retry(self.writer.commit, f"a group of {len(self.runs)} runs: committing their results", self.budget_s)
+        out = {}
+        while self.runs:  # popped one by one: a commit cut short (the time-out) is resumed, never repeated
+            sid, result_json, token = self.runs[0]
+            ok = self.store.mark_finished("scenario", sid, self.job.id, result_json, token)
+            self.runs.pop(0)
+            if not ok and token:  # deleted or superseded meanwhile: leave no orphan
+                self.store.blobs.delete(f"scenario/{sid}/{token}")
+            out[sid] = "finished" if ok else "discarded"
+        return out
+
+
+def _budget_reason(job: Job, n: int, started: bool) -> str:
+    what = "ran out while it ran" if started else "ran out before it started"
+    return (f"exceeded the job time-out of {job.timeout} s of its chunk of {n} scenarios (the sum of their "
+            f"estimates): the budget {what}")
+
+
+def run_chunk(scenario_ids: list[str]) -> dict:
+    """Run the chunk's scenarios in order; store each (group-committed) as it finishes."""
+    from raildyn_core.scenario import Scenario
+    from raildyn_core.simulate import simulate
+
+    job = get_current_job()
+    if job is None:
+        raise RuntimeError("run_chunk runs inside an RQ job")
+    settings = get_settings()
+    store = Storage(job.connection, settings.key_prefix)
+    group = _Group(store, job, settings.blob_retry_s)
+    outcomes: dict[str, str] = {}
+    current = -1
+    try:
+        for i, sid in enumerate(scenario_ids):
+            current = i
+            with _Run("scenario", sid, store) as run:
+                if run.request is not None:
+                    sim = simulate(Scenario.model_validate_json(run.request), progress=run.progress)
+                    group.add(sid, sim.result.model_dump_json(),
+                              {name: ts.to_npz_bytes() for name, ts in sim.timeseries.items()})
+                    run.outcome = "staged"
+            outcomes[sid] = run.outcome
+            if group.due():
+                outcomes.update(group.commit())
+        outcomes.update(group.commit())
+    except JobTimeoutException:
+        outcomes.update(group.commit())  # what ran is kept
+        for i, sid in enumerate(scenario_ids[current:], start=current):
+            if outcomes.get(sid) in (None, "started"):
+                store.fail("scenario", sid, _budget_reason(job, len(scenario_ids), i == current), job_id=job.id,
+                           failure_kind=FailureKind.TIMEOUT)
+                outcomes[sid] = "failed"
+        log.info("chunk %s: out of its budget of %s s after %d of %d scenarios", job.id, job.timeout,
+                 current, len(scenario_ids))
+    except BaseException:
+        group.writer.abort()
+        raise
+    counts: dict[str, int] = {}
+    for o in outcomes.values():
+        counts[o] = counts.get(o, 0) + 1
+    return {"scenarios": len(scenario_ids), "outcomes": counts}
