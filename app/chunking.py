@@ -3,9 +3,10 @@
 One job per 2-second scenario cost a fork, RQ's bookkeeping and a job record each, several times the run.
 ``assign`` groups a batch's scenarios, in submission order, into chunks of about ``chunk_target_s`` of
 estimated run time (their estimates without the fixed allowance every single job gets; at most
-``chunk_max_scenarios``) and points each scenario's record at its chunk's job: the record says which job
-may write it, as for a single job, so claims, heartbeats, finishing and the lost-job sweep work per
-scenario unchanged. A chunk's time-out is the job time-out of the sum of its scenarios' estimates.
+``chunk_max_scenarios``, and at least ``MIN_CHUNKS`` chunks a batch) and points each scenario's record
+at its chunk's job: the record says which job may write it, as for a single job, so claims, heartbeats,
+finishing and the lost-job sweep work per scenario unchanged. A chunk's time-out is the job time-out
+of the sum of its scenarios' estimates.
 
 Only scenarios created by this submission are put in a chunk's job (``chunk_jobs``): one already stored
 keeps its record and job, a stored failure that runs again gets a job of its own (``Storage.rerun``).
@@ -21,6 +22,9 @@ from app.core.config import Settings
 from app.storage import NewTask
 
 CHUNK_PREFIX = "chunk-"
+#: A batch is cut into at least this many chunks (when it has as many scenarios), so that the workers
+#: share a small batch too: one chunk per worker would leave all but one idle at its end.
+MIN_CHUNKS = 16
 
 
 def _timeout_s(estimate_s: float, settings: Settings) -> int:
@@ -37,6 +41,8 @@ def assign(tasks: Sequence[NewTask], settings: Settings) -> list[NewTask]:
     if settings.chunk_target_s <= 0:
         return out
     allowance_s = WorkEstimate(samples=0, steps={}).wall_time_s()  # what every single job's estimate adds
+    total_s = sum(max(t.estimate_s - allowance_s, 0.0) for t in out if t.kind == "scenario")
+    target_s = min(settings.chunk_target_s, total_s / MIN_CHUNKS)  # every worker of a small batch gets some
     members: list[int] = []
     run_s = 0.0
 
@@ -55,7 +61,7 @@ def assign(tasks: Sequence[NewTask], settings: Settings) -> list[NewTask]:
             continue
         seen.add(t.id)
         own = max(t.estimate_s - allowance_s, 0.0)
-        if members and (run_s + own > settings.chunk_target_s or len(members) >= settings.chunk_max_scenarios):
+        if members and (run_s + own > target_s or len(members) >= settings.chunk_max_scenarios):
             close()
             run_s = 0.0
         members.append(i)

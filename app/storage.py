@@ -147,16 +147,16 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
     def create(self, tasks: list[NewTask]) -> list[bool]:
         """Create each record unless one with its id exists; True where created. One round trip."""
         now = repr(time.time())
+        shared = {"status": Status.QUEUED.value, "attempts": "1", "created_at": now, "enqueued_at": now,
+                  "progress": "0"}
+        head = [self.prefix, str(len(shared))] + [x for kv in shared.items() for x in kv]
         pipe = self.redis.pipeline(transaction=False)
-        for t in tasks:
-            fields = {
-                "kind": t.kind, "id": t.id, "status": Status.QUEUED.value, "request": t.request,
-                "job_id": t.job_id or job_id_for(t.kind, t.id, 1), "queue": t.queue, "timeout_s": str(t.timeout_s),
-                "attempts": "1", "created_at": now, "enqueued_at": now, "progress": "0",
-            }
-            args = [f"{t.kind}:{t.id}"] + [x for kv in fields.items() for x in kv]
-            self._create(keys=[self.key(t.kind, t.id), self.pending_key], args=args, client=pipe)
-        return [bool(x) for x in pipe.execute()]
+        for k in range(0, len(tasks), 1000):  # a script call of 1000 records keeps Redis responsive
+            args = list(head)
+            for t in tasks[k:k + 1000]:
+                args += [t.kind, t.id, t.request, t.job_id or job_id_for(t.kind, t.id, 1), t.queue, str(t.timeout_s)]
+            self._create_many(keys=[self.pending_key], args=args, client=pipe)
+        return [bool(x) for part in pipe.execute() for x in part]
 
     def get(self, kind: str, task_id: str) -> Record | None:
         h = self.redis.hgetall(self.key(kind, task_id))

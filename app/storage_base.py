@@ -23,7 +23,7 @@ class StorageBase:
         self.redis = redis
         self.prefix = prefix
         self.blobs = blobs
-        self._create = redis.register_script(lua.CREATE)
+        self._create_many = redis.register_script(lua.CREATE_MANY)
         self._claim = redis.register_script(lua.CLAIM)
         self._beat = redis.register_script(lua.BEAT)
         self._finish = redis.register_script(lua.FINISH)

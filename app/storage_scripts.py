@@ -11,12 +11,27 @@ if {prefix} then
   end
 end"""
 
-# KEYS: record, pending. ARGV: pending member, then field/value pairs of the new record.
-CREATE = """
-if redis.call('EXISTS', KEYS[1]) == 1 then return 0 end
-redis.call('HSET', KEYS[1], unpack(ARGV, 2))
-redis.call('SADD', KEYS[2], ARGV[1])
-return 1
+# KEYS: pending. ARGV: key prefix, number of shared field/value pairs n, the n pairs, then per record:
+# kind, id, request, job id, queue, time-out. Creates each record that does not exist; {1 or 0} each.
+# (A batch sends its shared fields once: packing 25 arguments a record cost more than the scripts ran.)
+CREATE_MANY = """
+local n = tonumber(ARGV[2])
+local shared = {}
+for i = 3, 2 + 2 * n do shared[#shared + 1] = ARGV[i] end
+local out = {}
+for i = 3 + 2 * n, #ARGV, 6 do
+  local kind, id = ARGV[i], ARGV[i + 1]
+  local key = ARGV[1] .. ':' .. kind .. ':' .. id
+  if redis.call('EXISTS', key) == 1 then
+    out[#out + 1] = 0
+  else
+    redis.call('HSET', key, 'kind', kind, 'id', id, 'request', ARGV[i + 2], 'job_id', ARGV[i + 3],
+               'queue', ARGV[i + 4], 'timeout_s', ARGV[i + 5], unpack(shared))
+    redis.call('SADD', KEYS[1], kind .. ':' .. id)
+    out[#out + 1] = 1
+  end
+end
+return out
 """
 
 # KEYS: record. ARGV: job id, now. Returns {state, request}.

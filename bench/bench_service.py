@@ -12,9 +12,10 @@ flush), a blob directory of its own, uvicorn and ``python -m worker`` processes,
 3. poll: GET /scenarios/{id} of a finished scenario beside a trivial endpoint of the same app (a route
    added by this script that touches neither Redis nor the disk), in the same run: p50/p99 at 10
    keep-alive clients and requests/s at 100;
-4. sweep: a 1000-scenario batch end to end (submit, two workers, all finished, results CSV): wall time,
-   scenarios/s against the same scenarios run in-process one after another, Redis memory and blob-store
-   bytes per scenario;
+4. sweep: a batch of ``--sweep`` (400) random-track scenarios of 20 s, both models, end to end (submit,
+   two workers already warm: they have run one scenario of the vehicle; all finished; results CSV), then
+   the same scenarios in this process with the library one after another: both rates and the
+   service / library ratio from the one run, Redis memory and blob-store bytes per scenario;
 5. batch: GET /batches/{id} of a 2000-scenario batch (``--batch``) at 100 keep-alive clients, requests/s
    and p50/p99, each of the default page (counts and the first 100 rows), ``include_results=false`` and
    the trivial endpoint beside them (the machine's yardstick):
@@ -194,37 +195,64 @@ def bench_poll(settings: Settings, http: httpx.Client, port: int, api_workers: i
         print(f"  {clients:3d} clients: status / trivial throughput {rates['status'] / rates['trivial']:.2f}")
 
 
+def sweep_scenario(i: int) -> dict:
+    """A random-track scenario of 20 s, both models, its own seed (the sweep of issue 24)."""
+    return {"speed_kmh": 160.0, "track": {"type": "random", "quality": "QN1", "seed": 1000 + i},
+            "duration_s": 20, "models": ["linear", "nonlinear"]}
+
+
 def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, timeout_s: float) -> None:
+    """n random-track scenarios through the service on two warm workers, then the same n in this process
+    with the library, one after another; both rates and their ratio from this one run."""
+    from raildyn_core import warmup
     from raildyn_core.scenario import Scenario
     from raildyn_core.simulate import simulate
 
-    scenarios = [scenario(20_000 + i) for i in range(n)]
+    scenarios = [sweep_scenario(i) for i in range(n)]
     redis.flushdb()
     blobs = DeploymentBlobs(redis, settings.key_prefix, settings.blob_url)  # the service's namespace
-    mem0, blob0 = redis.info("memory")["used_memory"], blobs.size()
-    t0 = time.perf_counter()
-    batch_id, _ = run_batch(settings, http, 2, scenarios, timeout_s)
-    with http.stream("GET", f"/batches/{batch_id}/results", params={"format": "csv"}) as r:
-        r.raise_for_status()
-        lines = sum(chunk.count("\n") for chunk in r.iter_text())
-    wall = time.perf_counter() - t0
-    if lines != n + 1:
-        raise RuntimeError(f"the results CSV has {lines} lines, not {n + 1}")
+    workers = Workers(settings)
+    workers.start(2)
+    try:  # warm: the service has run one scenario of the vehicle (each worker warms its core at start)
+        warm = http.post("/scenarios", json=sweep_scenario(n + 1))
+        warm.raise_for_status()
+        wait_until(lambda: http.get(f"/scenarios/{warm.json()['id']}").json()["status"] == "finished", timeout_s,
+                   0.2, what="the warm-up scenario")
+        mem0, blob0 = redis.info("memory")["used_memory"], blobs.size()
+        t0 = time.perf_counter()
+        batch = http.post("/batches", json={"scenarios": scenarios})
+        batch.raise_for_status()
+        accepted = time.perf_counter() - t0
+        batch_id = batch.json()["id"]
+        wait_until(lambda: batch_state(http, batch_id)["status"] in ("finished", "failed"), timeout_s, 0.2,
+                   what="the batch")
+        with http.stream("GET", f"/batches/{batch_id}/results", params={"format": "csv"}) as r:
+            r.raise_for_status()
+            lines = sum(chunk.count("\n") for chunk in r.iter_text())
+        wall = time.perf_counter() - t0
+    finally:
+        workers.stop_all()
+    state = batch_state(http, batch_id)
+    if state["failed"] or lines != n + 1:
+        raise RuntimeError(f"{state['failed']} failed, {lines} CSV lines for {n} scenarios: no figures to report")
+    jobs = sum(1 for k in redis.scan_iter("rq:job:*") if k.count(b":") == 2) - 1  # less the warm-up's
     time.sleep(1.0)
     mem = redis.info("memory")["used_memory"] - mem0
     blob = blobs.size() - blob0
 
-    from raildyn_core import warmup
-
     warmup()
+    simulate(Scenario.model_validate(sweep_scenario(n + 1)))  # the library warm too: one run of the vehicle
     t1 = time.perf_counter()
-    for s in scenarios:
-        simulate(Scenario.model_validate(s))
+    for sc in scenarios:
+        simulate(Scenario.model_validate(sc))
     inproc = time.perf_counter() - t1
-    print(f"sweep: {n} scenarios (2 s of both models, 100 Hz) submitted, run on 2 workers, results CSV read: "
-          f"{wall:.1f} s, {n / wall:.1f} scenarios/s")
-    print(f"  in-process, one after another: {inproc:.1f} s, {n / inproc:.1f} scenarios/s; "
-          f"service / in-process rate {inproc / wall:.2f} (2 workers on {os.cpu_count()} CPUs)")
+    service_rate, library_rate = n / wall, n / inproc
+    print(f"sweep: {n} random-track scenarios (QN1, 20 s, both models) through the service, 2 warm workers, in "
+          f"{jobs} RQ jobs (accepted in {accepted:.2f} s), results CSV read: {wall:.1f} s, {service_rate:.2f} "
+          "scenarios/s")
+    print(f"  the library in this process, one after another: {inproc:.1f} s, {library_rate:.2f} scenarios/s")
+    print(f"  service / library: {service_rate / library_rate:.2f} (2 workers on {os.cpu_count()} CPUs, load "
+          f"average {os.getloadavg()[0]:.1f})")
     print(f"  Redis used_memory +{mem / n / 1000:.1f} kB per scenario (RQ's finished jobs included), "
           f"blob store +{blob / n / 1000:.1f} kB per scenario")
 
@@ -269,10 +297,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", default="accept,throughput,poll,sweep", help="comma-separated parts to run")
     p.add_argument("--accept", default="1000,10000", help="comma-separated sizes of the accepted batches")
     p.add_argument("--scenarios", type=int, default=200, help="scenarios per throughput run")
-    p.add_argument("--sweep", type=int, default=1000, help="scenarios of the end-to-end sweep")
+    p.add_argument("--sweep", type=int, default=400, help="scenarios of the end-to-end sweep")
     p.add_argument("--requests", type=int, default=4000, help="GET requests per polling measurement")
     p.add_argument("--batch", type=int, default=2000, help="scenarios of the batch whose status is polled")
     p.add_argument("--timeout", type=float, default=900, help="limit of each batch run, s")
+    p.add_argument("--chunk-target", type=float, default=Settings().chunk_target_s,
+                   help="RAILDYN_CHUNK_TARGET_S of the service (0: one RQ job per scenario, as before chunks)")
     p.add_argument("--api-workers", type=int, default=2, help="uvicorn worker processes")
     args = p.parse_args(argv)
     parts = set(args.only.split(","))
@@ -286,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         args.redis_url = server.url
     blob_dir = tempfile.mkdtemp(prefix="raildyn-bench-blobs-")
     settings = Settings(redis_url=args.redis_url, blob_url=blob_dir, max_batch_size=max(10_000, args.sweep),
-                        max_queued_per_key=1_000_000)
+                        max_queued_per_key=1_000_000, chunk_target_s=args.chunk_target)
     redis = Redis.from_url(args.redis_url)
     redis.flushdb()
     try:

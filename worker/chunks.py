@@ -28,11 +28,11 @@ from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
 from app.blob_group import GroupWriter
-from app.blobs import retry
+from app.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage, new_blob_token
 
-from .jobs import TaskRun
+from .jobs import TaskRun, failure_reason
 
 log = logging.getLogger(__name__)
 
@@ -78,8 +78,17 @@ class _Group:
         """Data durable first, then the records finished; the outcome of each run committed."""
         if not self.runs:
             return {}
-        retry(self.writer.commit, f"a group of {len(self.runs)} runs: committing their results", self.budget_s)
         out = {}
+        try:
+            retry(self.writer.commit, f"a group of {len(self.runs)} runs: committing their results", self.budget_s)
+        except BlobUnavailable as e:  # the store stayed unwritable: these runs fail as storage (retryable)
+            self.writer.abort()
+            for sid, _, _ in self.runs:
+                self.store.fail("scenario", sid, failure_reason(e, self.job.timeout), job_id=self.job.id,
+                                failure_kind=FailureKind.STORAGE)
+                out[sid] = "failed"
+            self.runs.clear()
+            return out
         while self.runs:  # popped one by one: a commit cut short (the time-out) is resumed, never repeated
             sid, result_json, token = self.runs[0]
             ok = self.store.mark_finished("scenario", sid, self.job.id, result_json, token)

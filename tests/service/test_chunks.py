@@ -20,7 +20,8 @@ def _task(i: int, estimate_s: float) -> NewTask:
     return NewTask("scenario", f"{i:032x}", "{}", "raildyn-batch", 60, estimate_s=estimate_s)
 
 
-def test_chunks_are_sized_from_the_estimates_and_their_time_out_from_the_sum():
+def test_chunks_are_sized_from_the_estimates_and_their_time_out_from_the_sum(monkeypatch):
+    monkeypatch.setattr(chunking, "MIN_CHUNKS", 1)
     s = Settings(chunk_target_s=10.0, chunk_max_scenarios=3, job_timeout_factor=2.0, job_timeout_margin_s=10.0)
     # run estimates (beyond each single job's 5 s allowance): 4 + 4 | 4 + 1 + 1 | 20 | 1 (the cap of 3)
     tasks = [_task(i, 5.0 + run) for i, run in enumerate([4, 4, 4, 1, 1, 20, 1])]
@@ -41,6 +42,15 @@ def test_chunks_are_sized_from_the_estimates_and_their_time_out_from_the_sum():
     assert chunking.assign(tasks, s.model_copy(update={"chunk_target_s": 0})) == tasks  # off: one job each
 
 
+def test_a_small_batch_is_cut_into_enough_chunks_for_every_worker():
+    s = Settings(chunk_target_s=5.0)
+    out = chunking.assign([_task(i, 5.1) for i in range(64)], s)  # 6.4 s of runs: one chunk by the target
+    sizes: dict[str, int] = {}
+    for t in out:
+        sizes[t.job_id] = sizes.get(t.job_id, 0) + 1
+    assert len(sizes) >= chunking.MIN_CHUNKS and max(sizes.values()) <= 64 // chunking.MIN_CHUNKS
+
+
 def _records(redis: Redis, ids: list[str]) -> list[dict]:
     return [{k.decode(): v.decode() for k, v in redis.hgetall(f"raildyn:scenario:{i}").items()} for i in ids]
 
@@ -56,7 +66,8 @@ def _rq_jobs(redis: Redis) -> list[bytes]:
 
 
 @pytest.mark.slow  # a worker, a SIGKILL and the sweep noticing it: about 15 s
-def test_a_worker_killed_mid_chunk_finishes_every_scenario_once(redis: Redis, redis_url: str, tmp_path):
+def test_a_worker_killed_mid_chunk_finishes_every_scenario_once(redis: Redis, redis_url: str, tmp_path, monkeypatch):
+    monkeypatch.setattr(chunking, "MIN_CHUNKS", 1)  # the API in this process: one chunk of all
     settings = Settings(redis_url=redis_url, blob_url=str(tmp_path / "blobs"), chunk_target_s=1000.0,
                         **{**FAST, "orphan_grace_s": 0.0})
     # non-linear runs of a fraction of a second each, twelve in one chunk
@@ -94,7 +105,8 @@ def test_a_worker_killed_mid_chunk_finishes_every_scenario_once(redis: Redis, re
 
 @pytest.mark.slow  # a worker and a chunk that runs out of its budget: about 10 s
 def test_a_chunk_over_its_budget_fails_only_its_unfinished_scenarios_with_the_reason(redis: Redis, redis_url: str,
-                                                                                    tmp_path):
+                                                                                    tmp_path, monkeypatch):
+    monkeypatch.setattr(chunking, "MIN_CHUNKS", 1)
     # six runs of about a second each, one chunk, its time-out a twentieth of its estimates (3 s)
     settings = Settings(redis_url=redis_url, blob_url=str(tmp_path / "blobs"), chunk_target_s=1000.0,
                         job_timeout_factor=0.05, job_timeout_margin_s=0.0, **FAST)
