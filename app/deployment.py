@@ -11,11 +11,11 @@ namespace of its own, named by an identity kept in its Redis::
     deployments/{id}/...                          the deployment's blobs (``app.storage``'s keys below it)
     deployments/{id}/deployment.json              who owns the folder: id, prefix, Redis host, creation
 
-A Redis that already held records when it first met this code (an upgrade) keeps its blobs where they
-are, at the top of the store (``namespace`` ""), and claims that place with ``.deployment-root`` (its id):
-a second such deployment on the same store is refused with a message saying what to do, since its
-records' blobs there are mixed with the first one's. The sweep of a top-level deployment lists only
-``scenario/``, ``domain/`` and ``batch/``, never ``deployments/``.
+A Redis whose records already named blob folders when it first met this code (an upgrade) keeps its
+blobs where they are, at the top of the store (``namespace`` ""), and claims that place with
+``.deployment-root`` (its id): a second such deployment on the same store is refused with a message
+saying what to do, since its records' blobs there are mixed with the first one's. The sweep of a top-
+level deployment lists only ``scenario/``, ``domain/`` and ``batch/``, never ``deployments/``.
 
 The identity is read on first use of the store, not at import: the API starts (and answers 503) while
 Redis is down, as before. A Redis that lost its data (no persistence) starts a new deployment; the old
@@ -52,11 +52,21 @@ def identity_key(prefix: str) -> str:
     return f"{prefix}:deployment"
 
 
-def _has_records(redis: Redis, prefix: str) -> bool:
-    """Whether this Redis already holds the service's records (stored before deployments had identities)."""
-    for kind in ("scenario", "domain", "batch"):
-        for _ in redis.scan_iter(match=f"{prefix}:{kind}:*", count=1000):
-            return True
+def _has_legacy_blobs(redis: Redis, prefix: str) -> bool:
+    """Whether this Redis has records naming blobs written before deployments had identities: any record
+    with a blob folder (``blobs``). Since then, a record gets one only after its writer has read (or made)
+    the identity, so such records without an identity can only be older."""
+    if redis.exists(f"{prefix}:timeseries"):  # finished runs with time series: the quick answer
+        return True
+    depth = prefix.count(":") + 2  # P:kind:id, not P:kind:id:result and the like
+    for kind in ("scenario", "domain"):
+        keys = [k for k in redis.scan_iter(match=f"{prefix}:{kind}:*", count=1000) if k.count(b":") == depth]
+        for i in range(0, len(keys), 500):
+            pipe = redis.pipeline(transaction=False)
+            for k in keys[i:i + 500]:
+                pipe.hexists(k, "blobs")
+            if any(pipe.execute()):
+                return True
     return False
 
 
@@ -66,7 +76,7 @@ def deployment_identity(redis: Redis, prefix: str) -> dict:
     raw = redis.get(key)
     if raw is None:
         new_id = uuid.uuid4().hex
-        namespace = "" if _has_records(redis, prefix) else f"{NAMESPACE_DIR}/{new_id}"
+        namespace = "" if _has_legacy_blobs(redis, prefix) else f"{NAMESPACE_DIR}/{new_id}"
         doc = json.dumps({"id": new_id, "namespace": namespace, "created_at": time.time()})
         redis.set(key, doc, nx=True)  # a racing process may have won: read whichever is stored
         raw = redis.get(key)

@@ -83,8 +83,12 @@ def test_identity_is_made_once_and_shared_by_every_process(redis: Redis, tmp_pat
 def test_records_from_before_identities_keep_their_place_and_a_second_claimant_is_refused(
         redis: Redis, second_redis: str, tmp_path):
     old = [redis, Redis.from_url(second_redis)]
-    for conn in old:  # both Redis hold a record from before deployments had an identity
-        conn.hset("raildyn:scenario:" + "a" * 32, mapping={"status": "finished"})
+    for conn in old:  # both Redis hold a finished record from before deployments had an identity
+        conn.hset("raildyn:scenario:" + "a" * 32, mapping={"status": "finished", "blobs": "1-000000000000"})
+    # a record without blobs is no sign of the old layout (records are made before any blob is written)
+    fresh_records = Redis.from_url(second_redis)
+    fresh_records.hset("young:scenario:" + "c" * 32, mapping={"status": "queued"})
+    assert open_deployment_store(fresh_records, "young", str(tmp_path)).url != str(tmp_path)
     first = open_deployment_store(old[0], "raildyn", str(tmp_path))
     assert first.url == str(tmp_path)  # its records' blobs stay where they are
     assert open_deployment_store(old[0], "raildyn", str(tmp_path)).url == first.url  # its own claim
