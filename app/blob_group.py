@@ -23,7 +23,7 @@ import os
 import uuid
 from pathlib import Path
 
-from .blobs import TMP_DIR, BlobStore, LocalBlobStore, _check_key, _injected_fault
+from app.storage.blobs import TMP_DIR, BlobStore, LocalBlobStore, _check_key, _injected_fault
 
 _libc = ctypes.CDLL(None, use_errno=True)
 _syncfs = getattr(_libc, "syncfs", None)

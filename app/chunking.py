@@ -35,7 +35,7 @@ def _timeout_s(estimate_s: float, settings: Settings) -> int:
 
 def assign(tasks: Sequence[NewTask], settings: Settings) -> list[NewTask]:
     """The batch's tasks with their chunk's job id and time-out (tasks of other kinds stay as they are)."""
-    from raildyn_core.simulate import WorkEstimate
+    from raildyn_core.simulation.simulate import WorkEstimate
 
     out = list(tasks)
     if settings.chunk_target_s <= 0:

@@ -35,7 +35,7 @@ from urllib.parse import urlparse
 
 from redis import Redis
 
-from .blobs import BlobStore, LocalBlobStore, open_blob_store
+from app.storage.blobs import BlobStore, LocalBlobStore, open_blob_store
 
 NAMESPACE_DIR = "deployments"
 ROOT_CLAIM = ".deployment-root"

@@ -32,12 +32,12 @@ from functools import lru_cache
 
 import numpy as np
 
-from raildyn_core import linear_response
 from raildyn_core.errors import InputError
-from raildyn_core.integrate import SAFETY, choose_step, stable_step_limit
 from raildyn_core.models.params import as_params
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import WorkEstimate, _geometry_key, _linear_system
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation import linear_response
+from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_step_limit
+from raildyn_core.simulation.simulate import WorkEstimate, _geometry_key, _linear_system
 
 GRID_KMH = 1.0
 ALPHA_MARGIN = 0.05  # 1/s: 4.5 x the largest interpolation error of alpha measured at this grid

@@ -205,8 +205,8 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
     """n random-track scenarios through the service on two warm workers, then the same n in this process
     with the library, one after another; both rates and their ratio from this one run."""
     from raildyn_core import warmup
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     scenarios = [sweep_scenario(i) for i in range(n)]
     redis.flushdb()

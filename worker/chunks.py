@@ -28,11 +28,10 @@ from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
 from app.blob_group import GroupWriter
-from app.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage, new_blob_token
-
-from .jobs import TaskRun, failure_reason
+from app.storage.blobs import BlobUnavailable, retry
+from worker.jobs import TaskRun, failure_reason
 
 log = logging.getLogger(__name__)
 
@@ -107,8 +106,8 @@ def _budget_reason(job: Job, n: int, started: bool) -> str:
 
 def run_chunk(scenario_ids: list[str]) -> dict:
     """Run the chunk's scenarios in order; store each (group-committed) as it finishes."""
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     job = get_current_job()
     if job is None:

@@ -11,8 +11,8 @@ import pytest
 from app import linear_setup
 from app.admission import critical_speed_kmh
 from raildyn_core.errors import SimulationError
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import estimate_work, linear_unstable
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import estimate_work, linear_unstable
 
 
 def _scenario(speed: float, rate: float = 100, **extra) -> Scenario:

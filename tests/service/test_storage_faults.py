@@ -18,10 +18,10 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, retry
 from app.core.config import Settings
 from app.deployment import open_deployment_store
 from app.main import create_app
+from app.storage.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, retry
 
 from .utils import poll_status, short_scenario, wait_until
 
