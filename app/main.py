@@ -10,6 +10,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from redis import Redis
 from redis.asyncio import Redis as AsyncRedis
+from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
@@ -17,12 +18,12 @@ from app import docs, openapi, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
 from app.core.config import Settings, get_settings
+from app.deployment import DeploymentBlobs
 from app.limits import BodyLimit
 from app.logging_json import configure_logging
 from app.metrics import HttpMetrics, JobMetrics, MeteredBlobStore, request_histogram
 from app.redis_url import check_redis
 from app.storage import Storage
-from app.storage.blobs import open_blob_store
 from app.tasks import TaskQueue
 
 log = logging.getLogger(__name__)
@@ -75,6 +76,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # refused credentials or TLS fail the start-up, naming the URL without its secret; a Redis
         # that is only away does not (the API answers 503 until it is back)
         await run_in_threadpool(check_redis, settings.redis_url)
+        # a store another deployment claims stops the start-up here (DeploymentConflict says why);
+        # with Redis down the identity is read on first use instead
+        resolve = getattr(app.state.tasks.store.blobs, "resolve", None)
+        try:
+            if resolve is not None:
+                await run_in_threadpool(resolve)
+        except RedisError as e:
+            log.warning("Redis unreachable at start-up (%s): the blob store's namespace is resolved later", e)
         sweeper = asyncio.create_task(_sweep_forever(app.state.tasks, settings.sweep_interval_s))
         blob_sweeper = asyncio.create_task(_sweep_blobs_forever(app.state.tasks.store, settings))
         # the status poll's client, made here to belong to the server's event loop
@@ -107,7 +116,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.redis = redis
     app.state.health_redis = health_client(settings)
     job_metrics = JobMetrics(redis, settings.key_prefix)  # the API writes figures and reports
-    blobs = MeteredBlobStore(open_blob_store(settings.blob_url), job_metrics.blob_bytes)
+    blobs = MeteredBlobStore(DeploymentBlobs(redis, settings.key_prefix, settings.blob_url), job_metrics.blob_bytes)
     app.state.tasks = TaskQueue(Storage(redis, settings.key_prefix, blobs), settings)
     app.state.http_metrics = request_histogram()
     problems.install(app)

@@ -102,7 +102,14 @@ class MeteredBlobStore:
     """A blob store that reports the bytes of every completed ``put`` to ``on_put``."""
 
     def __init__(self, inner: BlobStore, on_put: Callable[[int], None]) -> None:
-        self.inner, self.on_put, self.url = inner, on_put, inner.url
+        self.inner, self.on_put = inner, on_put
+
+    @property
+    def url(self) -> str:  # read when asked: a deployment's store resolves its namespace on first use
+        return self.inner.url
+
+    def __getattr__(self, name: str):  # what else the inner store offers (a deployment's ``resolve``)
+        return getattr(self.inner, name)
 
     def put(self, key: str, data: bytes) -> None:
         self.inner.put(key, data)

@@ -147,7 +147,7 @@ def test_a_new_type_is_one_module_and_one_name(tmp_path):
     shutil.copytree(Path(raildyn_core.__file__).parent, core, ignore=shutil.ignore_patterns("__pycache__"))
     (core / "track" / "straight.py").write_text(_STRAIGHT)
     init = core / "track" / "__init__.py"
-    line = "from . import harmonic, isolated, random, measured  # noqa: F401  isort: skip\n"
+    line = "from raildyn_core.track import harmonic, isolated, random, measured  # noqa: F401  isort: skip\n"
     assert line in init.read_text()
     init.write_text(init.read_text().replace(line, line.replace("measured", "measured, straight")))
     root = Path(raildyn_core.__file__).parents[1]  # app/ beside the copy of the core

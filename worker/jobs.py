@@ -34,10 +34,11 @@ from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
 from app.core.config import get_settings
+from app.deployment import DeploymentBlobs
 from app.logging_json import job_event
 from app.metrics import JobMetrics, MeteredBlobStore
 from app.storage import FailureKind, Storage
-from app.storage.blobs import BlobUnavailable, open_blob_store, retry
+from app.storage.blobs import BlobUnavailable, retry
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +51,7 @@ class TaskRun:
     with a reason and are not propagated.
     """
 
-    def __init__(self, kind: str, task_id: str) -> None:
+    def __init__(self, kind: str, task_id: str, store: Storage | None = None) -> None:
         self.kind, self.task_id = kind, task_id
         self.settings = get_settings()
         job = get_current_job()
@@ -60,8 +61,9 @@ class TaskRun:
         # the counters every API process serves at /metrics (app.metrics), kept in Redis
         self.metrics = JobMetrics(self.job.connection, self.settings.key_prefix)
         self.blob_bytes = 0
-        blobs = MeteredBlobStore(open_blob_store(self.settings.blob_url), self._wrote)
-        self.store = Storage(self.job.connection, self.settings.key_prefix, blobs)
+        # a chunk passes its store (group-committed writes, counted where they are staged)
+        self.store = store or Storage(self.job.connection, self.settings.key_prefix, MeteredBlobStore(
+            DeploymentBlobs(self.job.connection, self.settings.key_prefix, self.settings.blob_url), self._wrote))
         self.request: str | None = None
         self.outcome = "started"
         self._last_progress = 0.0

@@ -98,6 +98,12 @@ class Settings(BaseSettings):
     log_format: Literal["text", "json"] = Field(
         default="text", description="log lines of the API and the workers: text, or json (one JSON object a line, "
         "with an event, ids and times for every job start, finish, failure and retry)")
+    # chunked batches (issue 24): a batch's new scenarios run as RQ jobs of several scenarios each
+    chunk_target_s: float = Field(
+        default=5.0, ge=0, description="a batch's scenarios are run in RQ jobs (chunks) of about this much estimated "
+        "run time each, s (0: one job per scenario); a chunk's time-out is computed from the sum of its scenarios' "
+        "estimates")
+    chunk_max_scenarios: int = Field(default=200, ge=1, description="most scenarios in one chunk")
 
     @property
     def api_key_list(self) -> list[str]:

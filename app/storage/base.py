@@ -6,22 +6,24 @@ from __future__ import annotations
 from redis import Redis
 
 from app.storage import scripts as lua
-from app.storage.blobs import BlobStore, open_blob_store
+from app.storage.blobs import BlobStore
 
 
 class StorageBase:
-    """The connection (``decode_responses=False``), the blob store (``RAILDYN_BLOB_URL``'s when not given)
+    """The connection (``decode_responses=False``), the blob store (when not given, this deployment's
+    namespace of ``RAILDYN_BLOB_URL``'s: ``app.deployment``)
     and the keys of ``app.storage``."""
 
     def __init__(self, redis: Redis, prefix: str = "raildyn", blobs: BlobStore | None = None) -> None:
         if blobs is None:
             from app.core.config import get_settings
+            from app.deployment import DeploymentBlobs
 
-            blobs = open_blob_store(get_settings().blob_url)
+            blobs = DeploymentBlobs(redis, prefix, get_settings().blob_url)
         self.redis = redis
         self.prefix = prefix
         self.blobs = blobs
-        self._create = redis.register_script(lua.CREATE)
+        self._create_many = redis.register_script(lua.CREATE_MANY)
         self._claim = redis.register_script(lua.CLAIM)
         self._beat = redis.register_script(lua.BEAT)
         self._finish = redis.register_script(lua.FINISH)
