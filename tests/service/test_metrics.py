@@ -93,7 +93,9 @@ def test_an_unreachable_redis_is_a_zero_up_gauge_not_an_error(settings):
 
 
 def _blob_bytes_on_disk(root: str) -> int:
-    return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file() and ".tmp" not in p.parts)
+    # the runs' files, not the deployment's own label (app.deployment writes it once, not through a run)
+    return sum(p.stat().st_size for p in Path(root).rglob("*")
+               if p.is_file() and ".tmp" not in p.parts and p.name != "deployment.json")
 
 
 @pytest.mark.slow  # a worker and three runs: a few seconds

@@ -48,7 +48,13 @@ def s3_settings(s3: S3Server, redis, redis_url: str) -> Settings:
 
 
 def _prefix(settings: Settings) -> str:
-    return settings.blob_url.split("/", 3)[3] + "/"
+    """The deployment's folder in the bucket: the URL's prefix, then its namespace (app.deployment)."""
+    from redis import Redis
+
+    from app.deployment import deployment_identity
+
+    namespace = deployment_identity(Redis.from_url(settings.redis_url), settings.key_prefix)["namespace"]
+    return settings.blob_url.split("/", 3)[3] + "/" + (namespace + "/" if namespace else "")
 
 
 def _blob_bytes_written(c: TestClient) -> float:
@@ -60,10 +66,10 @@ def _blob_bytes_written(c: TestClient) -> float:
 
 
 def test_a_scenario_and_a_batch_through_s3_and_their_removal(s3, s3_settings):
-    prefix = _prefix(s3_settings)
     w = Workers(s3_settings)
     try:
         with TestClient(create_app(s3_settings)) as c:
+            prefix = _prefix(s3_settings)
             w.start(1)
             sid = c.post("/scenarios", json=short_scenario()).json()["id"]
             assert poll_status(c, f"/scenarios/{sid}", 120)["status"] == "finished"
@@ -74,7 +80,7 @@ def test_a_scenario_and_a_batch_through_s3_and_their_removal(s3, s3_settings):
             assert png.status_code == 200 and png.content.startswith(b"\x89PNG")
             assert c.get(f"/scenarios/{sid}/psd").status_code == 200
             mine = s3.objects(f"{prefix}scenario/{sid}/")
-            names = {k.split("/", 4)[4] for k in mine}  # past prefix/scenario/{id}/{token}/
+            names = {k[len(prefix):].split("/", 3)[3] for k in mine}  # past prefix, scenario/{id}/{token}/
             assert {"timeseries/linear.npz", "timeseries/nonlinear.npz", "psd.json"} <= names
             assert any(n.startswith("figures/compare") for n in names)
 
@@ -87,7 +93,8 @@ def test_a_scenario_and_a_batch_through_s3_and_their_removal(s3, s3_settings):
             reports = s3.objects(f"{prefix}batch/{batch['id']}/")
             assert len(reports) == 1 and next(iter(reports)).rsplit("/", 1)[1].startswith("report-")
             # every byte counted as written is in the bucket (nothing was removed yet)
-            assert _blob_bytes_written(c) == sum(s3.objects(prefix).values()) > 0
+            runs = {k: n for k, n in s3.objects(prefix).items() if not k.endswith("/deployment.json")}  # its label
+            assert _blob_bytes_written(c) == sum(runs.values()) > 0
 
             assert c.delete(f"/scenarios/{sid}").status_code == 204
             assert s3.objects(f"{prefix}scenario/{sid}/") == {}
@@ -104,7 +111,8 @@ def test_a_scenario_and_a_batch_through_s3_and_their_removal(s3, s3_settings):
             assert store.sweep_blobs(3600.0) == 2
             left = s3.objects(prefix)
             assert ghost not in left and not any("/batch/" in f"/{k}" for k in left)
-            assert {k.split("/")[2] for k in left} == set(batch["scenario_ids"])  # the batch's runs stay
+            rel = {k[len(prefix):] for k in left} - {"deployment.json"}  # the deployment's label stays
+            assert {k.split("/")[1] for k in rel} == set(batch["scenario_ids"])  # the batch's runs stay
     finally:
         w.stop_all()
 
