@@ -13,7 +13,7 @@ from redis.asyncio import Redis as AsyncRedis
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
-from app import docs, openapi, problems
+from app import docs, openapi, pages, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
 from app.blobs import open_blob_store
@@ -102,6 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes, max_batch_size=settings.max_batch_size)
     openapi.install(app)
     docs.install(app)
+    pages.install(app)  # the results page at /
     app.include_router(api_router)
     return app
 
