@@ -138,8 +138,8 @@ def render_recent(store: Storage, tasks: TaskQueue, owner: str, root: str = "", 
     n_scenarios, scenarios = recent_scenarios(store, owner, limit)
     return environment().get_template("recent.html").render(
         batches=batches, scenarios=scenarios, n_batches=n_batches, n_scenarios=n_scenarios, models=MODELS,
-        model_names=MODEL_NAMES,
-        root=root, pending=any(x in ("queued", "started") for x in [b.status for b in batches] + [s.status for s in scenarios]))
+        model_names=MODEL_NAMES, root=root,
+        pending=any(x in ("queued", "started") for x in [b.status for b in batches] + [s.status for s in scenarios]))
 
 
 router = APIRouter()

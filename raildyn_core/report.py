@@ -39,6 +39,32 @@ POINT_HEADERS = {"centre": "carbody centre", "front": "above front bogie", "rear
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: the page's template in the package folder ``templates``
 TEMPLATE = "report.html"
+#: Captions of the figures by name (a study's own names are shown as given, underscores as spaces).
+CAPTIONS = {
+    "acceleration": "carbody lateral acceleration at the three points, each model in its own panel",
+    "creepage": "creepage of each wheelset, each model, against the validity limit",
+    "track": "track alignment and each wheelset's lateral displacement along the track",
+    "psd": "power spectral density of the carbody lateral acceleration",
+    "forces": "Y/Q and sum Y, raw and 2 m sliding mean, against the EN 14363 limits",
+    "compare": "linear and non-linear model on the same axes, and their difference",
+    "sweep": "response against speed and amplitude per model; red rings: linear model invalid, "
+             "dotted: validity boundary",
+    "root_locus": "linear model: frequency and damping of each mode against speed",
+}
+
+
+def caption(name: str) -> str:
+    return CAPTIONS.get(name, name.replace("_", " "))
+
+
+def default_title(rows: list[dict]) -> str:
+    """A title naming what the rows run (for a batch given no title): count, speeds, track types."""
+    norm = [normalise(r, i) for i, r in enumerate(rows)]
+    speeds = sorted({r.speed_kmh for r in norm if r.speed_kmh is not None})
+    tracks = sorted({r.track_type for r in norm if r.track_type})
+    v = (f"{speeds[0]:g} km/h" if len(speeds) == 1 else f"{speeds[0]:g}-{speeds[-1]:g} km/h") if speeds else ""
+    return ", ".join(x for x in (f"{len(rows)} scenario{'s' if len(rows) != 1 else ''}", v,
+                                 " and ".join(tracks) + (" track" if tracks else "")) if x)
 
 
 def _figure_src_embedded(data: bytes) -> str:
@@ -56,19 +82,22 @@ def environment() -> Environment:
     env = Environment(loader=PackageLoader("raildyn_core", "templates"), autoescape=select_autoescape(["html"]),
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True,
                       finalize=lambda v: "" if v is None else v)
-    env.filters.update(num=num, pct=pct, creep=creep, data_uri=_figure_src_embedded)
+    env.filters.update(num=num, pct=pct, creep=creep, data_uri=_figure_src_embedded, caption=caption)
     return env
 
 
 def _page(rows: list[dict], title: str, figures: dict[str, bytes] | None,
-          src_of: dict[tuple[int, str], str]) -> str:
+          src_of: dict[tuple[int, str], str], subtitle: str | None = None) -> str:
     norm = [normalise(r, i) for i, r in enumerate(rows)]
     extra_columns: list[str] = []
     for r in norm:
         extra_columns += [k for k in r.extra if k not in extra_columns]
     models = [m for r in norm for m in r.models.values()]
+    settings_rows = [(i, r) for i, r in enumerate(norm, 1) if r.settings]
+    settings_keys = list(dict.fromkeys(k for _, r in settings_rows for k in r.settings))
     return environment().get_template(TEMPLATE).render(
-        title=title, version=__version__, rows=norm, points=POINTS, point_headers=POINT_HEADERS,
+        title=title, subtitle=subtitle, settings_rows=settings_rows, settings_keys=settings_keys,
+        version=__version__, rows=norm, points=POINTS, point_headers=POINT_HEADERS,
         model_names=MODEL_NAMES, extra_columns=extra_columns,
         n_failed=sum(1 for r in norm if r.failed), n_valid=sum(1 for r in norm if r.linear_valid),
         n_checked=sum(1 for r in norm if r.linear_valid is not None),
@@ -86,7 +115,8 @@ def _figure_sets(rows: list[dict], figures: dict[str, bytes] | None) -> dict[tup
     return out
 
 
-def batch_report_html(rows: list[dict], title: str, figures: dict[str, bytes] | None = None) -> str:
+def batch_report_html(rows: list[dict], title: str, figures: dict[str, bytes] | None = None,
+                      subtitle: str | None = None) -> str:
     """A self-contained HTML report of a batch: results table and figures.
 
     Parameters
@@ -94,9 +124,11 @@ def batch_report_html(rows: list[dict], title: str, figures: dict[str, bytes] | 
     rows : list of dict
         One per scenario, nested or flat (see the module docstring); may carry ``figures``.
     title : str
-        Page title (name the batch or the study).
+        Page title (name the batch or the study; ``default_title`` names what the rows run).
     figures : dict of str to bytes, optional
         Study-level figures (name -> PNG or SVG bytes), shown before the per-scenario ones.
+    subtitle : str, optional
+        A line under the title (the batch's id).
 
     Returns
     -------
@@ -104,7 +136,7 @@ def batch_report_html(rows: list[dict], title: str, figures: dict[str, bytes] | 
         The HTML document; figures are embedded as base64 ``data:`` URIs.
     """
     src = {key: _figure_src_embedded(data) for key, data in _figure_sets(rows, figures).items()}
-    return _page(rows, title, figures, src)
+    return _page(rows, title, figures, src, subtitle)
 
 
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")

@@ -39,7 +39,10 @@ def _row(s: Scenario, with_figures: bool, sim: Simulation | None = None, compare
 def write_scenarios_report(directory: Path, scenarios: list[dict], title: str) -> Path:
     # each scenario's figures and, when both models ran, the two on the same axes (figures_compare)
     rows = [_row(Scenario.model_validate(sc), with_figures=True, compare=True) for sc in scenarios]
-    return write_report(directory, rows, title)
+    from .figures_sweep import is_sweep, points, render_sweep
+
+    study = {"sweep": render_sweep(rows, "png", title)} if is_sweep(points(rows)) else None
+    return write_report(directory, rows, title, figures=study)
 
 
 #: Extra cases of the paper's sections 5 b) and c), shown with their figures (Figs. 11-12, 15-16).

@@ -49,6 +49,15 @@ class Row:
     wavelength_m: float | None = None
     frequency_hz: float | None = None
     quality: str | None = None
+    #: the scenario's id (a batch row), shown small under the label
+    ident: str | None = None
+    #: what the excitation column says for tracks without a wavelength (random, isolated, measured)
+    excitation: str | None = None
+    seed: int | None = None
+    #: the run's settings (duration, window, sample rate, models, overrides): the settings table
+    settings: dict[str, str] = field(default_factory=dict)
+    #: UIC 518 class of a measured track at the scenario's speed (result's track_quality)
+    track_quality: str | None = None
     status: str | None = None
     error: str | None = None
     models: dict[str, Model] = field(default_factory=dict)
@@ -90,7 +99,9 @@ class Row:
     @property
     def track_text(self) -> str:
         if self.track_type == "random" and self.quality:
-            return f"random {self.quality}"
+            return f"random {self.quality}" + (f", seed {self.seed}" if self.seed is not None else "")
+        if self.track_type == "measured" and self.track_quality:
+            return f"measured ({self.track_quality} at this speed)"
         return self.track_type or ""
 
     def lines(self) -> list[Line]:
@@ -120,7 +131,12 @@ def normalise(raw: dict, index: int) -> Row:
     raw = as_dict(raw)
     nested = isinstance(as_dict(raw.get("scenario")), dict) or isinstance(as_dict(raw.get("result")), dict)
     row = _from_nested(raw) if nested else _from_flat(raw)
-    row.label = str(raw.get("label") or raw.get("scenario_id") or f"scenario {index + 1}")
+    row.ident = raw.get("scenario_id")
+    # a batch row is labelled by what it runs, its id below it (an id alone took the column)
+    title = _title(as_dict(raw.get("scenario"))) if nested and not raw.get("label") else None
+    row.label = str(raw.get("label") or title or raw.get("scenario_id") or f"scenario {index + 1}")
+    if row.label == row.ident:
+        row.ident = None
     row.status = raw.get("status", row.status)
     row.error = raw.get("error") or row.error
     row.reference = raw.get("reference")
@@ -144,6 +160,10 @@ def _from_nested(raw: dict) -> Row:
               amplitude_mm=track.get("amplitude_mm"), wavelength_m=track.get("wavelength_m"),
               frequency_hz=track.get("frequency_hz"), quality=track.get("quality"),
               status="finished" if result else None, creepage_limit=scenario.get("creepage_limit"))
+    _track_columns(row, scenario, track)
+    row.settings = _settings(scenario, result)
+    tq = result.get("track_quality") or {}
+    row.track_quality = tq.get("quality")
     comfort_top = result.get("comfort") or {}
     for m, mr in (result.get("models") or {}).items():
         acc = mr.get("acceleration") or {}
@@ -165,6 +185,60 @@ def _from_nested(raw: dict) -> Row:
     row.rms_diff_pct = dict(compare.get("rms_diff_pct") or {})
     row.comfort_diff_pct = compare.get("comfort_diff_pct")
     return row
+
+
+def _title(scenario: dict | None) -> str | None:
+    """The scenario's one-line title (``Scenario.title``); None when it does not validate."""
+    if not scenario:
+        return None
+    from .scenario import Scenario
+
+    try:
+        return Scenario.model_validate(scenario).title()
+    except ValueError:
+        return None
+
+
+def _track_columns(row: Row, scenario: dict, track: dict) -> None:
+    """Amplitude and excitation of the tracks that have no harmonic wavelength; a random track's seed."""
+    kind = track.get("type")
+    if kind == "random":
+        from .scenario import RandomTrack
+        from .track.spectrum import zeta_adm_mm
+
+        try:
+            spec = RandomTrack.model_validate(track)
+        except ValueError:
+            return
+        row.seed = spec.seed
+        if spec.scaling == "paper" and row.speed_kmh is not None:
+            row.amplitude_mm = zeta_adm_mm(spec, float(row.speed_kmh))  # eq. (61): max |zeta| = zeta_adm
+        lo, hi = spec.wavelength_band_m
+        row.excitation = f"ORE B176, \u039b {lo:g}-{hi:g} m" + (", spectrum scaling" if spec.scaling != "paper" else "")
+    elif kind == "isolated":
+        row.excitation = f"defect over {track.get('length_m', 10.0):g} m"
+    elif kind == "measured":
+        n = len(track.get("x_m") or [])
+        row.excitation = f"stored track {track['track_id'][:8]}" if track.get("track_id") else f"{n} samples"
+
+
+def _settings(scenario: dict, result: dict) -> dict[str, str]:
+    """The run's settings as the settings table shows them (empty for a flat row)."""
+    if not scenario:
+        return {}
+    out = {"models": ", ".join(scenario.get("models") or [])}
+    duration = result.get("duration_s") or scenario.get("duration_s")
+    out["duration"] = f"{duration:g} s" if duration else "track default"
+    window = result.get("evaluation_window_s")
+    out["evaluation window"] = f"{window[0]:g}-{window[1]:g} s" if window else ""
+    out["sample rate"] = f"{scenario.get('sample_rate_hz', 200.0):g} Hz"
+    out["integration step"] = f"{scenario['step_s']:g} s" if scenario.get("step_s") else "automatic"
+    out["creepage limit"] = f"{scenario.get('creepage_limit', 0.0015):g}"
+    vehicle = scenario.get("vehicle") or {}
+    out["vehicle overrides"] = ", ".join(f"{k} = {v:g}" for k, v in sorted(vehicle.items())) or "none (Table 1)"
+    geometry = scenario.get("contact_geometry", "paper")
+    out["contact geometry"] = geometry if isinstance(geometry, str) else "profile pair"
+    return out
 
 
 def _from_flat(raw: dict) -> Row:

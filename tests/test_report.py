@@ -269,20 +269,28 @@ def test_small_creepage_keeps_its_digits():
 @pytest.mark.slow  # headless Chromium at two widths
 @needs_browser
 @pytest.mark.parametrize("width", [1280, 1920])
-def test_long_scenario_id_stays_inside_its_cell(width):
-    page_html = batch_report_html(_batch_rows(), "layout")
+def test_title_and_long_scenario_id_stay_inside_their_cell_and_the_verdict_in_view(width):
+    rows = _batch_rows()
+    for r in rows:  # a batch's settings: long overrides must not push the verdict out either
+        r["scenario"] |= {"duration_s": 20, "sample_rate_hz": 200, "models": ["linear", "nonlinear"],
+                          "vehicle": {"k_yb": 3.0e6}}
+    page_html = batch_report_html(rows, "layout")
     with browser() as b:
         page = b.new_page(viewport={"width": width, "height": 900})
         page.set_content(page_html)
         cells = page.evaluate("""() => [...document.querySelectorAll('#results tbody tr:first-child')].map(tr => {
             const label = tr.querySelector('td.label'), speed = label.nextElementSibling;
-            const l = label.getBoundingClientRect(), s = speed.getBoundingClientRect();
-            return {text: label.textContent, scroll: label.scrollWidth, client: label.clientWidth,
-                    labelRight: l.right, speedLeft: s.left, speedText: speed.textContent};
+            const id = label.querySelector('code.id'), verdict = tr.querySelector('td.verdict');
+            const l = label.getBoundingClientRect(), s = speed.getBoundingClientRect(), i = id.getBoundingClientRect();
+            return {text: label.textContent, id: id.textContent, scroll: label.scrollWidth, client: label.clientWidth,
+                    labelRight: l.right, idRight: i.right, speedLeft: s.left, speedText: speed.textContent,
+                    verdictRight: verdict.getBoundingClientRect().right, page: document.documentElement.clientWidth};
         })""")
     assert len(cells) == 3
     for c in cells:
-        assert len(c["text"]) == 32
+        assert c["text"].startswith(("100 km/h, harmonic 0.5 mm", "150 km/h", "200 km/h")), c  # the run, not its id
+        assert len(c["id"]) == 32
         assert c["scroll"] <= c["client"], c  # the id wraps inside its cell
-        assert c["labelRight"] <= c["speedLeft"] + 0.5, c  # and does not reach into the speed column
+        assert c["labelRight"] <= c["speedLeft"] + 0.5 and c["idRight"] <= c["labelRight"] + 0.5, c
         assert c["speedText"] in ("100.0", "150.0", "200.0")
+        assert c["verdictRight"] <= c["page"], c  # the last column is in view without scrolling

@@ -74,6 +74,8 @@ def test_sweep_expands_into_the_product_and_shares_stored_scenarios(client, work
     again = client.post("/batches", json={"sweep": {"base": base, "speeds_kmh": [100, 200],
                                                     "amplitudes_mm": [0.1, 0.5, 1.0]}}).json()
     assert again["id"] == accepted["id"] and again["new"] == 0
+    figure = f"/batches/{accepted['id']}/figures/sweep"
+    assert "needs two" in client.get(figure + ".png").json()["detail"]  # nothing finished yet: 409
 
     workers.start(1)
     poll_status(client, f"/batches/{accepted['id']}?include_results=false", 60, until=("finished",))
@@ -85,6 +87,14 @@ def test_sweep_expands_into_the_product_and_shares_stored_scenarios(client, work
     report = client.get(f"/batches/{accepted['id']}/report")
     assert report.status_code == 200 and report.headers["content-type"].startswith("text/html")
     assert "<table" in report.text and rows[0]["scenario_id"] in report.text
+    # no title given: the report names what ran, the id goes under it; the sweep figure, the settings
+    assert "<title>6 scenarios, 100-200 km/h, harmonic track</title>" in report.text
+    assert f"batch {accepted['id']}" in report.text and "Run settings" in report.text
+    assert "validity boundary" in report.text and report.text.count('src="data:image/png') == 1
+    png, svg = client.get(figure + ".png"), client.get(figure + ".svg")
+    assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert svg.headers["content-type"] == "image/svg+xml" and b"<svg" in svg.content
+    assert client.get(f"/batches/{accepted['id']}/figures/other.png").status_code == 422
 
 
 def test_deleted_scenario_shows_in_its_batch(client):

@@ -336,7 +336,13 @@ def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLRespons
         return HTMLResponse(cached)
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
              "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
-    html = batch_report_html(rows, batch.title or f"batch {batch_id}")
+    from raildyn_core.figures_sweep import is_sweep, points, render_sweep
+    from raildyn_core.report import default_title
+
+    title = batch.title or default_title(rows)  # the id goes under it, not in place of it
+    finished = [r for r in rows if r["result"] is not None]
+    figures = {"sweep": render_sweep(finished, "png", title)} if is_sweep(points(finished)) else None
+    html = batch_report_html(rows, title, figures=figures, subtitle=f"batch {batch_id}")
     if state.status == Status.FINISHED:
         store.put_report(batch_id, digest, html.encode())
     return HTMLResponse(html)
