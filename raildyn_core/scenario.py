@@ -33,6 +33,7 @@ from .result_schema import (
     SumYSummary,
     Validity,
     YQSummary,
+    unit,
 )
 
 #: Speeds above this are refused: the explicit step needed by the stiff creep modes and the
@@ -395,13 +396,13 @@ class Scenario(Request):
 
 class Result(BaseModel):
     # echoed from the scenario so that a result read alone says what it is (null in results stored earlier)
-    speed_kmh: float | None = Field(default=None, description="the scenario's speed, km/h")
+    speed_kmh: float | None = unit("km/h", "the scenario's speed, km/h", default=None)
     track: Track | None = Field(default=None, description="the scenario's track")
     models: dict[str, ModelResult]
     validity: Validity
     compare: Compare | None = None
-    evaluation_window_s: list[float] = Field(description="[start, end] of maxima and RMS, s")
-    duration_s: float
+    evaluation_window_s: list[float] = unit("s", "[start, end] of maxima and RMS, s")
+    duration_s: float = unit("s", "simulated time, s")
     derived: dict[str, float] = Field(default_factory=dict, description="vehicle derived quantities")
     fidelity: Fidelity | None = Field(default=None, description='present when the scenario asked for ["auto"]')
 

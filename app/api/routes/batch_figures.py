@@ -4,9 +4,9 @@ Drawn from the finished rows at each request (a fraction of a second); the batch
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Path, Response
 
 from app.api.deps import StoreDep
 from app.api.routes.batches import _entries, _load
@@ -17,6 +17,7 @@ router = APIRouter(prefix="/batches", tags=["batches"])
 
 #: The batch figures by name (one so far); declared as the path parameter's enum in OpenAPI.
 BATCH_FIGURES = ("sweep",)
+FigureName = Annotated[Literal["sweep"], Path(json_schema_extra={"enum": list(BATCH_FIGURES)})]
 
 
 def sweep_rows(store, batch) -> list[dict]:
@@ -28,7 +29,7 @@ def sweep_rows(store, batch) -> list[dict]:
             responses={**responses(404, 409, 503), 200: {"content": {
                 m: {"schema": {"type": "string", "format": "binary"}} for m in FIGURE_MEDIA.values()},
                 "description": "the figure: PNG or SVG bytes, by the extension"}})
-def batch_figure(batch_id: str, name: Literal["sweep"], fmt: Literal["png", "svg"], store: StoreDep) -> Response:
+def batch_figure(batch_id: str, name: FigureName, fmt: Literal["png", "svg"], store: StoreDep) -> Response:
     """The sweep figure of a batch: carbody acceleration and largest creepage against speed (one curve per
     amplitude) and against amplitude (one per speed), linear solid, non-linear dashed, the scenarios
     where the linear model is invalid ringed and the validity boundary dotted. Drawn from the scenarios
