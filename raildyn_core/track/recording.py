@@ -76,13 +76,13 @@ class RecordingError(ValueError):
         self.reason, self.field, self.row, self.column, self.too_large = reason, field, row, column, too_large
 
 
-class RecordingMapping(BaseModel):
-    """How to read a recording (contract: "Stored tracks")."""
+class RecordingColumns(BaseModel):
+    """How to read a recording's columns (contract: "Stored tracks"): the mapping without the text, as
+    the file upload's form fields take it."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(default="recording", max_length=200)
-    csv: str = Field(description="the file's text, a header row then one row per sample")
     delimiter: Annotated[str, Field(min_length=1, max_length=1)] = ","
     chainage_column: str
     chainage_unit: Literal["m", "km"] = "m"
@@ -99,10 +99,16 @@ class RecordingMapping(BaseModel):
     band: Literal["D1", "D2", "D3"] | None = None
 
     @model_validator(mode="after")
-    def _one_alignment(self) -> RecordingMapping:
+    def _one_alignment(self) -> RecordingColumns:
         if (self.alignment_columns is None) == (self.alignment_column is None):
             raise ValueError("give either alignment_columns [left, right] or alignment_column")
         return self
+
+
+class RecordingMapping(RecordingColumns):
+    """How to read a recording, with its text (``POST /tracks``)."""
+
+    csv: str = Field(description="the file's text, a header row then one row per sample")
 
 
 def _columns(m: RecordingMapping) -> list[str]:

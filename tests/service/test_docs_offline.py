@@ -77,3 +77,39 @@ def test_redoc_renders_offline(live_server):
 def test_docs_pages_are_not_in_the_schema(live_server, page):
     paths = httpx.get(live_server + "/openapi.json", timeout=10).json()["paths"]
     assert page not in paths and not any(p.startswith(ASSETS_URL) for p in paths)
+
+
+@needs_browser
+def test_swagger_ui_uploads_a_recording_file(live_server, tmp_path):
+    """POST /tracks/file in Swagger UI: a file picker and the mapping's fields; the upload answers 201."""
+    from .test_tracks import recording
+
+    csv_file = tmp_path / "km12.csv"
+    csv_file.write_text(recording())
+    blocked: list[str] = []
+    with browser() as b:
+        page = _offline_page(b, blocked)
+        page.goto(live_server + "/docs", wait_until="networkidle")
+        op = page.locator("#operations-tracks-upload_track_file")
+        op.wait_for(timeout=30_000)
+        op.locator(".opblock-summary").click()
+        op.locator("button.try-out__btn").click()
+        rows = op.locator("tr.parameters")
+        rows.nth(1).locator("input[type=text]").fill(";")  # delimiter
+        rows.nth(2).locator("input[type=text]").fill("km")  # chainage_column
+        rows.nth(3).locator("select").select_option("km")  # chainage_unit
+        items = rows.nth(4).locator("input[type=text]")  # alignment_columns: [left rail, right rail]
+        items.nth(0).fill("left_mm")
+        items.nth(1).fill("right_mm")
+        for optional in (5, 8, 9):  # Swagger prefills examples ("string"): alignment_column, gauge_column, step_m
+            rows.nth(optional).locator("input[type=text]").fill("")
+        rows.nth(12).locator("select").select_option("--")  # band: none
+        op.locator("input[type=file]").set_input_files(str(csv_file))
+        op.locator("button.execute").click()
+        status = op.locator(".live-responses-table tbody .response-col_status").first
+        status.wait_for(timeout=30_000)
+        code = status.inner_text().strip()
+        body = op.locator(".live-responses-table tbody .response-col_description").first.inner_text()
+    assert not blocked, blocked
+    assert code == "201", body
+    assert '"length_m": 400' in body and '"quality"' in body

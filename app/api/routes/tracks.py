@@ -5,16 +5,48 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, File, Form, Query, Response, UploadFile
+from pydantic import ConfigDict, field_validator, model_validator
 
 from app import storage_tracks
 from app.api.deps import StoreDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery
 from app.problems import FieldError, ProblemError, responses
 from app.quota import current_owner
-from raildyn_core.track.recording import RecordingError, RecordingMapping, import_recording, verdict_at
+from raildyn_core.track import recording
+from raildyn_core.track.recording import (
+    RecordingColumns,
+    RecordingError,
+    RecordingMapping,
+    check_size,
+    import_recording,
+    verdict_at,
+)
 
 router = APIRouter(prefix="/tracks", tags=["tracks"])
+
+
+class UploadForm(RecordingColumns):
+    """The mapping as form fields. FastAPI hands a form model every field of the form, the file too:
+    extra fields are let in here and refused by name in the route, all but ``file``."""
+
+    model_config = ConfigDict(extra="allow")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _empty_is_absent(cls, data: Any) -> Any:
+        # a form sends the fields left empty as "": those are not given (their defaults hold)
+        if isinstance(data, dict):
+            return {k: v for k, v in data.items() if v != "" and v != [""]}
+        return data
+
+    @field_validator("alignment_columns", mode="before")
+    @classmethod
+    def _comma_separated(cls, v: Any) -> Any:
+        # Swagger UI sends a form's array as one comma-separated value; curl -F repeats the field
+        if isinstance(v, list) and len(v) == 1 and isinstance(v[0], str) and "," in v[0]:
+            return [c.strip() for c in v[0].split(",")]
+        return v
 
 
 def _refusal(e: RecordingError) -> ProblemError:
@@ -25,12 +57,7 @@ def _refusal(e: RecordingError) -> ProblemError:
     return ProblemError(422, msg, [FieldError(field=field, message=msg, type="value_error")])
 
 
-@router.post("", status_code=201, responses=responses(413, 422, 503))
-def upload_track(body: RecordingMapping, response: Response, store: StoreDep) -> dict[str, Any]:
-    """Parse, clean and store a recording; 201 with its id, length, step, what the cleaning did and
-    the quality per 200 m section. The same parsed track uploaded again by the same key is the same
-    track. Nothing is stored when the upload is refused (422 naming row and column; 413 beyond the
-    size limit, ``raildyn_core.track.recording.MAX_CSV_BYTES``)."""
+def _accept(body: RecordingMapping, response: Response, store: StoreDep) -> dict[str, Any]:
     try:
         doc = import_recording(body)
     except RecordingError as e:
@@ -39,6 +66,37 @@ def upload_track(body: RecordingMapping, response: Response, store: StoreDep) ->
     tid, created = storage_tracks.store_track(store, owner, doc)
     response.headers["Location"] = f"/tracks/{tid}"
     return storage_tracks.public(doc, tid) | {"deduplicated": not created}
+
+
+@router.post("", status_code=201, responses=responses(413, 422, 503))
+def upload_track(body: RecordingMapping, response: Response, store: StoreDep) -> dict[str, Any]:
+    """Parse, clean and store a recording; 201 with its id, length, step, what the cleaning did and
+    the quality per 200 m section. The same parsed track uploaded again by the same key is the same
+    track. Nothing is stored when the upload is refused (422 naming row and column; 413 beyond the
+    size limit, ``raildyn_core.track.recording.MAX_CSV_BYTES``). The same as a file: POST /tracks/file."""
+    return _accept(body, response, store)
+
+
+@router.post("/file", status_code=201, responses=responses(413, 422, 503))
+def upload_track_file(file: Annotated[UploadFile, File(description="the recording: CSV text, UTF-8")],
+                      mapping: Annotated[UploadForm, Form()], response: Response,
+                      store: StoreDep) -> dict[str, Any]:
+    """POST /tracks with the recording as a file (multipart/form-data: Swagger UI offers a file picker)
+    and the mapping as form fields; the same answer, refusals and storage."""
+    unknown = sorted(set(mapping.model_extra or {}) - {"file"})
+    if unknown:
+        raise _refusal(RecordingError("not a field of the mapping", field=unknown[0]))
+    data = file.file.read(recording.MAX_CSV_BYTES + 1)  # read at call time: a test lowers it
+    try:
+        check_size(len(data))
+        text = data.decode("utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
+    except RecordingError as e:
+        raise _refusal(e) from None
+    except UnicodeDecodeError as e:
+        raise _refusal(RecordingError(f"not UTF-8 text (byte {e.start}): save the file as UTF-8 CSV",
+                                      field="file")) from None
+    fields = mapping.model_dump(include=set(RecordingColumns.model_fields))
+    return _accept(RecordingMapping(csv=text, **fields), response, store)
 
 
 @router.get("", responses=responses(503))
