@@ -10,13 +10,19 @@ only its own: ``Owners`` of kind "track"). Keys:
 - ``P:track:{id}:users``: ids of the scenarios admitted with ``{"type": "measured", "track_id": id}``;
   ``DELETE`` is refused (409) while one of them is queued or running.
 
-Admission (``resolve``) replaces a scenario's ``track_id`` by the stored samples, so the worker gets an
-ordinary measured track and the scenario is the same, with the same id and result, as the track inline.
+Admission (``resolve``) validates a scenario with the stored samples put in (the run's length, its work,
+its id: the same scenario, id and result as the track inline), but the record keeps the scenario as
+submitted, ``{"type": "measured", "track_id": ...}`` (``by_reference``): a few hundred bytes instead of
+the samples (a 3 km track's are about 165 kB), in every scenario of a sweep. The worker reads the
+samples from ``P:track:{id}`` when it runs (``stored_track``); the result echoes the reference too.
+A track cannot go while a scenario that uses it is queued or running (DELETE 409); a resubmission that
+runs a scenario again writes its own reference into the record first (``TaskQueue.submit``).
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
@@ -24,7 +30,7 @@ from pydantic import ValidationError
 from raildyn_core.scenario import MeasuredTrack, Scenario, fingerprint
 
 from .problems import ProblemError, unprocessable
-from .storage_records import TERMINAL
+from .storage_records import TERMINAL, NewTask
 
 if TYPE_CHECKING:
     from .storage import Storage
@@ -54,6 +60,23 @@ def load(store: Storage, owner: str | None, track_id: str) -> dict | None:
         return None
     raw = store.redis.get(store.key(KIND, track_id))
     return json.loads(raw) if raw else None
+
+
+def stored_track(store: Storage, track_id: str) -> dict | None:
+    """The stored samples ``{"type": "measured", "x_m", "zeta_mm"}`` of a track, whoever owns it (the
+    worker's read: the owner was checked at admission); None when the track is gone."""
+    raw = store.redis.get(store.key(KIND, track_id))
+    return json.loads(raw)["track"] if raw else None
+
+
+def by_reference(tasks: list[NewTask], originals: list[Scenario], used: dict[str, list[int]]) -> list[NewTask]:
+    """The tasks with each by-id scenario's record request its submitted form (the reference), not the
+    resolved samples; ids, time-outs and planned work stay those of the resolved scenario."""
+    out = list(tasks)
+    for idx in used.values():
+        for i in idx:
+            out[i] = replace(out[i], request=originals[i].canonical_json())
+    return out
 
 
 def listing(store: Storage, owner: str, offset: int, limit: int) -> tuple[int, list[dict]]:

@@ -30,7 +30,7 @@ COLUMNS: list[tuple[str, type, str]] = [
     ("amplitude_mm", float, "harmonic or isolated amplitude zeta_0, mm"),
     ("wavelength_m", float, "harmonic wavelength Lambda, m"),
     ("frequency_hz", float, "harmonic excitation frequency V / Lambda, Hz"),
-    ("quality", str, "random track quality, QN1 or QN2"),
+    ("quality", str, "random track quality, QN1 or QN2; a measured track's UIC 518 class at the speed"),
     ("duration_s", float, "simulated time, s"),
 ]
 for _m in MODELS:
@@ -84,6 +84,8 @@ def row(index: int, scenario_id: str, status: str, scenario: dict | None, result
     r["duration_s"] = duration_s
     if result:
         r["duration_s"] = result.get("duration_s", duration_s)
+        if result.get("track_quality"):  # a measured track: its class at this speed
+            r["quality"] = result["track_quality"]["quality"]
         for m, mr in result.get("models", {}).items():
             for p in POINTS:
                 acc = mr.get("acceleration", {}).get(p, {})

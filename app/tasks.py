@@ -186,6 +186,11 @@ class TaskQueue:
         # a stored failure (or a finished run whose data is gone) runs again: deduplication never pins it
         stored = list(dict.fromkeys((t.kind, t.id) for t, new in zip(tasks, created, strict=True) if not new))
         rerun = self.store.rerun(stored)
+        if rerun:  # its job is not enqueued yet: the record runs this request (a stored track's own reference)
+            pipe = self.redis.pipeline(transaction=False)
+            for t in {(t.kind, t.id): t for t in tasks if (t.kind, t.id) in rerun}.values():
+                pipe.hset(self.store.key(t.kind, t.id), "request", t.request)
+            pipe.execute()
         for i, t in enumerate(tasks):
             if (t.kind, t.id) in rerun and not created[i]:
                 jobs.append((t.kind, t.id, rerun.pop((t.kind, t.id)), t.queue, t.timeout_s))

@@ -7,7 +7,8 @@ Starts a redis-server of its own (free port, temporary directory) and the app in
 recording (chainage in km, two rails in mm with the gauge offset, a gauge column; 0.25 m steps; the
 alignment a sum of sines of 3-150 m), submits a sweep of linear runs by ``track_id`` and prints: the
 CSV bytes, the time to accept the upload and the batch, Redis bytes (MEMORY USAGE) of the track and of
-the scenario records; with ``--run`` also one worker's wall time for the batch and the blob-store bytes.
+the scenario records (each keeps the track's id, not its samples); with ``--run`` also one worker's wall
+time for the batch, the blob-store bytes and the results' Redis bytes.
 """
 
 from __future__ import annotations
@@ -82,10 +83,12 @@ def main() -> None:
             print(f"recording: {a.km:g} km, {up.json()['samples']} samples, CSV {len(text.encode())} bytes")
             print(f"POST /tracks accepted in {t_up * 1e3:.0f} ms; POST /batches ({a.speeds} speeds by id) "
                   f"in {t_b * 1e3:.0f} ms")
+            records = [k for k in r.scan_iter(match="*:scenario:*", count=1000) if k.count(b":") == 2]
+            rec_bytes = sum(int(r.memory_usage(k, samples=0) or 0) for k in records)
             print(f"Redis (keys, bytes): track {memory(r, '*:track:*')}, scenario records "
-                  f"{memory(r, '*:scenario:*')} (samples inline in each)")
-            big = max(r.scan_iter(match="*:scenario:*", count=1000), key=lambda k: r.memory_usage(k, samples=0) or 0)
-            print(f"largest scenario key {big.decode()}: {r.memory_usage(big, samples=0)} bytes, "
+                  f"({len(records)}, {rec_bytes}) (each keeps the track_id, not the samples)")
+            big = max(records, key=lambda k: r.memory_usage(k, samples=0) or 0)
+            print(f"largest scenario record {big.decode()}: {r.memory_usage(big, samples=0)} bytes, "
                   f"request field {len(r.hget(big, 'request') or b'')} bytes")
             if a.run:
                 from service.utils import Workers, poll_status
@@ -96,7 +99,13 @@ def main() -> None:
                 st = poll_status(c, f"/batches/{b.json()['id']}", timeout_s=1800)
                 print(f"one worker: batch {st['status']} in {time.perf_counter() - t0:.1f} s")
                 size = sum(f.stat().st_size for f in blobs.rglob("*") if f.is_file())
-                print(f"blob store: {size} bytes; Redis used_memory {r.info('memory')['used_memory']} bytes")
+                results = [k for k in r.scan_iter(match="*:scenario:*:result", count=1000)]
+                res_bytes = sum(int(r.memory_usage(k, samples=0) or 0) for k in results)
+                print(f"blob store: {size} bytes; Redis: scenario records and results {memory(r, '*:scenario:*')}, "
+                      f"of which results ({len(results)}, {res_bytes}); used_memory {r.info('memory')['used_memory']}")
+                one = c.get(f"/scenarios/{b.json()['scenario_ids'][0]}").json()["result"]
+                print(f"a result's track: {one['track']}; its class at {speeds[0]} km/h: "
+                      f"{one['track_quality']['quality']} (per section {one['track_quality']['per_section']})")
     finally:
         if workers is not None:
             workers.stop_all()

@@ -190,6 +190,18 @@ class ModelResult(BaseModel):
     safety: Safety | None = Field(default=None, description="wheel-rail forces against EN 14363 (safety.py)")
 
 
+class TrackQuality(BaseModel):
+    """A measured track's UIC 518 class at the scenario's speed (``track.recording.verdict_of_track``): the
+    D1 (3-25 m) peak of each section against the QN1/QN2 limits of the speed's band."""
+
+    speed_kmh: float = unit("km/h")
+    quality: Literal["QN1", "QN2", "QN3"] = Field(description="the worst section's class")
+    per_section: list[Literal["QN1", "QN2", "QN3"]] = Field(description="each section's class, in order")
+    section_m: float = unit("m", "section length")
+    d1_peak_mm: list[float] = unit("mm", "each section's largest |D1-filtered alignment|")
+    classified_by: str
+
+
 class Validity(BaseModel):
     creepage_limit: float = unit("1")
     max_creepage: float = unit("1")
@@ -212,5 +224,5 @@ class Compare(BaseModel):
     comfort_diff_pct: ComfortDiff | None = None
 
 
-__all__ = ["ModelName", "PointStats", "CreepageSummary", "PointComfort", "Psd", "YQSummary", "SumYSummary", "QSummary",
-           "Safety", "Fidelity", "ModelResult", "Validity", "ComfortDiff", "Compare"]
+__all__ = ["TrackQuality", "ModelName", "PointStats", "CreepageSummary", "PointComfort", "Psd", "YQSummary",
+           "SumYSummary", "QSummary", "Safety", "Fidelity", "ModelResult", "Validity", "ComfortDiff", "Compare", "unit"]

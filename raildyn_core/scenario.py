@@ -31,6 +31,7 @@ from .result_schema import (
     QSummary,
     Safety,
     SumYSummary,
+    TrackQuality,
     Validity,
     YQSummary,
     unit,
@@ -186,6 +187,8 @@ class MeasuredTrack(Request):
         out = handler(self)
         if isinstance(out, dict) and out.get("track_id", 0) is None:
             del out["track_id"]
+        elif isinstance(out, dict) and not out.get("x_m") and not out.get("zeta_mm"):  # a reference alone
+            out.pop("x_m", None), out.pop("zeta_mm", None)
         return out
 
     @model_validator(mode="after")
@@ -388,6 +391,8 @@ class Scenario(Request):
             return f"{self.speed_kmh:g} km/h, isolated defect {t.amplitude_mm:g} mm over {t.length_m:g} m"
         if isinstance(t, RandomTrack):
             return f"{self.speed_kmh:g} km/h, random track {t.quality} (seed {t.seed})"
+        if t.track_id is not None:  # a stored track by reference (the record keeps the id, not the samples)
+            return f"{self.speed_kmh:g} km/h, stored track {t.track_id[:8]}"
         return f"{self.speed_kmh:g} km/h, measured track ({len(t.x_m)} samples)"
 
 
@@ -405,6 +410,8 @@ class Result(BaseModel):
     duration_s: float = unit("s", "simulated time, s")
     derived: dict[str, float] = Field(default_factory=dict, description="vehicle derived quantities")
     fidelity: Fidelity | None = Field(default=None, description='present when the scenario asked for ["auto"]')
+    track_quality: TrackQuality | None = Field(
+        default=None, description="a measured track's UIC 518 class at the scenario's speed (per 200 m section)")
 
 
 __all__ = [
@@ -418,5 +425,5 @@ __all__ = [
     "Scenario",
     # the result, its blocks from result_schema
     "Result", "ModelName", "ModelResult", "PointStats", "CreepageSummary", "PointComfort", "Psd", "YQSummary",
-    "SumYSummary", "QSummary", "Safety", "Fidelity", "Validity", "ComfortDiff", "Compare",
+    "SumYSummary", "QSummary", "Safety", "Fidelity", "Validity", "ComfortDiff", "Compare", "TrackQuality",
 ]

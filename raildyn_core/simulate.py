@@ -30,7 +30,17 @@ from .models.params import (
 )
 from .results import compare, model_summary, validity
 from .rk4_driver import rk4_chunks
-from .scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
+from .scenario import (
+    ComfortDiff,
+    HarmonicTrack,
+    MeasuredTrack,
+    ModelResult,
+    PointComfort,
+    Psd,
+    Result,
+    Scenario,
+    TrackQuality,
+)
 from .spectra import psd
 from .table_vehicle import GeometryVehicle, on_geometry
 from .timeseries import TimeSeries
@@ -236,6 +246,11 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
                     models=summaries, validity=validity(summaries, scenario.creepage_limit),
                     compare=cmp, evaluation_window_s=[start, float(series[models[0]].t_s[-1])],
                     duration_s=float(series[models[0]].t_s[-1]), derived=setup.derived)
+    if isinstance(scenario.track, MeasuredTrack) and scenario.track.x_m:
+        from .track.recording import verdict_of_track  # scipy.signal: only a measured track's runs
+
+        tq = verdict_of_track(scenario.track.x_m, scenario.track.zeta_mm, scenario.speed_kmh)
+        result.track_quality = TrackQuality.model_validate(tq) if tq is not None else None
     return Simulation(result=result, timeseries=series)
 
 

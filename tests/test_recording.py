@@ -198,3 +198,20 @@ def test_alignment_beyond_100mm_is_refused_at_upload():
     # a wrong delimiter leaves one column: its header is named
     with pytest.raises(RecordingError, match=r"no such column in the header \['km;left_mm;right_mm'\]"):
         import_recording(_mapping(_csv(x, z * 0, z * 0), delimiter=","))
+
+
+def test_band_peak_of_a_sine_is_its_amplitude_up_to_the_ends():
+    """A 7 mm sine of 8 m (mid-D1) has a D1 peak of 7 mm in every section, the first and last included:
+    the band-pass must not ring at the record's ends (it gave 10.9 mm, hence QN3 for a QN1 track)."""
+    from raildyn_core.track.recording import quality, verdict_of_track
+
+    x = np.arange(0.0, 400.0 + 1e-9, 0.5)
+    z = 7.0 * np.cos(2 * np.pi * x / 8.0)
+    q = quality(x, z, 0.5)
+    for sec in q["sections"]:
+        assert sec["D1"]["peak_mm"] == pytest.approx(7.0, rel=0.01)
+        assert sec["D1"]["std_mm"] == pytest.approx(7.0 / np.sqrt(2), rel=0.01)
+    # UIC 518: 8 mm is QN1 up to 120 km/h, 6 / 8 mm the QN1 / QN2 limits up to 160 km/h
+    assert verdict_of_track(list(x), list(z), 120.0)["quality"] == "QN1"
+    assert verdict_of_track(list(x), list(z), 125.0)["quality"] == "QN2"
+    assert verdict_of_track(list(x[:100]), list(z[:100]), 120.0) is None  # 50 m: no section to classify

@@ -25,6 +25,7 @@ import math
 import time
 from datetime import UTC
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
@@ -35,6 +36,9 @@ from rq.timeouts import JobTimeoutException
 from app.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage
+
+if TYPE_CHECKING:
+    from raildyn_core.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +114,7 @@ class TaskRun:
 def _expected(exc: BaseException) -> bool:
     from raildyn_core.errors import SimulationError
 
-    return isinstance(exc, SimulationError | JobTimeoutException | BlobUnavailable)
+    return isinstance(exc, SimulationError | JobTimeoutException | BlobUnavailable | StoredTrackGone)
 
 
 def failure_reason(exc: BaseException, timeout_s: float | None) -> str:
@@ -123,6 +127,8 @@ def failure_reason(exc: BaseException, timeout_s: float | None) -> str:
         return timeout_reason(timeout_s)
     if isinstance(exc, BlobUnavailable):
         return f"the blob store could not take the run's data ({exc.reason}); retryable: submit it again"
+    if isinstance(exc, StoredTrackGone):
+        return str(exc)
     return f"{type(exc).__name__}: {exc}"
 
 
@@ -143,6 +149,8 @@ def failure_kind(exc: BaseException) -> tuple[FailureKind, float | None]:
         return FailureKind.TIMEOUT, None
     if isinstance(exc, BlobUnavailable):
         return FailureKind.STORAGE, None
+    if isinstance(exc, StoredTrackGone):
+        return FailureKind.FAILED, None
     return FailureKind.INTERNAL, None
 
 
@@ -157,10 +165,32 @@ def run_scenario(scenario_id: str) -> dict:
             from raildyn_core.scenario import Scenario
             from raildyn_core.simulate import simulate
 
-            sim = simulate(Scenario.model_validate_json(run.request), progress=run.progress)
+            scenario = Scenario.model_validate_json(run.request)
+            sim = simulate(with_stored_track(run.store, scenario), progress=run.progress)
+            sim.result.track = scenario.track  # a stored track's result echoes its reference, not the samples
             run.finish(sim.result.model_dump_json(),
                        {name: ts.to_npz_bytes() for name, ts in sim.timeseries.items()})
     return {"scenario_id": scenario_id, "outcome": run.outcome}
+
+
+class StoredTrackGone(LookupError):
+    """The stored track a queued scenario refers to is gone (deleted, or lost with Redis' data)."""
+
+
+def with_stored_track(store: Storage, scenario: Scenario) -> Scenario:
+    """The scenario with its stored track's samples put in (``app.storage_tracks``); itself otherwise."""
+    from raildyn_core.scenario import MeasuredTrack, Scenario
+
+    t = scenario.track
+    if not isinstance(t, MeasuredTrack) or t.track_id is None:
+        return scenario
+    from app.storage_tracks import stored_track
+
+    samples = stored_track(store, t.track_id)
+    if samples is None:
+        raise StoredTrackGone(f"the stored track {t.track_id} this scenario refers to is gone: upload the "
+                              "recording again (POST /tracks) and resubmit, or give the samples inline")
+    return Scenario.model_validate(scenario.model_dump(mode="json") | {"track": samples})
 
 
 def run_domain(analysis_id: str) -> dict:

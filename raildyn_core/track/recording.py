@@ -171,7 +171,10 @@ def _bandpass(z: np.ndarray, step_m: float, band: tuple[float, float]) -> np.nda
     if hi <= lo or z.size < 16:
         return np.zeros_like(z)
     sos = signal.butter(2, [lo, hi], btype="band", fs=fs, output="sos")
-    return signal.sosfiltfilt(sos, z, padlen=min(z.size - 1, 3 * (2 * len(sos) + 1)))
+    # padded by even reflection over three of the band's longest wavelengths: the default (odd, 15
+    # samples) rang at the ends, a 7 mm sine gave a D1 peak of 10.9 mm and the wrong QN class
+    pad = min(z.size - 1, int(math.ceil(3.0 * band[1] * fs)))
+    return signal.sosfiltfilt(sos, z, padlen=pad, padtype="even")
 
 
 def quality(x_m: np.ndarray, zeta_mm: np.ndarray, step_m: float) -> dict:
@@ -212,6 +215,20 @@ def verdict_at(quality_doc: dict, speed_kmh: float) -> dict:
     per = [qn_class(sec["D1"]["peak_mm"], speed_kmh) for sec in quality_doc["sections"]]
     return {"speed_kmh": speed_kmh, "quality": max(per), "per_section": per,
             "classified_by": quality_doc["classified_by"]}
+
+
+def verdict_of_track(x_m: list[float], zeta_mm: list[float], speed_kmh: float) -> dict | None:
+    """``verdict_at`` of a measured track's own samples (resampled at their median step, as an upload
+    is): what a result reports, the same for a stored track and the same samples inline. None for a
+    track shorter than one section's half (no section to classify)."""
+    x, z = np.asarray(x_m, dtype=float), np.asarray(zeta_mm, dtype=float)
+    step = float(np.median(np.diff(x)))
+    if x[-1] - x[0] < QUALITY_SECTION_M / 2:
+        return None
+    xu = x[0] + step * np.arange(int(math.floor((x[-1] - x[0]) / step + 1e-9)) + 1)
+    doc = quality(xu, np.interp(xu, x, z), step)
+    return verdict_at(doc, speed_kmh) | {"section_m": doc["section_m"],
+                                         "d1_peak_mm": [sec["D1"]["peak_mm"] for sec in doc["sections"]]}
 
 
 def import_recording(m: RecordingMapping) -> dict:

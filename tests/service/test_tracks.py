@@ -62,7 +62,7 @@ def test_upload_dedup_per_key_get_list(keyed: TestClient):
     assert v["quality"] == "QN1" and len(v["per_section"]) == 2
 
 
-def test_scenario_by_track_id_is_the_inline_scenario_and_delete_waits(keyed: TestClient):
+def test_scenario_by_track_id_is_the_inline_scenario_and_delete_waits(keyed: TestClient, redis: Redis):
     a = As(keyed, KEY_A)
     doc = a.post("/tracks", json=upload_body(recording())).json()
     samples = a.get(f"/tracks/{doc['id']}?samples=true").json()["track"]
@@ -71,6 +71,11 @@ def test_scenario_by_track_id_is_the_inline_scenario_and_delete_waits(keyed: Tes
     assert by_id.status_code == 202, by_id.text
     inline = a.post("/scenarios", json=base | {"track": samples})
     assert inline.json()["id"] == by_id.json()["id"] and inline.json()["deduplicated"]  # one computation
+    # the record keeps the reference, not the 801 samples
+    request = redis.hget(f"raildyn:scenario:{by_id.json()['id']}", "request")
+    assert request is not None and len(request) < 1000 and doc["id"].encode() in request and b"x_m" not in request
+    assert a.get(f"/scenarios/{by_id.json()['id']}").json()["scenario"]["track"] == {
+        "type": "measured", "track_id": doc["id"]}
     # no worker runs here: the scenario stays queued, so the track cannot go
     r = a.delete(f"/tracks/{doc['id']}")
     assert "queued or running" in problem(r, 409)["detail"]
@@ -141,3 +146,49 @@ def test_file_upload_is_the_same_track(keyed, redis, monkeypatch):
     r = a.post("/tracks/file", data=form, files={"file": ("x.csv", text.encode())})
     assert "exceeds the limit" in problem(r, 413)["detail"]
     assert track_keys(redis) == before
+
+
+@pytest.mark.slow  # a worker and three short runs: about 15 s
+def test_the_worker_reads_the_stored_track_and_reports_its_class_at_the_speed(keyed, redis, workers):
+    from raildyn_core.scenario import Scenario
+    from raildyn_core.simulate import simulate
+
+    from .utils import poll_status
+
+    a = As(keyed, KEY_A)
+    # 7 mm at 8 m (mid-D1, 3-25 m): QN1 at 120 km/h (UIC 518: 8 mm up to 120 km/h), QN2 above (6 / 8 mm)
+    doc = a.post("/tracks", json=upload_body(recording(amp_mm=7.0, lam_m=8.0))).json()
+    samples = a.get(f"/tracks/{doc['id']}?samples=true").json()["track"]
+    base = {"speed_kmh": 120, "models": ["linear"], "duration_s": 3, "sample_rate_hz": 100}
+    sid = a.post("/scenarios", json=base | {"track": {"type": "measured", "track_id": doc["id"]}}).json()["id"]
+    workers.start(1)
+    state = poll_status(a, f"/scenarios/{sid}")
+    assert state["status"] == "finished", state["error"]
+    result = state["result"]
+    assert result["track"] == {"type": "measured", "track_id": doc["id"]}  # the reference, not the samples
+    # the same numbers as the samples inline, run here
+    inline = simulate(Scenario.model_validate(base | {"track": samples})).result
+    assert result["models"]["linear"]["acceleration"] == inline.models["linear"].model_dump(mode="json")["acceleration"]
+    # the UIC 518 class at the scenario's speed: the stored track's verdict at 120 km/h
+    verdict = a.get(f"/tracks/{doc['id']}?speed_kmh=120").json()["verdict"]
+    assert result["track_quality"]["quality"] == verdict["quality"] == "QN1"
+    tq = result["track_quality"]
+    assert tq["per_section"] == verdict["per_section"] and tq["speed_kmh"] == 120
+    assert inline.track_quality is not None and tq == inline.track_quality.model_dump(mode="json")
+    # a track lost while a scenario waits: the run fails saying so; the same upload again runs it
+    redis.delete(f"raildyn:track:{doc['id']}")
+    sid2 = a.post("/scenarios", json=base | {"speed_kmh": 125, "track": {"type": "measured", "track_id": doc["id"]}})
+    assert problem(sid2, 422)  # unknown now: refused at admission, nothing queued
+    workers.stop_all()
+    again = a.post("/tracks", json=upload_body(recording(amp_mm=7.0, lam_m=8.0))).json()
+    assert again["id"] == doc["id"]
+    sid3 = a.post("/scenarios", json=base | {"speed_kmh": 125, "track": {"type": "measured", "track_id": doc["id"]}})
+    redis.delete(f"raildyn:track:{doc['id']}")  # gone before a worker picks the run up
+    workers.start(1)
+    failed = poll_status(a, f"/scenarios/{sid3.json()['id']}")
+    assert failed["status"] == "failed" and "is gone" in failed["error"] and failed["failure_kind"] == "failed"
+    a.post("/tracks", json=upload_body(recording(amp_mm=7.0, lam_m=8.0)))
+    rerun = a.post("/scenarios", json=base | {"speed_kmh": 125, "track": {"type": "measured", "track_id": doc["id"]}})
+    assert rerun.status_code == 202 and not rerun.json()["deduplicated"]  # a stored failure runs again
+    done = poll_status(a, f"/scenarios/{sid3.json()['id']}")
+    assert done["status"] == "finished" and done["result"]["track_quality"]["quality"] == "QN2"  # at 125 km/h

@@ -48,9 +48,10 @@ def submit_batch(
         raise ProblemError(413, f"scenarios: {len(scenarios)} scenarios exceed the batch limit of "
                                 f"{settings.max_batch_size}; split the batch")
     source = "scenarios" if body.scenarios is not None else "sweep" if body.sweep is not None else "ensemble"
+    originals = list(scenarios)  # resolve puts the stored samples in; the records keep the track_id
     used = storage_tracks.resolve(tasks.store, current_owner.get(), scenarios, listed=body.scenarios is not None)
-    new_tasks = batch_scenario_tasks(scenarios, settings.batch_queue, settings, listed=body.scenarios is not None,
-                                     source=source)
+    new_tasks = storage_tracks.by_reference(batch_scenario_tasks(
+        scenarios, settings.batch_queue, settings, listed=body.scenarios is not None, source=source), originals, used)
     created = tasks.submit(new_tasks)
     ids = [t.id for t in new_tasks]
     storage_tracks.record_users(tasks.store, used, ids)

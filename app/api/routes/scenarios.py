@@ -54,7 +54,7 @@ def submit_scenario(
     same id and shares the stored job and result instead of running again."""
     resolved = [scenario]
     used = storage_tracks.resolve(tasks.store, current_owner.get(), resolved, listed=False)  # a track_id
-    task = scenario_task(resolved[0], settings.queue, settings)
+    (task,) = storage_tracks.by_reference([scenario_task(resolved[0], settings.queue, settings)], [scenario], used)
     accepted = accept(tasks, task, response, location(request, "get_scenario", scenario_id=task.id))
     storage_tracks.record_users(tasks.store, used, [task.id])
     return accepted
