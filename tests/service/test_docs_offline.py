@@ -81,7 +81,7 @@ def test_docs_pages_are_not_in_the_schema(live_server, page):
 
 @needs_browser
 def test_swagger_ui_uploads_a_recording_file(live_server, tmp_path):
-    """POST /tracks/file in Swagger UI: a file picker and the mapping's fields; the upload answers 201."""
+    """POST /track-files in Swagger UI: a file picker and the mapping's fields; the upload answers 201."""
     from .test_tracks import recording
 
     csv_file = tmp_path / "km12.csv"

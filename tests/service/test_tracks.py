@@ -119,31 +119,31 @@ def test_unknown_unit_422_and_too_large_413(keyed, redis, monkeypatch):
 
 
 def test_file_upload_is_the_same_track(keyed, redis, monkeypatch):
-    """POST /tracks/file (multipart: Swagger's file picker) with the mapping as form fields: the same
+    """POST /track-files (multipart: Swagger's file picker) with the mapping as form fields: the same
     track as the JSON upload, the same refusals, nothing stored when refused."""
     a = As(keyed, KEY_A)
     text = recording()
     form = {"name": "km 12", "delimiter": ";", "chainage_column": "km", "chainage_unit": "km",
             "alignment_columns": ["left_mm", "right_mm"], "alignment_unit": "mm"}
     by_json = a.post("/tracks", json=upload_body(text)).json()
-    r = a.post("/tracks/file", data=form, files={"file": ("km12.csv", ("\ufeff" + text).encode(), "text/csv")})
+    r = a.post("/track-files", data=form, files={"file": ("km12.csv", ("\ufeff" + text).encode(), "text/csv")})
     assert r.status_code == 201, r.text
     assert r.json()["id"] == by_json["id"] and r.json()["deduplicated"]  # byte-order mark ignored
     assert r.json()["quality"] == by_json["quality"]
     before = track_keys(redis)
     bad = text.replace(text.splitlines()[5], "0.0020000;abc;1")
-    r = a.post("/tracks/file", data=form, files={"file": ("bad.csv", bad.encode(), "text/csv")})
+    r = a.post("/track-files", data=form, files={"file": ("bad.csv", bad.encode(), "text/csv")})
     assert "row 6, column 'left_mm'" in problem(r, 422)["detail"]
-    r = a.post("/tracks/file", data=form | {"chainage_unit": "mile"}, files={"file": ("x.csv", text.encode())})
+    r = a.post("/track-files", data=form | {"chainage_unit": "mile"}, files={"file": ("x.csv", text.encode())})
     assert any("chainage_unit" in e["field"] for e in problem(r, 422)["errors"])
-    r = a.post("/tracks/file", data=form | {"chainage_colum": "km"}, files={"file": ("x.csv", text.encode())})
+    r = a.post("/track-files", data=form | {"chainage_colum": "km"}, files={"file": ("x.csv", text.encode())})
     assert "chainage_colum" in problem(r, 422)["errors"][0]["field"]
-    r = a.post("/tracks/file", data=form, files={"file": ("x.csv", b"km;left_mm\n\xff\xfe")})
+    r = a.post("/track-files", data=form, files={"file": ("x.csv", b"km;left_mm\n\xff\xfe")})
     assert "UTF-8" in problem(r, 422)["detail"]
     import raildyn_core.track.recording as rec
 
     monkeypatch.setattr(rec, "MAX_CSV_BYTES", 1000)
-    r = a.post("/tracks/file", data=form, files={"file": ("x.csv", text.encode())})
+    r = a.post("/track-files", data=form, files={"file": ("x.csv", text.encode())})
     assert "exceeds the limit" in problem(r, 413)["detail"]
     assert track_keys(redis) == before
 

@@ -24,6 +24,9 @@ from raildyn_core.track.recording import (
 )
 
 router = APIRouter(prefix="/tracks", tags=["tracks"])
+#: The file upload has a path of its own: /tracks/file would also match /tracks/{track_id} (GET, DELETE),
+#: whose methods a 405 on it would then advertise.
+file_router = APIRouter(prefix="/track-files", tags=["tracks"])
 
 
 class UploadForm(RecordingColumns):
@@ -73,11 +76,11 @@ def upload_track(body: RecordingMapping, response: Response, store: StoreDep) ->
     """Parse, clean and store a recording; 201 with its id, length, step, what the cleaning did and
     the quality per 200 m section. The same parsed track uploaded again by the same key is the same
     track. Nothing is stored when the upload is refused (422 naming row and column; 413 beyond the
-    size limit, ``raildyn_core.track.recording.MAX_CSV_BYTES``). The same as a file: POST /tracks/file."""
+    size limit, ``raildyn_core.track.recording.MAX_CSV_BYTES``). The same as a file: POST /track-files."""
     return _accept(body, response, store)
 
 
-@router.post("/file", status_code=201, responses=responses(413, 422, 503))
+@file_router.post("", status_code=201, responses=responses(413, 422, 503))
 def upload_track_file(file: Annotated[UploadFile, File(description="the recording: CSV text, UTF-8")],
                       mapping: Annotated[UploadForm, Form()], response: Response,
                       store: StoreDep) -> dict[str, Any]:
