@@ -24,10 +24,10 @@ from app.api.deps import PROTECTED
 from app.quota import current_owner
 from app.storage import Status, Storage
 from app.tasks import TaskQueue
-from raildyn_core.figure_names import COMPARE_FIGURE, FIGURE_NAMES
-from raildyn_core.report_rows import num
-from raildyn_core.scenario import Scenario
-from raildyn_core.timeseries import MODEL_NAMES
+from raildyn_core.post.timeseries import MODEL_NAMES
+from raildyn_core.report.figure_names import COMPARE_FIGURE, FIGURE_NAMES
+from raildyn_core.report.rows import num
+from raildyn_core.schema.scenario import Scenario
 from raildyn_core.verdict import verdict_of
 
 #: Objects of each kind shown by default: the newest ones the key submitted.

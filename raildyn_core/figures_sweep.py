@@ -1,5 +1,5 @@
 """Sweep figures of a batch: the response against speed and against amplitude for each model, with the
-linear model's validity boundary marked (conventions of :mod:`raildyn_core.figures_base`).
+linear model's validity boundary marked (conventions of :mod:`raildyn_core.report.figures_base`).
 
 Four panels: the carbody lateral acceleration (max |a| at each model's critical point, m/s^2) and the
 largest creepage, each against speed (one curve per amplitude) and against amplitude (one curve per
@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .figures_base import check_fmt, new_figure, scale_to_data, to_bytes
-from .timeseries import MODEL_LABELS, MODEL_NAMES
-from .verdict import verdict_of
+from raildyn_core.post.timeseries import MODEL_LABELS, MODEL_NAMES
+from raildyn_core.report.figures_base import check_fmt, new_figure, scale_to_data, to_bytes
+from raildyn_core.verdict import verdict_of
 
 MODELS = ("linear", "nonlinear")
 STYLES = {"linear": ("-", "o"), "nonlinear": ("--", "s")}

@@ -4,8 +4,8 @@ guess what ``acceleration.front.max`` is in."""
 
 from __future__ import annotations
 
-from raildyn_core.export import units as export_units
-from raildyn_core.scenario import Result
+from raildyn_core.report.export import units as export_units
+from raildyn_core.schema.scenario import Result
 
 #: Numbers without one unit, by schema path: a map of quantities in various units, and the auto
 #: predictor's indicators (ratios against calibrated thresholds, described in their block).

@@ -33,12 +33,12 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage
+from app.storage.blobs import BlobUnavailable, retry
 
 if TYPE_CHECKING:
-    from raildyn_core.scenario import Scenario
+    from raildyn_core.schema.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -162,8 +162,8 @@ def run_scenario(scenario_id: str) -> dict:
     """Simulate one stored scenario; store its result and time series."""
     with TaskRun("scenario", scenario_id) as run:
         if run.request is not None:
-            from raildyn_core.scenario import Scenario
-            from raildyn_core.simulate import simulate
+            from raildyn_core.schema.scenario import Scenario
+            from raildyn_core.simulation.simulate import simulate
 
             scenario = Scenario.model_validate_json(run.request)
             sim = simulate(with_stored_track(run.store, scenario), progress=run.progress)
@@ -178,13 +178,13 @@ class StoredTrackGone(LookupError):
 
 
 def with_stored_track(store: Storage, scenario: Scenario) -> Scenario:
-    """The scenario with its stored track's samples put in (``app.storage_tracks``); itself otherwise."""
-    from raildyn_core.scenario import MeasuredTrack, Scenario
+    """The scenario with its stored track's samples put in (``app.storage.tracks``); itself otherwise."""
+    from raildyn_core.schema.scenario import MeasuredTrack, Scenario
 
     t = scenario.track
     if not isinstance(t, MeasuredTrack) or t.track_id is None:
         return scenario
-    from app.storage_tracks import stored_track
+    from app.storage.tracks import stored_track
 
     samples = stored_track(store, t.track_id)
     if samples is None:

@@ -150,8 +150,8 @@ def test_file_upload_is_the_same_track(keyed, redis, monkeypatch):
 
 @pytest.mark.slow  # a worker and three short runs: about 15 s
 def test_the_worker_reads_the_stored_track_and_reports_its_class_at_the_speed(keyed, redis, workers):
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     from .utils import poll_status
 

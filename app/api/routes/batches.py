@@ -16,7 +16,7 @@ from fastapi.responses import HTMLResponse, StreamingResponse
 from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
-from app import examples, storage_tracks, table
+from app import examples, table
 from app.api import listing
 from app.api.common import location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
@@ -25,8 +25,9 @@ from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, times
 from app.problems import ProblemError, responses
 from app.quota import current_owner
 from app.storage import Batch, Status, Storage
+from app.storage import tracks as storage_tracks
 from app.tasks import TaskQueue, batch_scenario_tasks
-from raildyn_core.scenario import fingerprint
+from raildyn_core.schema.scenario import fingerprint
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 
@@ -72,7 +73,7 @@ def list_batches(store: StoreDep, offset: OffsetQuery = 0, limit: LimitQuery = l
 
 
 def _load(store: Storage, batch_id: str) -> Batch:
-    """The batch; 404 when unknown or another key's (``app.storage_owners``)."""
+    """The batch; 404 when unknown or another key's (``app.storage.owners``)."""
     batch = store.get_batch(batch_id) if store.owns(current_owner.get(), "batch", batch_id) else None
     if batch is None:
         raise ProblemError(404, f"no batch with id {batch_id!r}")
@@ -328,7 +329,7 @@ def batch_results(
 def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLResponse:
     """An HTML report of the batch: its table and the linear/non-linear comparison. The report of a
     finished batch is made once and kept in the blob store."""
-    from raildyn_core.report import batch_report_html
+    from raildyn_core.report.batch import batch_report_html
 
     batch = _load(store, batch_id)
     state, _ = _state(store, tasks, batch, False)
@@ -338,7 +339,7 @@ def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLRespons
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
              "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
     from raildyn_core.figures_sweep import is_sweep, points, render_sweep
-    from raildyn_core.report import default_title
+    from raildyn_core.report.batch import default_title
 
     title = batch.title or default_title(rows)  # the id goes under it, not in place of it
     finished = [r for r in rows if r["result"] is not None]
