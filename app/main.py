@@ -14,7 +14,7 @@ from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
-from app import docs, openapi, problems
+from app import docs, openapi, pages, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
 from app.core.config import Settings, get_settings
@@ -124,6 +124,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(HttpMetrics, histogram=app.state.http_metrics)  # outermost: 413s are timed too
     openapi.install(app)
     docs.install(app)
+    pages.install(app)  # the results page at /
     app.include_router(api_router)
     return app
 

@@ -32,7 +32,7 @@ from app.core.config import get_settings
 from app.metrics import JobMetrics
 from app.storage import FailureKind, Storage, new_blob_token
 from app.storage.blobs import BlobUnavailable, retry
-from worker.jobs import TaskRun, failure_reason
+from worker.jobs import TaskRun, failure_reason, with_stored_track
 
 log = logging.getLogger(__name__)
 
@@ -125,7 +125,9 @@ def run_chunk(scenario_ids: list[str]) -> dict:
             current = i
             with _Run("scenario", sid, store) as run:
                 if run.request is not None:
-                    sim = simulate(Scenario.model_validate_json(run.request), progress=run.progress)
+                    scenario = Scenario.model_validate_json(run.request)
+                    sim = simulate(with_stored_track(store, scenario), progress=run.progress)
+                    sim.result.track = scenario.track  # a stored track's result echoes its reference
                     group.add(sid, sim.result.model_dump_json(),
                               {name: ts.to_npz_bytes() for name, ts in sim.timeseries.items()})
                     run.outcome = "staged"

@@ -3,6 +3,7 @@ from fastapi import APIRouter
 from app.api.deps import PROTECTED  # API key, then ids in the path: every router but health
 from app.api.routes import (
     analysis,
+    batch_figures,
     batches,
     conicity,
     domain_figure,
@@ -22,6 +23,7 @@ api_router.include_router(metrics.router)  # its own check: API keys or the metr
 api_router.include_router(exports_router, dependencies=PROTECTED)  # before scenarios: figures/compare.{fmt}
 api_router.include_router(scenarios.router, dependencies=PROTECTED)
 api_router.include_router(batches.router, dependencies=PROTECTED)
+api_router.include_router(batch_figures.router, dependencies=PROTECTED)
 api_router.include_router(vehicle.router, dependencies=PROTECTED)
 api_router.include_router(analysis.router, dependencies=PROTECTED)
 api_router.include_router(stochastic.router, dependencies=PROTECTED)
@@ -29,3 +31,4 @@ api_router.include_router(sensitivity.router, dependencies=PROTECTED)
 api_router.include_router(domain_figure.router, dependencies=PROTECTED)
 api_router.include_router(conicity.router, dependencies=PROTECTED)
 api_router.include_router(tracks.router, dependencies=PROTECTED)
+api_router.include_router(tracks.file_router, dependencies=PROTECTED)

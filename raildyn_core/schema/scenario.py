@@ -31,8 +31,10 @@ from raildyn_core.schema.result import (
     QSummary,
     Safety,
     SumYSummary,
+    TrackQuality,
     Validity,
     YQSummary,
+    unit,
 )
 
 # the track types: each is a module of raildyn_core.track registered there (track/spec.py); their
@@ -218,15 +220,17 @@ class Scenario(Request):
 
 class Result(BaseModel):
     # echoed from the scenario so that a result read alone says what it is (null in results stored earlier)
-    speed_kmh: float | None = Field(default=None, description="the scenario's speed, km/h")
+    speed_kmh: float | None = unit("km/h", "the scenario's speed, km/h", default=None)
     track: Track | None = Field(default=None, description="the scenario's track")
     models: dict[str, ModelResult]
     validity: Validity
     compare: Compare | None = None
-    evaluation_window_s: list[float] = Field(description="[start, end] of maxima and RMS, s")
-    duration_s: float
+    evaluation_window_s: list[float] = unit("s", "[start, end] of maxima and RMS, s")
+    duration_s: float = unit("s", "simulated time, s")
     derived: dict[str, float] = Field(default_factory=dict, description="vehicle derived quantities")
     fidelity: Fidelity | None = Field(default=None, description='present when the scenario asked for ["auto"]')
+    track_quality: TrackQuality | None = Field(
+        default=None, description="a measured track's UIC 518 class at the scenario's speed (per 200 m section)")
 
 
 __all__ = [
@@ -241,5 +245,5 @@ __all__ = [
     "TRACK_TAGS", "Scenario",
     # the result, its blocks from result_schema
     "Result", "ModelName", "ModelResult", "PointStats", "CreepageSummary", "PointComfort", "Psd", "YQSummary",
-    "SumYSummary", "QSummary", "Safety", "Fidelity", "Validity", "ComfortDiff", "Compare",
+    "SumYSummary", "QSummary", "Safety", "Fidelity", "Validity", "ComfortDiff", "Compare", "TrackQuality",
 ]

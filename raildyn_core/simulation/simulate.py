@@ -30,7 +30,17 @@ from raildyn_core.post.spectra import psd
 from raildyn_core.post.statistics import compare, model_summary, validity
 from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.schema.contact_geometry import ContactGeometry
-from raildyn_core.schema.scenario import ComfortDiff, HarmonicTrack, ModelResult, PointComfort, Psd, Result, Scenario
+from raildyn_core.schema.scenario import (
+    ComfortDiff,
+    HarmonicTrack,
+    MeasuredTrack,
+    ModelResult,
+    PointComfort,
+    Psd,
+    Result,
+    Scenario,
+    TrackQuality,
+)
 from raildyn_core.simulation import linear_response
 from raildyn_core.simulation.fidelity import simulate_auto
 from raildyn_core.simulation.integrate import choose_step
@@ -257,6 +267,11 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
                     models=summaries, validity=validity(summaries, scenario.creepage_limit),
                     compare=cmp, evaluation_window_s=[start, float(series[models[0]].t_s[-1])],
                     duration_s=float(series[models[0]].t_s[-1]), derived=setup.derived)
+    if isinstance(scenario.track, MeasuredTrack) and scenario.track.x_m:
+        from raildyn_core.track.recording import verdict_of_track  # scipy.signal: only a measured track's runs
+
+        tq = verdict_of_track(scenario.track.x_m, scenario.track.zeta_mm, scenario.speed_kmh)
+        result.track_quality = TrackQuality.model_validate(tq) if tq is not None else None
     return Simulation(result=result, timeseries=series)
 
 

@@ -112,6 +112,8 @@ class MeasuredTrack(TrackSpec):
         out = handler(self)
         if isinstance(out, dict) and out.get("track_id", 0) is None:
             del out["track_id"]
+        elif isinstance(out, dict) and not out.get("x_m") and not out.get("zeta_mm"):  # a reference alone
+            out.pop("x_m", None), out.pop("zeta_mm", None)
         return out
 
     @model_validator(mode="after")
@@ -176,4 +178,6 @@ class MeasuredTrack(TrackSpec):
         return (self.x_m[-1] - self.x_m[0]) / speed_ms
 
     def describe(self, speed_ms: float) -> str:
+        if self.track_id is not None:  # a stored track by reference (the record keeps the id, not the samples)
+            return f"stored track {self.track_id[:8]}"
         return f"measured track ({len(self.x_m)} samples)"

@@ -76,13 +76,13 @@ class RecordingError(ValueError):
         self.reason, self.field, self.row, self.column, self.too_large = reason, field, row, column, too_large
 
 
-class RecordingMapping(BaseModel):
-    """How to read a recording (contract: "Stored tracks")."""
+class RecordingColumns(BaseModel):
+    """How to read a recording's columns (contract: "Stored tracks"): the mapping without the text, as
+    the file upload's form fields take it."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(default="recording", max_length=200)
-    csv: str = Field(description="the file's text, a header row then one row per sample")
     delimiter: Annotated[str, Field(min_length=1, max_length=1)] = ","
     chainage_column: str
     chainage_unit: Literal["m", "km"] = "m"
@@ -99,10 +99,16 @@ class RecordingMapping(BaseModel):
     band: Literal["D1", "D2", "D3"] | None = None
 
     @model_validator(mode="after")
-    def _one_alignment(self) -> RecordingMapping:
+    def _one_alignment(self) -> RecordingColumns:
         if (self.alignment_columns is None) == (self.alignment_column is None):
             raise ValueError("give either alignment_columns [left, right] or alignment_column")
         return self
+
+
+class RecordingMapping(RecordingColumns):
+    """How to read a recording, with its text (``POST /tracks``)."""
+
+    csv: str = Field(description="the file's text, a header row then one row per sample")
 
 
 def _columns(m: RecordingMapping) -> list[str]:
@@ -165,7 +171,10 @@ def _bandpass(z: np.ndarray, step_m: float, band: tuple[float, float]) -> np.nda
     if hi <= lo or z.size < 16:
         return np.zeros_like(z)
     sos = signal.butter(2, [lo, hi], btype="band", fs=fs, output="sos")
-    return signal.sosfiltfilt(sos, z, padlen=min(z.size - 1, 3 * (2 * len(sos) + 1)))
+    # padded by even reflection over three of the band's longest wavelengths: the default (odd, 15
+    # samples) rang at the ends, a 7 mm sine gave a D1 peak of 10.9 mm and the wrong QN class
+    pad = min(z.size - 1, int(math.ceil(3.0 * band[1] * fs)))
+    return signal.sosfiltfilt(sos, z, padlen=pad, padtype="even")
 
 
 def quality(x_m: np.ndarray, zeta_mm: np.ndarray, step_m: float) -> dict:
@@ -206,6 +215,20 @@ def verdict_at(quality_doc: dict, speed_kmh: float) -> dict:
     per = [qn_class(sec["D1"]["peak_mm"], speed_kmh) for sec in quality_doc["sections"]]
     return {"speed_kmh": speed_kmh, "quality": max(per), "per_section": per,
             "classified_by": quality_doc["classified_by"]}
+
+
+def verdict_of_track(x_m: list[float], zeta_mm: list[float], speed_kmh: float) -> dict | None:
+    """``verdict_at`` of a measured track's own samples (resampled at their median step, as an upload
+    is): what a result reports, the same for a stored track and the same samples inline. None for a
+    track shorter than one section's half (no section to classify)."""
+    x, z = np.asarray(x_m, dtype=float), np.asarray(zeta_mm, dtype=float)
+    step = float(np.median(np.diff(x)))
+    if x[-1] - x[0] < QUALITY_SECTION_M / 2:
+        return None
+    xu = x[0] + step * np.arange(int(math.floor((x[-1] - x[0]) / step + 1e-9)) + 1)
+    doc = quality(xu, np.interp(xu, x, z), step)
+    return verdict_at(doc, speed_kmh) | {"section_m": doc["section_m"],
+                                         "d1_peak_mm": [sec["D1"]["peak_mm"] for sec in doc["sections"]]}
 
 
 def import_recording(m: RecordingMapping) -> dict:

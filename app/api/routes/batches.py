@@ -49,9 +49,10 @@ def submit_batch(
         raise ProblemError(413, f"scenarios: {len(scenarios)} scenarios exceed the batch limit of "
                                 f"{settings.max_batch_size}; split the batch")
     source = "scenarios" if body.scenarios is not None else "sweep" if body.sweep is not None else "ensemble"
+    originals = list(scenarios)  # resolve puts the stored samples in; the records keep the track_id
     used = storage_tracks.resolve(tasks.store, current_owner.get(), scenarios, listed=body.scenarios is not None)
-    new_tasks = batch_scenario_tasks(scenarios, settings.batch_queue, settings, listed=body.scenarios is not None,
-                                     source=source)
+    new_tasks = storage_tracks.by_reference(batch_scenario_tasks(
+        scenarios, settings.batch_queue, settings, listed=body.scenarios is not None, source=source), originals, used)
     created = tasks.submit(new_tasks, chunked=True)
     ids = [t.id for t in new_tasks]
     storage_tracks.record_users(tasks.store, used, ids)
@@ -337,7 +338,13 @@ def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLRespons
         return HTMLResponse(cached)
     rows = [{"scenario_id": e.scenario_id, "status": e.status, "scenario": e.scenario, "result": e.result,
              "error": e.error} for e in _entries(store, batch, 0, len(batch.scenario_ids))]
-    html = batch_report_html(rows, batch.title or f"batch {batch_id}")
+    from raildyn_core.report.batch import default_title
+    from raildyn_core.report.figures_sweep import is_sweep, points, render_sweep
+
+    title = batch.title or default_title(rows)  # the id goes under it, not in place of it
+    finished = [r for r in rows if r["result"] is not None]
+    figures = {"sweep": render_sweep(finished, "png", title)} if is_sweep(points(finished)) else None
+    html = batch_report_html(rows, title, figures=figures, subtitle=f"batch {batch_id}")
     if state.status == TaskStatus.FINISHED:
         store.put_report(batch_id, digest, html.encode())
     return HTMLResponse(html)
