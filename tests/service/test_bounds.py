@@ -57,32 +57,35 @@ def _sweep(n_speeds: int, n_amplitudes: int) -> dict:
 # ---------------------------------------------------------------- batch size before expansion
 
 
-def test_600_by_600_sweep_is_refused_within_1_s_and_200_mb(live: LiveServer, full_settings: Settings):
-    body = json.dumps(_sweep(600, 600))
+# These two once took seconds (6.9 s for the list: every scenario validated, then counted). Wall time under a
+# loaded machine says little, so they check what made it fast: the answer is the count's 413 alone, and a
+# part that validating or expanding would have refused (an unknown field) is never reached.
+
+
+def test_600_by_600_sweep_is_refused_from_its_axes_within_200_mb(live: LiveServer, full_settings: Settings):
+    sweep = _sweep(600, 600)
+    sweep["sweep"]["base"]["never_validated"] = 1  # a 422 (extra field) if the sweep were validated or expanded
+    body = json.dumps(sweep)
     assert len(body) < 20_000  # the attack's 10 kB request
     rss0 = _kib(live.proc.pid, "VmRSS")
-    t0 = time.perf_counter()
     r = httpx.post(live.url + "/batches", content=body, headers={"content-type": "application/json"}, timeout=60)
-    elapsed = time.perf_counter() - t0
     p = problem(r, 413)
     grown_mb = (_kib(live.proc.pid, "VmHWM") - rss0) / 1024
-    assert elapsed < 1.0, f"413 after {elapsed:.2f} s"
     assert grown_mb < 200, f"the API process grew by {grown_mb:.0f} MB"
-    assert p["errors"][0]["field"] == "sweep"
+    assert [e["field"] for e in p["errors"]] == ["sweep"], p["errors"]
     assert "360000" in p["detail"] and str(full_settings.max_batch_size) in p["detail"]
 
 
 def test_100000_scenario_list_is_refused_by_its_count_before_validation(live: LiveServer, full_settings: Settings):
     n = 100_000
-    body = json.dumps({"scenarios": [short_scenario()] * n})
+    scenarios = [short_scenario()] * n
+    scenarios[-1] = {**short_scenario(), "never_validated": 1}  # a 422 on scenarios.99999 if items were validated
+    body = json.dumps({"scenarios": scenarios})
     assert len(body) < full_settings.max_body_bytes  # so the count refuses it, not the body size
-    t0 = time.perf_counter()
     r = httpx.post(live.url + "/batches", content=body, headers={"content-type": "application/json"}, timeout=60)
-    elapsed = time.perf_counter() - t0
     p = problem(r, 413)
-    assert p["errors"][0]["field"] == "scenarios" and f"{n} scenarios" in p["detail"]
-    assert str(full_settings.max_batch_size) in p["detail"]
-    assert elapsed < 2.0, f"413 after {elapsed:.2f} s (6.9 s before)"
+    assert [e["field"] for e in p["errors"]] == ["scenarios"], p["errors"]
+    assert f"{n} scenarios" in p["detail"] and str(full_settings.max_batch_size) in p["detail"]
 
 
 def test_ensemble_beyond_the_batch_limit_is_413(client, settings: Settings):
@@ -114,7 +117,8 @@ def test_two_concurrent_200_by_200_sweeps_do_not_stall_a_status_poll(live: LiveS
     for t in posters:
         t.join()
     assert answers == [413, 413]
-    assert worst < 0.5, f"a status poll waited {worst:.2f} s (19 s before)"
+    # 19 s before the fix (the sweeps expanded on the event loop); 5 s still catches that on a loaded machine
+    assert worst < 5.0, f"a status poll waited {worst:.2f} s (19 s before)"
 
 
 # ---------------------------------------------------------------- planned work, stored samples, time-outs
