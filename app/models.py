@@ -236,6 +236,8 @@ class BatchCreate(Request):
     def _ensemble_size(cls, v: object) -> object:
         if isinstance(v, dict):
             n = v.get("n_seeds") if "seeds" not in v else (len(v["seeds"]) if isinstance(v["seeds"], list) else None)
+            if isinstance(n, float) and n.is_integer():  # JSON Schema's integer, as EnsembleSpec takes it
+                n = int(n)
             if isinstance(n, int) and not isinstance(n, bool):
                 _check_batch_size(n, f"{n} seeds")
         return v

@@ -7,19 +7,21 @@
 - with API keys set (RAILDYN_API_KEYS), the bearer scheme ``ApiKey`` (``app.api.deps.bearer``) is on every
   operation but /health, so Swagger UI's Authorize button sends the key; without keys no operation
   declares security (none is checked), and the scheme is left out. openapi/openapi.json is the keys-set
-  document (scripts/export_openapi.py).
+  document (scripts/export_openapi.py);
+- the request models' rules that JSON Schema can state (exactly one of two fields here, the rest in
+  ``app.openapi_rules``), so that a schema-valid body is one the service accepts.
 """
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from fastapi.routing import APIRoute
 
-from app import problems
+from app import openapi_rules, problems
+from app.openapi_rules import given
 
 VEHICLE_REF = {"$ref": "#/components/schemas/VehicleOverrides"}
 
@@ -60,6 +62,7 @@ EXACTLY_ONE = {
     "EnsembleSpec": ("seeds", "n_seeds"),
     "HarmonicTrack": ("wavelength_m", "frequency_hz"),
     "HarmonicDomainTrack": ("frequencies_hz", "wavelengths_m"),
+    "RecordingMapping": ("alignment_columns", "alignment_column"),
 }
 
 
@@ -68,10 +71,10 @@ def _exactly_one(components: dict[str, Any]) -> None:
         component = components.get(name)
         if component is None or not set(fields) <= set(component.get("properties", {})):
             raise RuntimeError(f"app.openapi.EXACTLY_ONE names {name}{fields}, which the document lacks")
-        component.update(_one_of(fields))
+        component.update(_one_of(fields, component["properties"]))
 
 
-def _given(field: str) -> dict[str, Any]:
+def _is_given(field: str) -> dict[str, Any]:  # the condition: a validator, not a generator, reads it
     return {"required": [field], "properties": {field: {"not": {"type": "null"}}}}
 
 
@@ -79,25 +82,14 @@ def _absent(fields: tuple[str, ...]) -> dict[str, Any]:
     return {"properties": {f: {"type": "null"} for f in fields}}  # absent or null
 
 
-def _one_of(fields: tuple[str, ...]) -> dict[str, Any]:
+def _one_of(fields: tuple[str, ...], props: dict[str, Any]) -> dict[str, Any]:
     """Exactly one of ``fields`` given, as if/then/else: a generator of typed clients ignores it (a
     ``oneOf`` would turn the model into a union), schemathesis generates by it."""
     first, rest = fields[0], fields[1:]
-    return {"if": _given(first), "then": _absent(rest),
-            "else": _given(rest[0]) if len(rest) == 1 else _one_of(rest)}
-
-
-def _stochastic_body(schema: dict[str, Any]) -> None:
-    """POST /analysis/stochastic takes a scenario on a random track (anything else is a 422): its body is
-    declared as ``StochasticScenario``, the scenario with ``track`` a ``RandomTrack``."""
-    components = schema["components"]["schemas"]
-    body = schema["paths"]["/analysis/stochastic"]["post"]["requestBody"]["content"]["application/json"]
-    spec = copy.deepcopy(components["Scenario"])
-    spec["title"] = "StochasticScenario"
-    spec["description"] = "A scenario on a random track (the spectral analysis needs one)."
-    spec["properties"]["track"] = {"$ref": "#/components/schemas/RandomTrack"}
-    components["StochasticScenario"] = spec
-    body["schema"] = {"$ref": "#/components/schemas/StochasticScenario"}
+    then = given(first, props)
+    then["properties"].update(_absent(rest)["properties"])
+    return {"if": _is_given(first), "then": then,
+            "else": given(rest[0], props) if len(rest) == 1 else _one_of(rest, props)}
 
 
 def operation_id(route: APIRoute) -> str:
@@ -119,9 +111,7 @@ def build(app: FastAPI) -> dict[str, Any]:
     components = schema["components"]["schemas"]
     components["VehicleOverrides"] = vehicle_overrides_schema()
     _exactly_one(components)
-    # each model may be named once (Scenario._unique_models)
-    components["Scenario"]["properties"]["models"]["uniqueItems"] = True
-    _stochastic_body(schema)
+    openapi_rules.apply(schema)  # the models' rules JSON Schema can state, the random-track bodies
     for component in components.values():
         vehicle = component.get("properties", {}).get("vehicle")
         if vehicle is not None and _is_overrides(vehicle):

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 from scipy import stats as sps
+
+from raildyn_core.request_base import JsonInt, integral
 
 from .scenario import RandomTrack, Request, Scenario
 from .timeseries import POINTS
@@ -51,10 +53,12 @@ class EnsembleSpec(Request):
     ``first_seed``. The scenario's own ``track.seed`` is replaced."""
 
     scenario: Scenario
-    seeds: list[int] | None = Field(default=None, min_length=2, max_length=MAX_SEEDS,
+    seeds: list[JsonInt] | None = Field(default=None, min_length=2, max_length=MAX_SEEDS,
                                     description="seeds of the realisations (distinct)")
-    n_seeds: int | None = Field(default=None, ge=2, le=MAX_SEEDS, description="number of seeds")
-    first_seed: int = Field(default=0, ge=0, le=2**32 - MAX_SEEDS, description="first seed with n_seeds")
+    # the bounds inside the Annotated, before the validator: outside, the document got "ge"/"le" keys
+    n_seeds: Annotated[int, Field(ge=2, le=MAX_SEEDS), BeforeValidator(integral)] | None = Field(
+        default=None, description="number of seeds")
+    first_seed: JsonInt = Field(default=0, ge=0, le=2**32 - MAX_SEEDS, description="first seed with n_seeds")
 
     @model_validator(mode="after")
     def _check(self) -> EnsembleSpec:

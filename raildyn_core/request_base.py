@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict
+from typing import Annotated
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict
 
 
 class Request(BaseModel):
@@ -15,3 +17,16 @@ class Request(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+def integral(v: object) -> object:
+    # JSON has one number type: JSON Schema's "integer" is any number with a zero fractional part, so 2.0 is
+    # the integer 2 (as a client that writes every number as a double sends it); 2.5, true or "2" stay errors
+    if type(v) is float and v.is_integer():
+        return int(v)
+    return v
+
+
+#: an integer field of a request: an int, or a float with a zero fractional part (JSON Schema's integer),
+#: validated strictly after that; the model holds and dumps an int, so 2.0 and 2 give the same fingerprint
+JsonInt = Annotated[int, BeforeValidator(integral)]

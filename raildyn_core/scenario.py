@@ -17,7 +17,7 @@ from pydantic import BaseModel, Field, ValidationInfo, field_validator, model_se
 from pydantic_core import PydanticCustomError
 
 from .contact.geometry_request import ContactGeometry
-from .request_base import Request
+from .request_base import JsonInt, Request
 from .result_schema import (
     ComfortDiff,
     Compare,
@@ -139,7 +139,7 @@ class RandomTrack(Request):
 
     type: Literal["random"]
     quality: Literal["QN1", "QN2"] = "QN1"
-    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
+    seed: JsonInt = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
     length_m: float | None = Field(default=None, gt=0, le=200_000,
                                    description="track length, m (default: speed x duration)")
     amplitude_limit_mm: float | None = Field(default=None, gt=0, le=100,
@@ -150,7 +150,7 @@ class RandomTrack(Request):
         "level of the quality, unscaled (a sample of the PSD)")
     wavelength_band_m: list[float] = Field(
         default_factory=lambda: [3.0, 150.0], min_length=2, max_length=2,
-        description="[shortest, longest] wavelength of the components, m (1-1000 m)")
+        description="[shortest, longest] wavelength of the components, m (1-1000 m; either order)")
     amplitude_table: Literal["paper", "uic518"] = Field(
         default="paper", description="zeta_adm preset with 'paper' scaling: 'paper' 4 / 6 mm (QN1 / QN2), "
         "'uic518' the UIC 518 speed bands")
@@ -158,11 +158,10 @@ class RandomTrack(Request):
     @field_validator("wavelength_band_m")
     @classmethod
     def _band(cls, v: list[float]) -> list[float]:
-        lo, hi = v
+        lo, hi = sorted(v)  # its two ends in either order (JSON Schema can state that, not an order)
         if not (1.0 <= lo < hi <= 1000.0):
-            raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
-                             f"<= 1000 m, got [{lo}, {hi}]")
-        return v
+            raise ValueError(f"wavelength_band_m must be two different wavelengths within 1-1000 m, got {v}")
+        return [lo, hi]  # stored as [shortest, longest], so either order gives the same scenario id
 
 
 class MeasuredTrack(Request):
@@ -236,15 +235,16 @@ class Scenario(Request):
         'the linear result may be invalid; the result\'s fidelity block says which)')
     vehicle: dict[str, float] = Field(default_factory=dict,
                                       description="parameter overrides by symbol, SI units")
-    duration_s: float | None = Field(default=None, gt=0, le=3600,
+    # at least (MIN_WINDOW_SAMPLES - 1) / 5000 Hz: anything shorter holds too few samples at every rate
+    duration_s: float | None = Field(default=None, ge=(MIN_WINDOW_SAMPLES - 1) / 5000, le=3600,
                                      description="simulated time, s (default from the track)")
     sample_rate_hz: float = Field(default=200.0, gt=MIN_SAMPLE_RATE_HZ, le=5000,
                                   description="output sample rate, Hz (above 8 Hz: the comfort filters)")
     creepage_limit: float = Field(default=0.0015, gt=0, le=1, description="validity limit of creepage")
     step_s: float | None = Field(default=None, gt=0, le=0.01, description="integration step override, s")
     evaluation_start_s: float | None = Field(
-        default=None, ge=0, description="start of the window for maxima and RMS, s "
-        "(default: harmonic, the last half of the run; otherwise the whole run)")
+        default=None, ge=0, lt=MAX_SAMPLES / MIN_SAMPLE_RATE_HZ, description="start of the window for maxima and "
+        "RMS, s, before the end of the run (default: harmonic, the last half of the run; otherwise the whole run)")
     contact_geometry: Literal["paper"] | ContactGeometry = Field(
         default="paper", description='"paper": the paper\'s constant cone and flange spring; or a wheel and '
         'rail profile pair (docs/contact-geometry.md), on which the linear model runs linearised at '

@@ -1,10 +1,11 @@
-"""Schemathesis hooks of ``scripts/schemathesis``: counts the schema-valid requests answered 422.
+"""Schemathesis hooks of ``scripts/schemathesis``: counts the schema-valid requests answered 422 or 413.
 
-``schemathesis.toml`` lets positive-data acceptance take a 422 on the operations it names, for the rules
-JSON Schema cannot state (docs/service.md, "Schemathesis"). This check keeps that relaxation honest: it
-records every positive case of those operations and the ones answered 422 (with the field and type of the
-first error), writes the counts to ``$RAILDYN_ST_COUNTS`` (JSON) for the script's closing note, and fails
-the run when more than ``MAX_SHARE`` of them were refused: schema-valid must mean "almost always run".
+``schemathesis.toml`` lets positive-data acceptance take a 422 (and, on the operations that plan large work,
+a 413) on the operations it names, for the rules JSON Schema cannot state (docs/service.md, "Schemathesis").
+This check keeps that relaxation honest: it records every positive case of those operations and the ones
+answered so (with the field and type of the first error), writes the counts to ``$RAILDYN_ST_COUNTS`` (JSON)
+for the script's closing note, and fails the run when more than ``MAX_SHARE`` of them were refused:
+schema-valid must mean "almost always run".
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 import schemathesis
 
-#: largest share of the relaxed operations' positive cases that may get the relaxed 422
+#: largest share of the relaxed operations' positive cases that may get the relaxed 422 or 413
+RELAXED = (413, 422)
 MAX_SHARE = 0.25
 
 
@@ -30,7 +32,7 @@ def _relaxed_operations() -> set[str]:
 
 @schemathesis.check
 class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis reports it
-    """Count (never fail per response) the positive cases of the relaxed operations answered 422."""
+    """Count (never fail per response) the positive cases of the relaxed operations answered 422 or 413."""
 
     def __init__(self) -> None:
         self.relaxed = _relaxed_operations()
@@ -43,10 +45,10 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         if label not in self.relaxed or meta is None or not meta.generation.mode.is_positive:
             return
         self.positive.setdefault(label, set()).add(case.id)  # sets: re-invoked on shrinking and replay
-        if response.status_code == 422:
+        if response.status_code in RELAXED:
             try:
                 err = response.json()["errors"][0]
-                why = f"{err.get('field')}: {err.get('type') or err.get('message', '')[:60]}"
+                why = f"{response.status_code} {err.get('field')}: {err.get('type') or err.get('message', '')[:60]}"
             except (ValueError, KeyError, IndexError, TypeError):
                 why = "?"
             self.refused.setdefault(label, {})[case.id] = why
@@ -66,4 +68,4 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
                 json.dump(counts, f, indent=1)
         if n_pos and n_422 > MAX_SHARE * n_pos:
             raise AssertionError(f"{n_422} of {n_pos} schema-valid cases of the relaxed operations were refused "
-                                 f"with 422 (more than {MAX_SHARE:.0%}): the schema does not say what runs")
+                                 f"with 422 or 413 (more than {MAX_SHARE:.0%}): the schema does not say what runs")

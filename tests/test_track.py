@@ -316,10 +316,16 @@ def test_amplitude_table_and_scaling_options_of_the_spec():
     np.testing.assert_allclose(qn2.amplitude / unscaled.amplitude, ratio, rtol=1e-12)
 
 
-@pytest.mark.parametrize("band", [[150.0, 3.0], [0.5, 150.0], [3.0, 5000.0], [3.0]])
+@pytest.mark.parametrize("band", [[0.5, 150.0], [3.0, 5000.0], [3.0], [40.0, 40.0]])
 def test_bad_wavelength_band_is_refused_naming_the_field(band):
     with pytest.raises(ValueError, match="wavelength_band_m"):
         scenario.RandomTrack.model_validate({"type": "random", "wavelength_band_m": band})
+
+
+def test_a_band_given_longest_first_is_the_same_band():
+    given = scenario.RandomTrack.model_validate({"type": "random", "wavelength_band_m": [150.0, 3.0]})
+    usual = scenario.RandomTrack.model_validate({"type": "random", "wavelength_band_m": [3.0, 150.0]})
+    assert given.wavelength_band_m == [3.0, 150.0] and given.model_dump() == usual.model_dump()
 
 
 # ---------------------------------------------------------------- measured

@@ -7,6 +7,8 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from raildyn_core.request_base import JsonInt
+
 from ..scenario import (
     MAX_HARMONIC_FREQUENCY_HZ,
     MAX_SPEED_KMH,
@@ -14,11 +16,16 @@ from ..scenario import (
     MIN_HARMONIC_FREQUENCY_HZ,
     MIN_SPEED_KMH,
     MIN_WAVELENGTH_M,
+    MIN_WINDOW_SAMPLES,
     Request,
+    Scenario,
 )
 
 #: Upper bound on speed x case rows of one request (each may take up to ``max_runs`` runs).
 MAX_ROWS = 400
+#: Shortest duration_s of the runs, s: they sample at the scenario's default rate, and a harmonic run's last
+#: half (its evaluation window) holds MIN_WINDOW_SAMPLES samples from 7 / 200 Hz on; shorter runs are refused
+MIN_RUN_S = (2 * MIN_WINDOW_SAMPLES - 1) / Scenario.model_fields["sample_rate_hz"].default
 
 
 class HarmonicDomainTrack(Request):
@@ -53,7 +60,7 @@ class RandomDomainTrack(Request):
     type: Literal["random"]
     qualities: list[Literal["QN1", "QN2"]] = Field(default_factory=lambda: list[Literal["QN1", "QN2"]](["QN1", "QN2"]),
                                                    min_length=1)
-    seed: int = Field(default=0, ge=0, le=2**32 - 1)
+    seed: JsonInt = Field(default=0, ge=0, le=2**32 - 1)
     length_m: float | None = Field(default=None, gt=0, le=200_000, description="track length, m")
     fade_in_m: float = Field(default=50.0, ge=0, le=10_000, description="L_0 of eq. (62), m")
     amplitude_table: Literal["paper", "uic518"] = Field(
@@ -93,8 +100,8 @@ class DomainRequest(Request):
         default="nonlinear", description="model judged in the amplitude search (the reference: non-linear)")
     rel_tol: float = Field(default=0.01, gt=0, le=0.5, description="relative tolerance of the amplitude")
     abs_tol_mm: float = Field(default=0.001, gt=0, le=10, description="absolute tolerance of the amplitude, mm")
-    max_runs: int = Field(default=16, ge=2, le=100, description="runs per row at most")
-    duration_s: float | None = Field(default=None, gt=0, le=600, description="simulated time per run, s")
+    max_runs: JsonInt = Field(default=16, ge=2, le=100, description="runs per row at most")
+    duration_s: float | None = Field(default=None, ge=MIN_RUN_S, le=600, description="simulated time per run, s")
 
     @field_validator("vehicle")
     @classmethod

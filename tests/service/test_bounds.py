@@ -230,9 +230,15 @@ def test_the_refused_inputs_do_fail_the_core_run_when_let_through():
 
 
 def test_domain_runs_too_short_are_refused_naming_duration_s(client):
+    from raildyn_core.analysis.domain_schema import MIN_RUN_S
+
     body = {"speeds_kmh": [100], "track": {"type": "harmonic", "frequencies_hz": [0.78]}, "duration_s": 1e-300}
     p = problem(client.post("/analysis/domain", json=body), 422)
-    assert p["errors"][0]["field"] == "duration_s" and "fewer than" in p["detail"]
+    assert p["errors"][0]["field"] == "duration_s" and f"{MIN_RUN_S:g}" in p["detail"]
+    # the bound is the shortest run whose evaluation window (a harmonic run's last half) holds enough samples
+    assert client.post("/analysis/domain", json={**body, "duration_s": MIN_RUN_S}).status_code == 202
+    p = problem(client.post("/analysis/domain", json={**body, "duration_s": MIN_RUN_S * (1 - 1e-3)}), 422)
+    assert p["errors"][0]["field"] == "duration_s"
 
 
 def test_cli_refuses_a_run_too_short_with_exit_2(tmp_path):

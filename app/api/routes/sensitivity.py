@@ -12,6 +12,7 @@ from app.api.deps import StoreDep
 from app.models import SpeedKmh, VehicleOverrides
 from app.problems import FieldError, ProblemError, responses
 from app.storage import Storage
+from raildyn_core.request_base import JsonInt
 from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
@@ -26,7 +27,7 @@ class SensitivityRequest(Request):
     vehicle: VehicleOverrides
     speed_kmh: SpeedKmh = Field(default=DEFAULT_SPEED_KMH, description="speed of the ride-comfort evaluation "
                                                                         "on a QN1 track, km/h")
-    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the QN1 track (sets only the comfort "
+    seed: JsonInt = Field(default=0, ge=0, le=2**32 - 1, description="seed of the QN1 track (sets only the comfort "
                                                                  "value's scale K, not the elasticities)")
 
 

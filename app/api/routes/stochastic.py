@@ -35,7 +35,7 @@ class StochasticPublic(BaseModel):
                                                      "flange contact over the track length), and the verdict")
 
 
-@router.post("/analysis/stochastic", response_model=StochasticPublic, responses=responses(422))
+@router.post("/analysis/stochastic", response_model=StochasticPublic, responses=responses(413, 422))
 def stochastic(body: Annotated[StochasticRequest, Body(openapi_examples={"QN1 at 160 km/h": {"value": _EXAMPLE}})]
                ) -> dict[str, Any]:
     """Exact stationary response of the linear model to a random-track scenario, from the ORE B176 PSD over
