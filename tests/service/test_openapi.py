@@ -10,6 +10,7 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
 from redis import Redis
+from schemathesis.config import SchemathesisConfig
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from app.core.config import Settings
@@ -34,7 +35,17 @@ def test_openapi_json_is_up_to_date():
 # authentication checks (ignored_auth, missing_required_header) test the real thing.
 KEY = "schemathesis-key"
 APP = create_app(Settings(redis_url=TEST_REDIS_URL, api_keys=KEY, **FAST))
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
+
+#: The suite's bound on work (the full run is scripts/schemathesis, which keeps every phase): the coverage
+#: phase sends every boundary the schema defines, about 210 schema-valid vehicles each to the two sensitivity
+#: operations, and each is a fresh 2 s analysis (10 min per operation on a loaded CI machine). Here those two
+#: take the coverage phase's invalid cases (cheap: refused before any analysis) and 12 generated cases
+#: beside them; the same boundary vehicles go through the linear model in the suite by POST /vehicle,
+#: /analysis/modes and /analysis/critical-speed, whose coverage phase stays whole.
+SUITE_CONFIG = {"operations": [{
+    "include-name": ["POST /analysis/sensitivity", "POST /analysis/sensitivity/tornado.{fmt}"],
+    "phases": {"coverage": {"generation": {"mode": "negative"}}}}]}
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=SchemathesisConfig.from_dict(SUITE_CONFIG))
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -47,10 +58,10 @@ def _flushed(redis_url: str) -> Iterator[None]:
 
 
 #: Every default check of schemathesis runs but one, with the reason (docs/service.md, "Schemathesis"):
-#: - positive_data_acceptance: the API has rules JSON Schema cannot state (exactly one of wavelength_m or
-#:   frequency_hz, the sample budget duration_s x sample_rate_hz, V / Lambda <= 100 Hz at the speed, the
-#:   work budget, the linear model below its critical speed, relations between vehicle parameters), so
-#:   some schema-valid requests are rightly refused with 422/413.
+#: - positive_data_acceptance: the API has rules JSON Schema cannot state (an increasing x_m, the sample
+#:   budget duration_s x sample_rate_hz, the work budget, the linear model below its critical speed,
+#:   relations between vehicle parameters), so some schema-valid requests are rightly refused with 422/413;
+#:   scripts/schemathesis runs it, relaxed and counted (schemathesis.toml).
 EXCLUDED = [positive_data_acceptance]
 
 
