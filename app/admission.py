@@ -1,7 +1,7 @@
 """Checks a scenario passes before it is queued, each known at submission and fatal later:
 
 - the non-linear run's ``step_s`` within [MIN_STEP_FRACTION x, 1 x] the automatic step's range;
-- its work, the integration steps of all its models (``raildyn_core.simulate.estimate_work``), within
+- its work, the integration steps of all its models (``raildyn_core.simulation.simulate.estimate_work``), within
   ``max_work_steps``: a run's cost is its steps, not its samples (5 km/h over 200 km is 900 M steps);
 - the time-series samples it stores, duration x sample rate x models, within ``max_stored_samples``
   (400 s at 5000 Hz with both models stored 1.28 GB of blobs);
@@ -21,10 +21,10 @@ from typing import TYPE_CHECKING
 from app.core.config import Settings
 from app.problems import unprocessable
 from raildyn_core.errors import InputError
-from raildyn_core.scenario import Scenario
+from raildyn_core.schema.scenario import Scenario
 
 if TYPE_CHECKING:  # the core's simulation modules load numba: only when a check runs
-    from raildyn_core.simulate import WorkEstimate
+    from raildyn_core.simulation.simulate import WorkEstimate
 
 #: the scenario's default output rate, Hz: above it, the rate is what made a run store too much
 DEFAULT_SAMPLE_RATE_HZ = Scenario.model_fields["sample_rate_hz"].default
@@ -78,7 +78,7 @@ def check_planned(field: str, what: str, steps: int, samples: int, settings: Set
 
 def check_scenario(scenario: Scenario, settings: Settings) -> WorkEstimate:
     """Raise a 422 problem if the scenario cannot run within the service's limits; its work estimate."""
-    from raildyn_core.simulate import estimate_work, linear_unstable
+    from raildyn_core.simulation.simulate import estimate_work, linear_unstable
 
     try:
         work = estimate_work(scenario)

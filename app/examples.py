@@ -1,6 +1,6 @@
 """Swagger UI examples, taken from the paper's cases (Tables 3 and 4, the isolated defect, QN1 track).
 
-Wavelengths are the printed ones of Tables 3 and 4 (``raildyn_core.paper_tables``); the mode names are
+Wavelengths are the printed ones of Tables 3 and 4 (``raildyn_core.report.paper_tables``); the mode names are
 the labels of ``raildyn_core.analysis.modes`` (0.46 Hz lower sway, 0.78 Hz carbody yaw, 1.21 Hz upper
 sway; the paper calls the sway modes "yaw-roll"). ``tests/service/test_examples.py`` checks both.
 """

@@ -16,10 +16,10 @@ import raildyn_core
 from app import docs, openapi, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
-from app.blobs import open_blob_store
 from app.core.config import Settings, get_settings
 from app.limits import BodyLimit
 from app.storage import Storage
+from app.storage.blobs import open_blob_store
 from app.tasks import TaskQueue
 
 log = logging.getLogger(__name__)

@@ -1,5 +1,5 @@
 """Request and response schemas of the API. Scenario and result documents are the core's own
-(``raildyn_core.scenario``); this module adds the envelopes around them. Request models forbid unknown
+(``raildyn_core.schema.scenario``); this module adds the envelopes around them. Request models forbid unknown
 fields; units are in the field names or descriptions.
 """
 
@@ -24,14 +24,13 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from app.limits import BATCH_LIMIT
+from app.storage import FailureKind, Record, Status
+from app.table import COLUMNS
 from raildyn_core.analysis import DomainRequest
-from raildyn_core.contact.geometry_request import ContactGeometry
-from raildyn_core.ensemble import EnsembleSpec
-from raildyn_core.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
-
-from .limits import BATCH_LIMIT
-from .storage import FailureKind, Record, Status
-from .table import COLUMNS
+from raildyn_core.analysis.ensemble import EnsembleSpec
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.schema.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
 
 
 def timestamp(t: float | None) -> datetime | None:
@@ -143,7 +142,7 @@ class TimeseriesPublic(BaseModel):
 
 
 class PsdPublic(BaseModel):
-    """Welch PSD of one model's carbody lateral accelerations (``raildyn_core.spectra.psd``)."""
+    """Welch PSD of one model's carbody lateral accelerations (``raildyn_core.post.spectra.psd``)."""
 
     model_config = ConfigDict(extra="allow")
     resolution_hz: float = Field(description="frequency resolution, Hz")
@@ -337,7 +336,7 @@ class CriticalSpeedRequest(Request):
 
 
 class Linearisation(BaseModel):
-    """Where and how the linear model was linearised on a contact table (raildyn_core/table_vehicle.py)."""
+    """Where and how the linear model was linearised on a contact table (raildyn_core/models/table_vehicle.py)."""
 
     model_config = ConfigDict(extra="allow")
     linearisation_amplitude_mm: float = Field(description="amplitude of the EN 15302 conicity and of the "

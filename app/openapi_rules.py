@@ -40,7 +40,7 @@ def _profile_geometry(scenario: dict[str, Any]) -> None:
     """On a profile ``contact_geometry`` only the linear model runs, and the vehicle overrides may not name
     what the geometry gives (``Scenario._geometry``); ``models`` must then be given, its default naming the
     non-linear model too."""
-    from raildyn_core.table_vehicle import REPLACED_BY_GEOMETRY
+    from raildyn_core.models.table_vehicle import REPLACED_BY_GEOMETRY
 
     if "if" in scenario:
         raise RuntimeError("app.openapi_rules: the scenario schema already has an if/then")
@@ -58,7 +58,7 @@ def _scenario(component: dict[str, Any]) -> None:
 def _measured_track(track: dict[str, Any]) -> None:
     """Either ``track_id`` or both sample lists, each of at least 4 samples (``MeasuredTrack._check_samples``);
     every abscissa within +-MAX_MEASURED_ABS_X_M."""
-    from raildyn_core.scenario import MAX_MEASURED_ABS_X_M
+    from raildyn_core.schema.scenario import MAX_MEASURED_ABS_X_M
 
     track["properties"]["x_m"]["items"].update(minimum=-MAX_MEASURED_ABS_X_M, maximum=MAX_MEASURED_ABS_X_M)
     samples = {"type": "array", "minItems": MIN_MEASURED_SAMPLES}

@@ -19,11 +19,11 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.blobs import BlobError, BlobUnavailable
+from app.storage.blobs import BlobError, BlobUnavailable
 from raildyn_core.errors import InputError, SimulationError
 
 # the core's error type for a size limit of the service, answered with 413
-from raildyn_core.scenario import LIMIT_EXCEEDED
+from raildyn_core.schema.scenario import LIMIT_EXCEEDED
 from raildyn_core.status import Status
 
 log = logging.getLogger(__name__)

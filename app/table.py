@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from raildyn_core.timeseries import POINTS
+from app.storage.records import FailureKind
+from raildyn_core.post.timeseries import POINTS
 from raildyn_core.verdict import verdict_of
-
-from .storage_records import FailureKind
 
 MODELS = ("linear", "nonlinear")
 
@@ -40,7 +39,7 @@ for _m in MODELS:
     COLUMNS += [(f"{_m}_critical_point", str, f"{_m} model, point of the highest max acceleration"),
                 (f"{_m}_creepage_max", float, f"{_m} model, largest creepage, -"),
                 (f"{_m}_flange_contact", bool, f"{_m} model, any wheelset beyond half the clearance"),
-                # EN 14363 running safety (raildyn_core/safety.py): raw maxima and 2 m sliding means
+                # EN 14363 running safety (raildyn_core/post/safety.py): raw maxima and 2 m sliding means
                 (f"{_m}_y_q_max", float, f"{_m} model, largest Y/Q of any wheel, raw, -"),
                 (f"{_m}_y_q_max_2m", float, f"{_m} model, largest 2 m sliding mean of Y/Q (limit 0.8), -"),
                 (f"{_m}_sum_y_max_kn", float, f"{_m} model, largest track shift force sum Y, raw, kN"),
@@ -54,7 +53,7 @@ COLUMNS += [("max_creepage", float, "largest creepage of the validity check, -")
             ("flange_contact", bool, "flange contact in the run the validity check judges (the non-linear one "
                                      "when it ran)"),
             ("linear_model_valid", bool, "max_creepage below creepage_limit and no flange_contact "
-                                         "(raildyn_core.results.linear_model_valid)"),
+                                         "(raildyn_core.post.statistics.linear_model_valid)"),
             ("fidelity_used", str, 'models ["auto"]: the model whose result to use, linear or nonlinear')]
 for _p in POINTS:
     COLUMNS += [(f"max_diff_pct_{_p}", float, f"(linear - nonlinear) / nonlinear max acceleration {_p}, %"),

@@ -30,14 +30,14 @@ from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
-from .core.config import Settings
-from .quota import Quota, current_owner
-from .storage import NewTask, Record, Storage, job_id_for
+from app.core.config import Settings
+from app.quota import Quota, current_owner
+from app.storage import NewTask, Record, Storage, job_id_for
 
 if TYPE_CHECKING:
     from raildyn_core.analysis import DomainRequest
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import WorkEstimate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import WorkEstimate
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +51,8 @@ def make_queue(redis: Redis, name: str) -> Queue:
 def scenario_timeout_s(scenario: Scenario, settings: Settings) -> int:
     """Job timeout of one scenario, s: a multiple of the core's wall-time estimate plus a margin, never above
     ``max_job_timeout_s`` (admission refuses a scenario whose estimate asks for more)."""
-    from raildyn_core.simulate import estimate_wall_time_s
-
-    from .admission import timeout_s
+    from app.admission import timeout_s
+    from raildyn_core.simulation.simulate import estimate_wall_time_s
 
     return min(timeout_s(estimate_wall_time_s(scenario), settings), settings.max_job_timeout_s)
 
@@ -74,10 +73,9 @@ def domain_plan(request: DomainRequest, settings: Settings) -> tuple[int, int]:
     """
     from pydantic import ValidationError
 
+    from app.admission import check_planned, check_timeout
+    from app.problems import FieldError, ProblemError, field_errors, unprocessable
     from raildyn_core.analysis.domain import estimate_wall_time_s, planned_work
-
-    from .admission import check_planned, check_timeout
-    from .problems import FieldError, ProblemError, field_errors, unprocessable
 
     try:
         work = planned_work(request, strict=True)
@@ -110,7 +108,7 @@ def scenario_task(scenario: Scenario, queue: str, settings: Settings) -> NewTask
 
 def scenario_task_and_work(scenario: Scenario, queue: str, settings: Settings) -> tuple[NewTask, WorkEstimate]:
     """``scenario_task`` and the scenario's work estimate (a batch sums them)."""
-    from .admission import check_scenario, timeout_s
+    from app.admission import check_scenario, timeout_s
 
     work = check_scenario(scenario, settings)
     task = NewTask(kind="scenario", id=scenario.fingerprint(), request=scenario.canonical_json(), queue=queue,
@@ -125,8 +123,8 @@ def batch_scenario_tasks(scenarios: list[Scenario], queue: str, settings: Settin
     for a listed batch, the scenario's index in the expansion for a sweep or ensemble. The batch as a whole
     is refused (422 on ``source``) beyond ``max_planned_steps`` or ``max_batch_stored_samples``, its distinct
     scenarios counted once."""
-    from .admission import check_planned, stored_samples
-    from .problems import FieldError, ProblemError
+    from app.admission import check_planned, stored_samples
+    from app.problems import FieldError, ProblemError
 
     out = []
     steps = samples = 0

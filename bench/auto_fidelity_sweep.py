@@ -1,4 +1,4 @@
-"""The automatic fidelity rule (``"models": ["auto"]``, raildyn_core/fidelity.py): calibration and check.
+"""The automatic fidelity rule (``"models": ["auto"]``, raildyn_core/simulation/fidelity.py): calibration and check.
 
 Every case runs both models. The truth is the non-linear run's verdict on the linear model
 (``results.validity``: creepage below the limit and no flange contact; a failed non-linear run, wheel
@@ -51,10 +51,10 @@ NAMED = [
 def evaluate(case: dict, name: str = "") -> dict:
     """Both models on one case: the rule's verdict from the linear run, and the truth."""
     from raildyn_core.errors import SimulationError
-    from raildyn_core.fidelity import predict_run
-    from raildyn_core.results import validity
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.post.statistics import validity
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.fidelity import predict_run
+    from raildyn_core.simulation.simulate import simulate
 
     sc = Scenario.model_validate({**case, "models": ["linear"]})
     keep, reason, ind = predict_run(sc, simulate(sc))
@@ -83,7 +83,7 @@ def valid(r: dict, limit: float) -> bool:
 
 def kept(r: dict, limit: float, margins: tuple[float, float, float] | None = None) -> bool:
     """The rule's verdict at another limit (or with other margins), from the recorded indicators."""
-    from raildyn_core.fidelity import ADHESION_LIMIT, CREEPAGE_MARGIN, DISPLACEMENT_MARGIN
+    from raildyn_core.simulation.fidelity import ADHESION_LIMIT, CREEPAGE_MARGIN, DISPLACEMENT_MARGIN
 
     mc, my, ua = margins or (CREEPAGE_MARGIN, DISPLACEMENT_MARGIN, ADHESION_LIMIT)
     return bool(r["in_region"] and r["adhesion_use"] < ua and mc * r["predicted_creepage"] < limit
@@ -148,8 +148,8 @@ def calibrate(rows: list[dict]) -> tuple[float, float, float, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from raildyn_core import fidelity
-    from raildyn_core.fidelity import random_case
+    from raildyn_core.simulation import fidelity
+    from raildyn_core.simulation.fidelity import random_case
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=1000, help="random cases drawn over the region")

@@ -12,7 +12,7 @@
 - Start-up of a fresh process (import, load the compiled kernels, a tiny run).
 
 Run: ``.venv/bin/python bench/bench_core.py`` (about two minutes; ``--default-malloc`` to measure the
-in-process runs without the malloc settings that ``raildyn`` and the workers apply, raildyn_core/memory.py).
+in-process runs without the malloc settings that ``raildyn`` and the workers apply, raildyn_core/simulation/memory.py).
 The machine's load average is printed at the start and the end: on a shared machine compare the ratios of
 one run, not figures across runs.
 """
@@ -46,8 +46,8 @@ def scenario_doc(models, duration=DURATION_S, seed=1) -> dict:
 
 def raildyn_run(doc: dict) -> str:
     """What ``raildyn run`` does after reading the file: validate, simulate, serialise."""
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     return json.dumps(simulate(Scenario.model_validate(doc)).result.model_dump(mode="json"))
 
@@ -69,9 +69,9 @@ def timed(f, n=REPEAT) -> tuple[float, float]:
 
 
 def whole_run_rtf(model: str) -> dict:
-    from raildyn_core.linear_response import few_blas_threads
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import RUNNERS, prepare
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.linear_response import few_blas_threads
+    from raildyn_core.simulation.simulate import RUNNERS, prepare
 
     raildyn_run(scenario_doc([model], 1.0))  # warm-up: kernels loaded
     (t_long, c_long) = timed(lambda: raildyn_run(scenario_doc([model])))
@@ -93,8 +93,8 @@ def scipy_rtf(model: str) -> float:
     code = f"""
 import time, numpy as np
 from scipy.integrate import solve_ivp
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import prepare, excitation
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import prepare, excitation
 from raildyn_core.models.nonlinear import rhs_numpy
 from raildyn_core.models.params import mass_diagonal
 s = prepare(Scenario.model_validate({scenario_doc([model], span)!r}))
@@ -123,11 +123,11 @@ def nonlinear_limit_rtf() -> tuple[float, float]:
     evaluation can need), times 4 per RK4 step."""
     from numba import njit
 
-    from raildyn_core.integrate import choose_step, rk4_run
     from raildyn_core.models.nonlinear import N_AUX, rhs
     from raildyn_core.models.params import N_STATE, mass_diagonal
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import excitation, prepare
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.integrate import choose_step, rk4_run
+    from raildyn_core.simulation.simulate import excitation, prepare
 
     @njit
     def evaluate_along(X, Z, Zd, Zdd, P, minv, stride, reps):
@@ -160,10 +160,10 @@ def linear_limit_rtf() -> float:
     """Real-time factor if a linear run cost only the modal recursion and one product of the output map
     over all samples of the 300 s run (the march's own two products and kernel, no track, no
     post-processing)."""
-    from raildyn_core import linear_response as lr
     from raildyn_core.models.params import N_STATE
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import prepare
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation import linear_response as lr
+    from raildyn_core.simulation.simulate import prepare
 
     s = prepare(Scenario.model_validate(scenario_doc(["linear"], 1.0)))
     lin = lr.linear_system(s.P, s.dt_out)
@@ -182,8 +182,8 @@ def linear_limit_rtf() -> float:
 
 def sweep() -> dict:
     """Throughput of SWEEP_N scenarios sharing vehicle and speed (random-track seeds, both models)."""
-    from raildyn_core import linear_response as lr
-    from raildyn_core.integrate import _step_limit
+    from raildyn_core.simulation import linear_response as lr
+    from raildyn_core.simulation.integrate import _step_limit
 
     docs = [scenario_doc(["linear", "nonlinear"], SWEEP_DURATION_S, seed=k) for k in range(1, SWEEP_N + 1)]
     raildyn_run(docs[0])
@@ -227,13 +227,13 @@ def startup_s() -> tuple[float, float]:
 def main() -> None:
     import argparse
 
-    from raildyn_core.memory import keep_freed_memory
+    from raildyn_core.simulation.memory import keep_freed_memory
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--default-malloc", action="store_true",
                    help="leave glibc's malloc as it is, instead of the settings `raildyn` and the workers apply")
     args = p.parse_args()
-    # the in-process runs stand for `raildyn run`, which keeps freed memory (raildyn_core/memory.py)
+    # the in-process runs stand for `raildyn run`, which keeps freed memory (raildyn_core/simulation/memory.py)
     malloc = "glibc defaults" if args.default_malloc else (
         "raildyn's (keep_freed_memory)" if keep_freed_memory() else "glibc defaults (mallopt unavailable)")
     load0 = os.getloadavg()

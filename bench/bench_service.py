@@ -41,8 +41,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from app.blobs import open_blob_store  # noqa: E402
 from app.core.config import Settings  # noqa: E402
+from app.storage.blobs import open_blob_store  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
 
 TRIVIAL = "/bench/trivial"
@@ -183,8 +183,8 @@ def bench_poll(settings: Settings, http: httpx.Client, port: int, api_workers: i
 
 
 def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, timeout_s: float) -> None:
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     scenarios = [scenario(20_000 + i) for i in range(n)]
     redis.flushdb()

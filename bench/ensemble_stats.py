@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
+from raildyn_core.analysis.ensemble import EnsembleSpec, statistics
 from raildyn_core.analysis.stochastic import stochastic
-from raildyn_core.ensemble import EnsembleSpec, statistics
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 
 POINTS = ("centre", "front", "rear")
 

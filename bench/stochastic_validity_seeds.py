@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from raildyn_core.analysis.stochastic import stochastic
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 
 LEVELS = (5e-4, 6e-4, 7e-4, 8e-4, 9e-4, 1.0e-3, 1.2e-3, 1.5e-3)
 

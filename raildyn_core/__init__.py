@@ -4,7 +4,7 @@ Linear model (Kalker's linear creep theory) versus non-linear model (Polach's cr
 transfer and flange contact), after the paper cited in docs/physics.md#source.
 """
 
-from ._kernel_cache import configure as _configure_kernel_cache
+from raildyn_core._kernel_cache import configure as _configure_kernel_cache
 
 __version__ = "0.1.0"
 
@@ -17,8 +17,8 @@ def warmup() -> float:
     so that no work horse loads a kernel of its own."""
     import time
 
-    from .scenario import IsolatedTrack, RandomTrack, Scenario
-    from .simulate import simulate
+    from raildyn_core.schema.scenario import IsolatedTrack, RandomTrack, Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     t0 = time.perf_counter()
     for track in (IsolatedTrack(type="isolated", amplitude_mm=1.0), RandomTrack(type="random", quality="QN1")):

@@ -27,10 +27,10 @@ from typing import Any
 
 #: Files holding @njit kernels or the constants they compile in, relative to the package.
 KERNEL_SOURCES = (
-    "integrate.py", "linear_response.py", "safety.py", "models/nonlinear.py", "models/suspension.py",
+    "simulation/integrate.py", "simulation/linear_response.py", "post/safety.py", "models/nonlinear.py", "models/suspension.py",
     "models/params.py", "contact/flange.py", "contact/geometry.py", "contact/polach.py",
     "contact/normal_load.py", "contact/contact_table.py", "track/random.py", "track/hermite.py", "status.py",
-    "iir.py", "spectra.py",
+    "post/iir.py", "post/spectra.py",
 )
 _BASE_ENV = "RAILDYN_NUMBA_CACHE_BASE"  # the directory before the hash was appended (for child processes)
 

@@ -10,7 +10,7 @@ inputs were valid (divergence, a non-finite state, wheel lift).
 
 from __future__ import annotations
 
-from .status import Status
+from raildyn_core.status import Status
 
 
 class SimulationError(Exception):

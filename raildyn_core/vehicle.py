@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-from .contact import hertz, kalker
+from raildyn_core.contact import hertz, kalker
 
 G_ACC = 9.81  # m/s^2
 

@@ -3,7 +3,7 @@ three carbody frequencies, no simulator involved."""
 
 import numpy as np
 
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.timeseries import TimeSeries
 
 
 def synthetic_series(scale: float, fs: float = 200.0, duration_s: float = 10.0) -> TimeSeries:

@@ -18,8 +18,8 @@ from raildyn_core.analysis.frequency_response import ellipse_max
 from raildyn_core.analysis.modes import eigen_decomposition
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import pack
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 POINTS = ("centre", "front", "rear")

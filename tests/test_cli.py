@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from raildyn_core.cli import main
+from raildyn_core.cli.main import main
 
 
 def _run(args, stdin=None):

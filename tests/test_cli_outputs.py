@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from raildyn_core.cli import main
-from raildyn_core.figure_names import FIGURE_NAMES
+from raildyn_core.cli.main import main
+from raildyn_core.report.figure_names import FIGURE_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = {"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},

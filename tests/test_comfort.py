@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from raildyn_core import comfort as c
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post import comfort as c
+from raildyn_core.post.timeseries import TimeSeries
 
 FS = 200.0  # the scenario's default output sample rate
 
@@ -133,8 +133,7 @@ def test_compiled_wd_filter_equals_scipys_sosfilt_1d_and_2d(kind, fs):
 def test_compiled_sosfilt_takes_any_rows_and_refuses_bad_input():
     from scipy.signal import butter, sosfilt
 
-    from raildyn_core import iir
-
+    from raildyn_core.post import iir
     sos = butter(4, [0.05, 0.3], btype="band", output="sos")  # 4 sections, not Wd's
     x = np.random.default_rng(3).normal(size=(2, 3000))[:, ::2]  # a strided view
     np.testing.assert_allclose(iir.sosfilt(sos, x), sosfilt(sos, x), rtol=1e-12, atol=1e-12)

@@ -9,7 +9,7 @@ from raildyn_core.analysis import domain
 from raildyn_core.analysis.domain_context import secondary_stroke_m, uic518_comparison
 from raildyn_core.analysis.frequency_response import harmonic_response
 from raildyn_core.analysis.modes import linear_system
-from raildyn_core.timeseries import POINTS
+from raildyn_core.post.timeseries import POINTS
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_random_rows_give_the_run_quantities_and_the_leaflet_limit():
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_domain_map_figure(linear_rows):
-    from raildyn_core.figures_analysis import render_domain_map
+    from raildyn_core.report.figures_analysis import render_domain_map
 
     png = render_domain_map(linear_rows, "png")
     w, h = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
@@ -94,7 +94,7 @@ def test_domain_map_figure(linear_rows):
 
 def test_isolated_row_on_the_linear_model_scales_the_one_millimetre_response():
     from raildyn_core.analysis.domain_context import secondary_stroke_max_mm
-    from raildyn_core.scenario import Scenario
+    from raildyn_core.schema.scenario import Scenario
 
     r = domain({"speeds_kmh": [100.0], "track": {"type": "isolated", "length_m": 10.0}, "model": "linear"})
     row = r["rows"][0]

@@ -6,7 +6,7 @@ import importlib
 
 import pytest
 
-from raildyn_core.simulate import estimate_wall_time_s as run_estimate
+from raildyn_core.simulation.simulate import estimate_wall_time_s as run_estimate
 
 dom = importlib.import_module("raildyn_core.analysis.domain")  # the package exports the function `domain`
 rows = importlib.import_module("raildyn_core.analysis.domain_rows")

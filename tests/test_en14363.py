@@ -1,12 +1,12 @@
-"""EN 14363 assessment (raildyn_core/en14363.py) against hand-made Y, Q and sum Y signals."""
+"""EN 14363 assessment (raildyn_core/post/en14363.py) against hand-made Y, Q and sum Y signals."""
 
 import math
 
 import numpy as np
 import pytest
 
-from raildyn_core import en14363
-from raildyn_core.safety import safety_summary, sum_y_limit_kn, wheel_label
+from raildyn_core.post import en14363
+from raildyn_core.post.safety import safety_summary, sum_y_limit_kn, wheel_label
 
 FS = 200.0
 Q0 = 57630.0
@@ -119,8 +119,8 @@ def test_section_length_by_speed():
 
 
 def test_safety_block_of_a_run_carries_the_assessment():
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     sc = Scenario(speed_kmh=150.0, track={"type": "harmonic", "amplitude_mm": 2.0, "wavelength_m": 40.0},
                   models=["linear"], duration_s=4.0)

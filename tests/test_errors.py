@@ -14,11 +14,11 @@ from raildyn_core.errors import (
     WheelLiftError,
     error_for,
 )
-from raildyn_core.integrate import choose_step, failure, rk4_run
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import N_STATE, mass_diagonal, pack, wheelset_index
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.integrate import choose_step, failure, rk4_run
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.status import Status
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 

@@ -12,7 +12,7 @@ import pytest
 from scipy.io import loadmat
 from synthetic import synthetic_series
 
-from raildyn_core import export
+from raildyn_core.report import export
 
 SERIES = {"linear": synthetic_series(1.0, duration_s=3.0), "nonlinear": synthetic_series(1.1, duration_s=3.0)}
 

@@ -8,9 +8,16 @@ against a fine-step march (the closed form has no first-order hold of the input;
 import numpy as np
 import pytest
 
-from raildyn_core import linear_response as lr
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import excitation, harmonic_steady_state, initial_state, linear_inputs, prepare, simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation import linear_response as lr
+from raildyn_core.simulation.simulate import (
+    excitation,
+    harmonic_steady_state,
+    initial_state,
+    linear_inputs,
+    prepare,
+    simulate,
+)
 
 
 def _measured():
@@ -216,8 +223,8 @@ def test_load_prediction_between_rk4_stages_leaves_the_run_unchanged(track, spee
     last stage's to about TOL relative (0.25 TOL measured), except the wheelsets' sliding speeds: small
     states driven by the longitudinal creep forces alone, which feel the loads' tolerance most (9 TOL)."""
     from raildyn_core.contact.normal_load import TOL
-    from raildyn_core.integrate import choose_step, rk4_run
     from raildyn_core.models.params import N_Q, N_STATE, mass_diagonal
+    from raildyn_core.simulation.integrate import choose_step, rk4_run
 
     s = prepare(Scenario(speed_kmh=speed, track=track, models=["nonlinear"], duration_s=8))
     h, n_sub = choose_step(s.A, s.P, s.dt_out, None)

@@ -1,4 +1,4 @@
-"""``"models": ["auto"]``: the friction-aware predictor of raildyn_core/fidelity.py.
+"""``"models": ["auto"]``: the friction-aware predictor of raildyn_core/simulation/fidelity.py.
 
 Its pieces against what they must satisfy (Polach's curve, Kalker's forces as the linear model applies
 them), the issue's two measured failures, the calibrated region, and a seeded random check over that
@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from raildyn_core import fidelity as F
 from raildyn_core.errors import SimulationError
 from raildyn_core.models import linear
 from raildyn_core.models.params import N_Q, N_STATE, wheelset_index
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import estimate_wall_time_s, simulate
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation import fidelity as F
+from raildyn_core.simulation.simulate import estimate_wall_time_s, simulate
 
 
 def _auto(**kw):

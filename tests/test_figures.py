@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from synthetic import synthetic_series
 
-from raildyn_core import figures, figures_base
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.report import figures, figures_base
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from synthetic import synthetic_series
 
-from raildyn_core import figures, figures_analysis, figures_compare, safety
-from raildyn_core.figures_base import new_figure, scale_to_data
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post import safety
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.report import figures, figures_analysis, figures_compare
+from raildyn_core.report.figures_base import new_figure, scale_to_data
 
 LIMIT = 0.0015
 

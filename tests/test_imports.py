@@ -128,7 +128,7 @@ def test_no_package_level_cycle_in_raildyn_core():
     for name in ("contact", "models", "vehicle", "analysis", "simulate"):
         assert f"raildyn_core.{name}" in folded
     assert "raildyn_core.contact" in folded["raildyn_core.vehicle"]  # the walk sees the edges it checks
-    assert "raildyn_core.simulate" in folded["raildyn_core.analysis"]
+    assert "raildyn_core.simulation.simulate" in folded["raildyn_core.analysis"]
     found = cycles(folded)
     assert not found, f"package-level import cycles: {found}"
 

@@ -18,8 +18,8 @@ from pydantic import ValidationError
 from raildyn_core.analysis.conicity import ConicityRequest, conicity
 from raildyn_core.analysis.critical_speed import critical_speed
 from raildyn_core.analysis.modes import modes
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 
 RHO_W, RHO_R, GAMMA_W, E_W, R_W = 500.0, 300.0, 0.0495, 754.0, 459.8  # vehicle.py defaults, mm
 GAUGE = 1435.0
@@ -139,7 +139,7 @@ def test_nonlinear_model_on_profiles_is_refused_naming_the_field():
 def test_cli_critical_speed_request_file_on_profiles_and_refusal(tmp_path, capsys):
     import json
 
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     f = tmp_path / "req.json"
     f.write_text(json.dumps({"contact_geometry": _paper_equivalent_geometry()}))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from raildyn_core.errors import InputError, UnstableModelError
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.status import Status
 
 TRACK = {"type": "harmonic", "amplitude_mm": 0.5, "frequency_hz": 1.0}

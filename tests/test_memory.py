@@ -1,4 +1,4 @@
-"""raildyn_core.memory: a freed array's pages serve the next one instead of being faulted in afresh."""
+"""raildyn_core.simulation.memory: a freed array's pages serve the next one instead of being faulted in afresh."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 _CODE = """
 import resource, sys
 import numpy as np
-from raildyn_core.memory import keep_freed_memory
+from raildyn_core.simulation.memory import keep_freed_memory
 if sys.argv[1] == "on":
     assert keep_freed_memory()
 faults = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_minflt

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.track.recording import (
     MAX_CSV_BYTES,
     RecordingError,
@@ -165,7 +165,7 @@ def test_unknown_unit_and_too_large():
 def test_cli_track_import_writes_a_track_raildyn_run_takes(tmp_path, capsys):
     import json
 
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     x, text, z = _sine_recording(300.0, 0.5, 1.0, 40.0)
     f = tmp_path / "rec.csv"

@@ -13,10 +13,10 @@ import pytest
 from browser import browser, needs_browser
 from synthetic import synthetic_series
 
-from raildyn_core import figures
-from raildyn_core.comfort import comfort
-from raildyn_core.report import batch_report_html, write_report
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.comfort import comfort
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.report import figures
+from raildyn_core.report.batch import batch_report_html, write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
@@ -169,7 +169,7 @@ def test_templates_ship_with_the_package():
     import tomllib
     from importlib.resources import files
 
-    from raildyn_core.report import TEMPLATE, environment
+    from raildyn_core.report.batch import TEMPLATE, environment
 
     names = environment().list_templates()
     assert TEMPLATE in names and "report.css" in names

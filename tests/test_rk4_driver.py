@@ -1,4 +1,4 @@
-"""The chunked driver of the compiled RK4 loop (raildyn_core.rk4_driver)."""
+"""The chunked driver of the compiled RK4 loop (raildyn_core.simulation.rk4_driver)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from raildyn_core.errors import SimulationError
-from raildyn_core.integrate import choose_step
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.params import N_STATE, pack, wheelset_index
-from raildyn_core.rk4_driver import rk4_chunks
+from raildyn_core.simulation.integrate import choose_step
+from raildyn_core.simulation.rk4_driver import rk4_chunks
 from raildyn_core.vehicle import DEFAULT_VEHICLE
 
 DT = 0.005
@@ -55,7 +55,7 @@ def test_a_failed_chunk_is_the_last_and_says_when():
 
 def _bisected_step_limit(lam: np.ndarray) -> float:
     """The step limit by plain bisection on h, 60 halvings: the reference for the grid search."""
-    from raildyn_core.integrate import rk4_amplification
+    from raildyn_core.simulation.integrate import rk4_amplification
 
     lo, hi = 0.0, 3.0 / np.abs(lam).max()
     for _ in range(60):
@@ -71,7 +71,7 @@ def _bisected_step_limit(lam: np.ndarray) -> float:
 def test_the_step_limit_is_the_edge_of_rk4s_stability_region(speed_kmh):
     """stable_step_limit agrees with a 60-halving bisection to 1e-10 relative, every eigenvalue (and the
     flange frequency) is inside RK4's stability region at it, and one is outside just beyond it."""
-    from raildyn_core.integrate import rk4_amplification, stable_step_limit
+    from raildyn_core.simulation.integrate import rk4_amplification, stable_step_limit
 
     P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)
     flange = float(np.sqrt(P.k_yr / P.m_w))
@@ -85,7 +85,7 @@ def test_the_step_limit_is_the_edge_of_rk4s_stability_region(speed_kmh):
 
 def test_the_step_from_known_eigenvalues_is_the_step_from_the_matrix():
     """A run passes its linear system's eigenvalues to choose_step instead of solving A's again."""
-    from raildyn_core.linear_response import linear_system
+    from raildyn_core.simulation.linear_response import linear_system
 
     for speed_kmh in (60.0, 160.0, 280.0):
         P = pack(DEFAULT_VEHICLE, speed_kmh / 3.6)

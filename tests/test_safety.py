@@ -26,7 +26,7 @@ from raildyn_core.models.params import (
     SPEED,
     pack,
 )
-from raildyn_core.safety import (
+from raildyn_core.post.safety import (
     Y_Q_LIMIT,
     safety_summary,
     sliding_mean,
@@ -34,9 +34,9 @@ from raildyn_core.safety import (
     wheel_label,
     window_samples,
 )
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import DEFAULT_VEHICLE, contact_constants
 
 MODELS = ["linear", "nonlinear"]
@@ -212,7 +212,7 @@ def test_forces_survive_the_npz_round_trip_and_old_series_still_load():
 
 def test_safety_reaches_the_batch_table_and_the_report():
     from app.table import row
-    from raildyn_core.report import batch_report_html
+    from raildyn_core.report.batch import batch_report_html
 
     sc = Scenario(speed_kmh=100.0, track={"type": "isolated", "amplitude_mm": 6.0}, models=["nonlinear"])
     res = simulate(sc).result
@@ -235,10 +235,10 @@ def test_wheel_forces_of_the_run_equal_their_rebuild_from_state_and_loads(track)
     change, so the rebuild (creep forces recomputed at the final loads, safety.nonlinear_wheel_forces)
     agrees to mu TOL Q_w; the normal-force parts are the same numbers."""
     from raildyn_core.contact.normal_load import TOL
-    from raildyn_core.integrate import choose_step
-    from raildyn_core.rk4_driver import rk4_chunks
-    from raildyn_core.safety import nonlinear_wheel_forces
-    from raildyn_core.simulate import excitation, initial_state, prepare
+    from raildyn_core.post.safety import nonlinear_wheel_forces
+    from raildyn_core.simulation.integrate import choose_step
+    from raildyn_core.simulation.rk4_driver import rk4_chunks
+    from raildyn_core.simulation.simulate import excitation, initial_state, prepare
 
     s = prepare(Scenario(speed_kmh=100.0, track=track, models=["nonlinear"], duration_s=4.0))
     h, n_sub = choose_step(s.A, s.P, s.dt_out, None)

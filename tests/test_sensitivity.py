@@ -9,10 +9,10 @@ import pytest
 
 from raildyn_core.analysis import critical_speed
 from raildyn_core.analysis.sensitivity import qn1_scale, sensitivity, spectral_comfort
-from raildyn_core.comfort import wd_weighted
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
-from raildyn_core.spectra import sample_rate_hz
+from raildyn_core.post.comfort import wd_weighted
+from raildyn_core.post.spectra import sample_rate_hz
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import DEFAULT_VEHICLE, PARAMETER_NAMES
 
 SPEED = 200.0
@@ -134,7 +134,7 @@ def test_comfort_is_null_above_the_critical_speed_and_bad_speed_is_refused():
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_tornado_figure_is_an_image_of_the_promised_size(sens):
-    from raildyn_core.figures_analysis import render_tornado
+    from raildyn_core.report.figures_analysis import render_tornado
 
     png = render_tornado(sens, "png")
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
@@ -151,7 +151,7 @@ def test_tornado_figure_is_an_image_of_the_promised_size(sens):
 def test_cli_sensitivity_prints_the_contract_document_and_writes_the_figure(tmp_path, capsys):
     import json
 
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     vehicle = tmp_path / "v.json"
     vehicle.write_text(json.dumps({"k_yb": 3.0e6}))
@@ -169,7 +169,7 @@ def test_cli_sensitivity_prints_the_contract_document_and_writes_the_figure(tmp_
 def test_cli_domain_figure(tmp_path, capsys):
     import json
 
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     req = tmp_path / "d.json"
     req.write_text(json.dumps({"speeds_kmh": [100], "track": {"type": "harmonic", "frequencies_hz": [2.0]},

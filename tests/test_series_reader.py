@@ -1,4 +1,4 @@
-"""``app.series``: a stored series read in parts gives exactly the rows of the whole, in every form it is
+"""``app.storage.series``: a stored series read in parts gives exactly the rows of the whole, in every form it is
 stored (mapped local file, read through a file object, Fortran-order member, compressed archive), and a
 damaged archive is refused before anything is served."""
 
@@ -11,11 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from app import series
-from app.blobs import BlobCorrupt
-from app.series import NpzSeries, page
+from app.storage import series
+from app.storage.blobs import BlobCorrupt
+from app.storage.series import NpzSeries, page
 from app.table import columns_csv
-from raildyn_core.timeseries import TRANSIENT, TimeSeries
+from raildyn_core.post.timeseries import TRANSIENT, TimeSeries
 
 N = 2_347  # not a multiple of any chunk size below
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from raildyn_core.errors import SimulationError
-from raildyn_core.paper_tables import LAST_DIGIT, MISPRINTS, POINTS, TABLE_ROWS
-from raildyn_core.reproduce import WAVELENGTH_MISMATCH, cell_ok, table_scenario, wavelength_from_frequency
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.report.paper_tables import LAST_DIGIT, MISPRINTS, POINTS, TABLE_ROWS
+from raildyn_core.report.reproduce import WAVELENGTH_MISMATCH, cell_ok, table_scenario, wavelength_from_frequency
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 
 
 def _measured(sign=1.0, scale=1.0):

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from raildyn_core.spectra import dominant_frequencies, psd, sample_rate_hz, welch_psd
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.spectra import dominant_frequencies, psd, sample_rate_hz, welch_psd
+from raildyn_core.post.timeseries import TimeSeries
 
 FS = 200.0
 
@@ -148,7 +148,7 @@ def test_batched_welch_equals_scipys(n, nperseg_s):
 
 
 def test_compact_gives_the_six_digit_values_that_formatting_gives():
-    from raildyn_core.spectra import _compact
+    from raildyn_core.post.spectra import _compact
 
     rng = np.random.default_rng(0)
     v = np.concatenate([10.0 ** rng.uniform(-14, 4, 50000), -(10.0 ** rng.uniform(-8, 3, 1000)),

@@ -1,11 +1,11 @@
 """A fresh process's run path never imports scipy.signal, scipy.optimize or scipy.interpolate. scipy.signal was
-a third of start-up (0.5 s of 2.3-3.0 s): the Wd filter (raildyn_core.iir), the Hann window and the peak search
+a third of start-up (0.5 s of 2.3-3.0 s): the Wd filter (raildyn_core.post.iir), the Hann window and the peak search
 replace it; the tests of comfort and spectra compare them with scipy.signal. scipy.optimize (0.35 s more than
 numpy and scipy.linalg; scipy.interpolate loads it too) came from Hertz's brentq, now a Newton iteration that
 tests/test_contact.py compares with brentq, and from the measured track's CubicSpline, now imported when a
 measured track is built.
 
-The EN 14363 assessment of the safety block (``raildyn_core.en14363``: a Butterworth low-pass and band-pass
+The EN 14363 assessment of the safety block (``raildyn_core.post.en14363``: a Butterworth low-pass and band-pass
 run forward and backward) brought scipy.signal back, imported where its filters first run, after the
 simulation: about 0.9 s once per process (a worker imports it in its warm-up, before forking). Until those
 filters are compiled like the Wd filter, the tests below check that nothing else imports scipy.signal,
@@ -38,8 +38,8 @@ print(sorted(f"{k} by {v}" for k, v in _by.items() if v != "en14363.py"))
 
 _TINY_RUN = _TRACE + """
 import sys
-import raildyn_core.simulate as s
-from raildyn_core.scenario import IsolatedTrack, Scenario
+import raildyn_core.simulation.simulate as s
+from raildyn_core.schema.scenario import IsolatedTrack, Scenario
 sim = s.simulate(Scenario(speed_kmh=100, track=IsolatedTrack(type="isolated", amplitude_mm=1.0), duration_s=0.05,
                           models=["linear", "nonlinear"]))
 for name in ("linear", "nonlinear"):  # the comfort filter and the PSD's peak search ran for both models

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from raildyn_core import ensemble
+from raildyn_core.analysis import ensemble
 from raildyn_core.analysis.frequency_response import shifted_solve, steady_state, steady_states
 from raildyn_core.analysis.modes import linear_system
 from raildyn_core.analysis.stochastic import stochastic
 from raildyn_core.errors import SimulationError
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.track import random as rt
 
 POINTS = ("centre", "front", "rear")
@@ -234,7 +234,7 @@ def test_ensemble_spec_expands_seeds_and_refuses_bad_requests():
 def test_cli_stochastic_and_ensemble_report(tmp_path, capsys):
     import json
 
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     path = tmp_path / "random.json"
     path.write_text(json.dumps(BASE))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from raildyn_core import scenario
+from raildyn_core.schema import scenario
 from raildyn_core.track import (
     HarmonicIrregularity,
     IsolatedIrregularity,

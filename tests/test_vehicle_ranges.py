@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from raildyn_core.cli import main
-from raildyn_core.scenario import Scenario
+from raildyn_core.cli.main import main
+from raildyn_core.schema.scenario import Scenario
 from raildyn_core.vehicle import DEFAULT_VEHICLE, PARAMETER_NAMES, RANGES, UNITS, validate_overrides
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,14 +17,13 @@ import numpy as np
 import pytest
 
 from app import table
-from raildyn_core import ensemble
-from raildyn_core.analysis import domain_rows, domain_search
+from raildyn_core.analysis import domain_rows, domain_search, ensemble
 from raildyn_core.analysis.domain_schema import DomainRequest
 from raildyn_core.analysis.stochastic import StochasticRequest, stochastic
-from raildyn_core.report import write_report
-from raildyn_core.report_rows import normalise
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.report.batch import write_report
+from raildyn_core.report.rows import normalise
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 from raildyn_core.verdict import invalid_reasons, linear_model_valid, stochastic_verdict, verdict_of
 
 LIMIT = 0.0015
@@ -213,7 +212,7 @@ def test_domain_paths_apply_the_rule(monkeypatch):
 
 
 def test_cli_stochastic_verdict_and_confidence(tmp_path, capsys):
-    from raildyn_core.cli import main
+    from raildyn_core.cli.main import main
 
     path = tmp_path / "issue.json"
     path.write_text(json.dumps(ISSUE))

@@ -13,8 +13,8 @@ import numpy as np
 from numba.core.registry import CPUDispatcher
 import raildyn_core
 raildyn_core.warmup()
-from raildyn_core.scenario import Scenario
-from raildyn_core.simulate import simulate
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
 
 def signatures():
     out = {}

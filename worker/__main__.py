@@ -38,7 +38,7 @@ def warm_up() -> None:
     """Load and compile the core once in this parent process; every forked work horse inherits it."""
     t0 = time.perf_counter()
     import raildyn_core
-    import raildyn_core.simulate  # noqa: F401  (loaded here so no job pays the import)
+    import raildyn_core.simulation.simulate  # noqa: F401  (loaded here so no job pays the import)
 
     warmup = getattr(raildyn_core, "warmup", None)
     if warmup is None:  # an older core: jobs load the compiled kernels themselves
@@ -93,9 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    from raildyn_core.memory import keep_freed_memory
+    from raildyn_core.simulation.memory import keep_freed_memory
 
-    keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/memory.py)
+    keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/simulation/memory.py)
     if not args.no_warmup:
         warm_up()
 

@@ -32,9 +32,9 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.blobs import BlobUnavailable, retry
 from app.core.config import get_settings
 from app.storage import FailureKind, Storage
+from app.storage.blobs import BlobUnavailable, retry
 
 log = logging.getLogger(__name__)
 
@@ -154,8 +154,8 @@ def run_scenario(scenario_id: str) -> dict:
     """Simulate one stored scenario; store its result and time series."""
     with TaskRun("scenario", scenario_id) as run:
         if run.request is not None:
-            from raildyn_core.scenario import Scenario
-            from raildyn_core.simulate import simulate
+            from raildyn_core.schema.scenario import Scenario
+            from raildyn_core.simulation.simulate import simulate
 
             sim = simulate(Scenario.model_validate_json(run.request), progress=run.progress)
             run.finish(sim.result.model_dump_json(),

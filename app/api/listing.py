@@ -1,5 +1,5 @@
 """Listing of the caller's own objects (``GET /scenarios``, ``GET /batches``, ``GET /analysis/domain``):
-ids from the owner's index (``app.storage_owners``), oldest first, one page at a time."""
+ids from the owner's index (``app.storage.owners``), oldest first, one page at a time."""
 
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ from functools import lru_cache
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.blobs import default_blob_url
+from app.storage.blobs import default_blob_url
 
 
 class Settings(BaseSettings):

@@ -28,9 +28,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field
 
-from ..contact.contact_table import ContactTable
-from ..contact.en15302 import equivalent_conicity
-from ..contact.geometry_request import ContactGeometry, CsvProfile, PointTable, ProfileSpec
+from raildyn_core.contact.contact_table import ContactTable
+from raildyn_core.contact.en15302 import equivalent_conicity
+from raildyn_core.schema.contact_geometry import ContactGeometry, CsvProfile, PointTable, ProfileSpec
 
 
 def harmonic_conicity(y_mm, delta_r_mm, amplitudes_mm, centre_mm: float = 0.0) -> np.ndarray:

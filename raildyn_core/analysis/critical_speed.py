@@ -19,13 +19,13 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from ..contact.geometry_request import ContactGeometry
-from ..models.linear import state_space
-from ..models.params import N_STATE, pack, wheelset_index
-from ..models.stability import eigensystem, first_crossing, oscillatory
-from ..request_base import Request
-from ..vehicle import Vehicle
-from .modes import describe, linearisation_of, resolve_vehicle, vehicle_on
+from raildyn_core.analysis.modes import describe, linearisation_of, resolve_vehicle, vehicle_on
+from raildyn_core.models.linear import state_space
+from raildyn_core.models.params import N_STATE, pack, wheelset_index
+from raildyn_core.models.stability import eigensystem, first_crossing, oscillatory
+from raildyn_core.request_base import Request
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.vehicle import Vehicle
 
 
 class CriticalSpeedRequest(Request):
@@ -39,7 +39,7 @@ class CriticalSpeedRequest(Request):
     @field_validator("vehicle")
     @classmethod
     def _known(cls, v: dict[str, float]) -> dict[str, float]:
-        from ..vehicle import validate_overrides
+        from raildyn_core.vehicle import validate_overrides
 
         validate_overrides(v)
         return v
@@ -158,8 +158,8 @@ def _critical_speed(v: Vehicle, v_min_kmh: float, v_max_kmh: float, *, scan_step
 
 def _hunting_run(P: np.ndarray, x: np.ndarray, duration_s: float, dt_out: float) -> tuple[np.ndarray, int]:
     """Integrate the non-linear model on ideal track from state x (updated in place); |y_w| samples (4, n) m."""
-    from ..integrate import choose_step
-    from ..rk4_driver import rk4_chunks
+    from raildyn_core.simulation.integrate import choose_step
+    from raildyn_core.simulation.rk4_driver import rk4_chunks
 
     A, _ = state_space(P)
     h, n_sub = choose_step(A, P, dt_out, None)
@@ -225,7 +225,7 @@ def nonlinear_critical_speed(vehicle: Vehicle | dict | None = None, v_start_kmh:
         "small_disturbance_onset_kmh", "onset_bracket_kmh", "sweep": [{"speed_kmh", "amplitude_mm",
         "state": "hunting"|"dead"|"decaying", "dwell_s", "frequency_hz"}], "note"}``.
     """
-    from ..integrate import failure_message
+    from raildyn_core.simulation.integrate import failure_message
 
     v = resolve_vehicle(vehicle)
     lin = critical_speed(v, v_min_kmh=20.0, v_max_kmh=600.0)

@@ -57,13 +57,18 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ..models.params import SIGMA
-from ..simulate import WorkEstimate, estimate_work
-from .domain_context import uic518_table
-from .domain_rows import Progress, harmonic_rows, isolated_rows, planned_runs, random_rows
-from .domain_schema import DomainRequest, HarmonicDomainTrack, IsolatedDomainTrack, RandomDomainTrack
-from .domain_search import largest_valid_amplitude
-from .modes import linear_system
+from raildyn_core.analysis.domain_context import uic518_table
+from raildyn_core.analysis.domain_rows import Progress, harmonic_rows, isolated_rows, planned_runs, random_rows
+from raildyn_core.analysis.domain_schema import (
+    DomainRequest,
+    HarmonicDomainTrack,
+    IsolatedDomainTrack,
+    RandomDomainTrack,
+)
+from raildyn_core.analysis.domain_search import largest_valid_amplitude
+from raildyn_core.analysis.modes import linear_system
+from raildyn_core.models.params import SIGMA
+from raildyn_core.simulation.simulate import WorkEstimate, estimate_work
 
 
 def domain(request: dict | DomainRequest, progress: Progress | None = None) -> dict[str, Any]:

@@ -13,22 +13,22 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from ..errors import SimulationError
-from ..models.params import SIGMA
-from ..scenario import Scenario
-from ..simulate import simulate
-from ..verdict import invalid_reasons, linear_model_valid
-from .domain_context import limit_context, random_context, run_summary
-from .domain_schema import (
+from raildyn_core.analysis.domain_context import limit_context, random_context, run_summary
+from raildyn_core.analysis.domain_schema import (
     DomainRequest,
     HarmonicDomainTrack,
     IsolatedDomainTrack,
     RandomDomainTrack,
     harmonic_duration_s,
 )
-from .domain_search import largest_valid_amplitude, limited_by
-from .frequency_response import harmonic_response
-from .modes import linear_system
+from raildyn_core.analysis.domain_search import largest_valid_amplitude, limited_by
+from raildyn_core.analysis.frequency_response import harmonic_response
+from raildyn_core.analysis.modes import linear_system
+from raildyn_core.errors import SimulationError
+from raildyn_core.models.params import SIGMA
+from raildyn_core.schema.scenario import Scenario
+from raildyn_core.simulation.simulate import simulate
+from raildyn_core.verdict import invalid_reasons, linear_model_valid
 
 Progress = Callable[[float], None]
 
@@ -241,7 +241,7 @@ def isolated_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
 def random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     tr = req.track
     assert isinstance(tr, RandomDomainTrack)
-    from ..track.random import AMPLITUDE_TABLES, alignment_limit_mm
+    from raildyn_core.track.random import AMPLITUDE_TABLES, alignment_limit_mm
 
     rows, n, k = [], len(req.speeds_kmh) * len(tr.qualities), 0
     for q in tr.qualities:

@@ -8,8 +8,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.request_base import JsonInt
-
-from ..scenario import (
+from raildyn_core.schema.scenario import (
     MAX_HARMONIC_FREQUENCY_HZ,
     MAX_SPEED_KMH,
     MAX_WAVELENGTH_M,
@@ -32,7 +31,7 @@ class HarmonicDomainTrack(Request):
     """Harmonic alignment (eq. 56-58) at several frequencies f = V / Lambda or wavelengths Lambda."""
 
     type: Literal["harmonic"]
-    # the scenario's field bounds (raildyn_core.scenario: every value runs at every allowed speed)
+    # the scenario's field bounds (raildyn_core.schema.scenario: every value runs at every allowed speed)
     frequencies_hz: list[Annotated[float, Field(ge=MIN_HARMONIC_FREQUENCY_HZ,
                                                 le=MAX_HARMONIC_FREQUENCY_HZ)]] | None = Field(
         default=None, min_length=1, max_length=100, description="excitation frequencies, Hz")
@@ -107,7 +106,7 @@ class DomainRequest(Request):
     @classmethod
     def _known_parameters(cls, v: dict[str, float]) -> dict[str, float]:
         # a field validator, as the scenario's: the error names the field "vehicle", not the body
-        from ..vehicle import validate_overrides
+        from raildyn_core.vehicle import validate_overrides
 
         validate_overrides(v)
         return v

@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from ..verdict import linear_model_valid
+from raildyn_core.verdict import linear_model_valid
 
 
 def _margin(rec: dict[str, Any], limit: float, half_clearance_mm: float) -> float:

@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..models.linear import acceleration_rows, linear_creepages
-from ..models.params import N_Q, N_STATE, Params, as_params, wheelset_index
-from ..timeseries import CONTACT_LABELS, POINTS
-from ..vehicle import Vehicle
-from .modes import linear_system
+from raildyn_core.analysis.modes import linear_system
+from raildyn_core.models.linear import acceleration_rows, linear_creepages
+from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, wheelset_index
+from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
+from raildyn_core.vehicle import Vehicle
 
 
 def wheelset_positions(P: Params | np.ndarray) -> np.ndarray:

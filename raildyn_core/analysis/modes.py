@@ -21,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..contact.geometry_request import ContactGeometry
-from ..models.linear import state_space
-from ..models.modal import (
+from raildyn_core.models.linear import state_space
+from raildyn_core.models.modal import (
     GROUPS,
     REAL_TOL,
     describe,
@@ -34,9 +33,10 @@ from ..models.modal import (
     participation,
     vehicle_modes,
 )
-from ..models.params import Params, pack
-from ..table_vehicle import conflicting_overrides, on_geometry
-from ..vehicle import DEFAULT_VEHICLE, Vehicle
+from raildyn_core.models.params import Params, pack
+from raildyn_core.models.table_vehicle import conflicting_overrides, on_geometry
+from raildyn_core.schema.contact_geometry import ContactGeometry
+from raildyn_core.vehicle import DEFAULT_VEHICLE, Vehicle
 
 
 def resolve_vehicle(vehicle: Vehicle | dict | None) -> Vehicle:

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..models.stability import eigensystem
-from ..vehicle import Vehicle
-from .modes import REAL_TOL, describe, resolve_vehicle
+from raildyn_core.analysis.modes import REAL_TOL, describe, resolve_vehicle
+from raildyn_core.models.stability import eigensystem
+from raildyn_core.vehicle import Vehicle
 
 #: internal continuation step of the root locus, km/h (eigenvalues are matched step to step)
 LOCUS_STEP_KMH = 5.0

@@ -62,23 +62,23 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
-from ..linear_response import few_blas_threads
-from ..models.linear import acceleration_rows, state_space
-from ..models.params import SPEED, pack
-from ..scenario import MAX_SPEED_KMH, RandomTrack
-from ..timeseries import POINTS
-from ..track import build_irregularity
-from ..track.random import (
+from raildyn_core.analysis.critical_speed import critical_speed
+from raildyn_core.analysis.frequency_response import shifted_solve, wheelset_positions
+from raildyn_core.analysis.modes import REAL_TOL, resolve_vehicle
+from raildyn_core.models.linear import acceleration_rows, state_space
+from raildyn_core.models.params import SPEED, pack
+from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from raildyn_core.post.timeseries import POINTS
+from raildyn_core.schema.scenario import MAX_SPEED_KMH, RandomTrack
+from raildyn_core.simulation.linear_response import few_blas_threads
+from raildyn_core.track import build_irregularity
+from raildyn_core.track.random import (
     DEFAULT_WAVELENGTH_BAND_M,
     QUALITY_SPECTRUM_LEVEL,
     RandomIrregularity,
     ore_b176_alignment_psd,
 )
-from ..vehicle import DEFAULT_VEHICLE, UNITS, Vehicle
-from .critical_speed import critical_speed
-from .frequency_response import shifted_solve, wheelset_positions
-from .modes import REAL_TOL, resolve_vehicle
+from raildyn_core.vehicle import DEFAULT_VEHICLE, UNITS, Vehicle
 
 #: relative step of the central differences of the state matrix (see the module docstring)
 MATRIX_REL_STEP = 1e-5

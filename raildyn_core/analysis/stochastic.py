@@ -85,16 +85,16 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from ..comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
-from ..errors import SimulationError
-from ..models.linear import acceleration_rows
-from ..models.params import SIGMA, SPEED
-from ..scenario import RandomTrack, Scenario
-from ..timeseries import CONTACT_LABELS, POINTS
-from ..track import random as rt
-from ..verdict import stochastic_verdict
-from .frequency_response import creepage_components, steady_states
-from .modes import linear_system, linearisation_of, vehicle_modes, vehicle_on
+from raildyn_core.analysis.frequency_response import creepage_components, steady_states
+from raildyn_core.analysis.modes import linear_system, linearisation_of, vehicle_modes, vehicle_on
+from raildyn_core.errors import SimulationError
+from raildyn_core.models.linear import acceleration_rows
+from raildyn_core.models.params import SIGMA, SPEED
+from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, wd_gain
+from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
+from raildyn_core.schema.scenario import RandomTrack, Scenario
+from raildyn_core.track import random as rt
+from raildyn_core.verdict import stochastic_verdict
 
 #: log-spaced base grid points over the band (the band spans a factor 50 by default: 0.2 % spacing)
 N_BASE = 2000

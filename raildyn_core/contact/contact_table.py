@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .profiles import Profile
+from raildyn_core.contact.profiles import Profile
 
 #: Depth below the top of rail at which the gauge is measured, mm (EN 13848-1; EN 15302 uses the same gauge point).
 GAUGE_POINT_DEPTH_MM = 14.0

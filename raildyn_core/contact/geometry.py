@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .polach import FAST
+from raildyn_core.contact.polach import FAST
 
 
 # FAST: the divisions by e_w and V become products by one reciprocal each, in the non-linear right-hand

@@ -28,10 +28,10 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from ..status import NO_CONVERGENCE, OK, WHEEL_LIFT
-from .flange import flange_force
-from .geometry import contact_angles, creepages
-from .polach import FAST, creep_coefficient, creep_forces_scaled, scaled_constants
+from raildyn_core.contact.flange import flange_force
+from raildyn_core.contact.geometry import contact_angles, creepages
+from raildyn_core.contact.polach import FAST, creep_coefficient, creep_forces_scaled, scaled_constants
+from raildyn_core.status import NO_CONVERGENCE, OK, WHEEL_LIFT
 
 MAX_ITER = 50
 

@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..contact.geometry import creepages
-from ..contact.normal_load import load_transfer_moment
-from .params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, mass_diagonal, wheelset_index
-from .suspension import suspension_forces_into
+from raildyn_core.contact.geometry import creepages
+from raildyn_core.contact.normal_load import load_transfer_moment
+from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, mass_diagonal, wheelset_index
+from raildyn_core.models.suspension import suspension_forces_into
 
 N_INPUT = 8
 # the plain-Python bodies of compiled kernels: they take arrays (a batch of states as columns) and

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import N_Q, N_STATE, Params, as_params, mass_diagonal, wheelset_index
+from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, mass_diagonal, wheelset_index
 
 #: |Im lambda| <= REAL_TOL |lambda| counts as a real eigenvalue (damping ratio above 0.9999995): the
 #: near-repeated real eigenvalues of the creep-damped wheelset motions split into pairs with tiny

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
-from ..status import OK
-from .params import N_Q, Params, as_params, bogie_of_wheelset, wheelset_index
-from .suspension import suspension_forces_into
+from raildyn_core.contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
+from raildyn_core.models.params import N_Q, Params, as_params, bogie_of_wheelset, wheelset_index
+from raildyn_core.models.suspension import suspension_forces_into
+from raildyn_core.status import OK
 
 __all__ = ["N_AUX", "rhs", "rhs_numpy"]
 

@@ -18,8 +18,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba.extending import register_jitable
 
-from ..contact.polach import spin_factor
-from ..vehicle import Contact, Vehicle, contact_constants
+from raildyn_core.contact.polach import spin_factor
+from raildyn_core.vehicle import Contact, Vehicle, contact_constants
 
 # the kernel's own formula as plain Python (no compilation here; without the JIT, the function itself)
 _spin_factor = getattr(spin_factor, "py_func", spin_factor)

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..vehicle import Vehicle
-from .linear import state_space
-from .modal import REAL_TOL
-from .params import pack
+from raildyn_core.models.linear import state_space
+from raildyn_core.models.modal import REAL_TOL
+from raildyn_core.models.params import pack
+from raildyn_core.vehicle import Vehicle
 
 
 def eigensystem(v: Vehicle, speed_kmh: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from .params import N_Q, bogie_index, wheelset_index
+from raildyn_core.models.params import N_Q, bogie_index, wheelset_index
 
 
 @njit(cache=True, nogil=True)

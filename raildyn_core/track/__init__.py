@@ -19,12 +19,12 @@ import math
 
 import numpy as np
 
-from .. import scenario
-from .base import Irregularity
-from .harmonic import HarmonicIrregularity
-from .isolated import IsolatedIrregularity
-from .measured import MeasuredIrregularity
-from .random import RandomIrregularity, from_spec
+from raildyn_core.schema import scenario
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.harmonic import HarmonicIrregularity
+from raildyn_core.track.isolated import IsolatedIrregularity
+from raildyn_core.track.measured import MeasuredIrregularity
+from raildyn_core.track.random import RandomIrregularity, from_spec
 
 __all__ = [
     "Irregularity",
@@ -52,7 +52,7 @@ def build_irregularity(spec: scenario.Track, speed_ms: float, duration_s: float)
     Parameters
     ----------
     spec : HarmonicTrack, IsolatedTrack, RandomTrack or MeasuredTrack
-        Track model from :mod:`raildyn_core.scenario` (amplitudes in mm), or a dict that validates as
+        Track model from :mod:`raildyn_core.schema.scenario` (amplitudes in mm), or a dict that validates as
         one of them.
     speed_ms : float
         Vehicle speed V, m/s: sets Lambda = V / f for a harmonic track given by its frequency, the

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .base import Irregularity
+from raildyn_core.track.base import Irregularity
 
 
 class IsolatedIrregularity(Irregularity):

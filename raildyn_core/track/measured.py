@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from .base import Irregularity
-from .hermite import quintic_fade
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.hermite import quintic_fade
 
 #: Longest fade-in at the start of a measured record, m (see the module docstring).
 MEASURED_FADE_IN_M = 50.0

@@ -50,9 +50,14 @@ import math
 import numpy as np
 import scipy.fft
 
-from .base import Irregularity
-from .hermite import faded_hermite5_inputs_into, faded_hermite5_into, hermite5_table_into, quintic_fade
-from .spectrum import (
+from raildyn_core.track.base import Irregularity
+from raildyn_core.track.hermite import (
+    faded_hermite5_inputs_into,
+    faded_hermite5_into,
+    hermite5_table_into,
+    quintic_fade,
+)
+from raildyn_core.track.spectrum import (
     ALIGNMENT_LIMITS_MM,
     AMPLITUDE_TABLES,
     ORE_B176_ALIGNMENT,

@@ -45,7 +45,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy import signal
 
-from .spectrum import UIC518_ALIGNMENT_LIMITS_MM
+from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM
 
 #: EN 13848-1 wavelength ranges of the alignment, m.
 BANDS_M = {"D1": (3.0, 25.0), "D2": (25.0, 70.0), "D3": (70.0, 150.0)}

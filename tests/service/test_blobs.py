@@ -13,8 +13,8 @@ import time
 import pytest
 from redis import Redis
 
-from app.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
 from app.storage import NewTask, Storage, job_id_for, new_blob_token
+from app.storage.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
 
 from .utils import ROOT, wait_until
 
@@ -63,7 +63,7 @@ def test_url_selects_the_store(tmp_path):
 
 WRITER = """
 import sys
-from app.blobs import LocalBlobStore
+from app.storage.blobs import LocalBlobStore
 store = LocalBlobStore(sys.argv[1])
 i = 0
 print("ready", flush=True)

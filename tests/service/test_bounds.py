@@ -216,8 +216,8 @@ def test_inputs_the_worker_would_fail_on_are_refused_naming_the_field(client, ex
 
 def test_the_refused_inputs_do_fail_the_core_run_when_let_through():
     """The class refused above is what the run itself cannot do: bypassing validation, the core fails."""
-    from raildyn_core.scenario import HarmonicTrack, MeasuredTrack, Scenario
-    from raildyn_core.simulate import simulate
+    from raildyn_core.schema.scenario import HarmonicTrack, MeasuredTrack, Scenario
+    from raildyn_core.simulation.simulate import simulate
 
     harmonic = HarmonicTrack(type="harmonic", amplitude_mm=0.5, wavelength_m=71.22)
     tiny = Scenario.model_construct(**{**Scenario(speed_kmh=200, track=harmonic).__dict__, "duration_s": 1e-300})

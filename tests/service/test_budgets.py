@@ -41,8 +41,8 @@ def test_work_beyond_the_budget_is_refused_naming_estimate_and_limit(client, set
     estimate = int(err["message"].split("work estimate ")[1].split()[0])
     assert estimate > settings.max_work_steps
     # the estimate is the steps the run takes: samples x substeps of each model
-    from raildyn_core.scenario import Scenario
-    from raildyn_core.simulate import estimate_work
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import estimate_work
 
     assert estimate == estimate_work(Scenario.model_validate(body)).total_steps
     problem(client.post("/batches", json={"scenarios": [short_scenario(), body]}), 422)

@@ -89,7 +89,7 @@ def test_samples_beyond_limit_is_413(client):
 
 
 def test_measured_track_beyond_limit_is_413(client):
-    from raildyn_core.scenario import MAX_MEASURED_SAMPLES
+    from raildyn_core.schema.scenario import MAX_MEASURED_SAMPLES
 
     n = MAX_MEASURED_SAMPLES + 1
     body = {"speed_kmh": 100, "duration_s": 10,

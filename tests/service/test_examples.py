@@ -12,8 +12,8 @@ from app import examples
 from app.client import load_request
 from app.models import BatchCreate
 from raildyn_core.analysis import modes
-from raildyn_core.paper_tables import TABLE_ROWS
-from raildyn_core.scenario import HarmonicTrack, Scenario
+from raildyn_core.report.paper_tables import TABLE_ROWS
+from raildyn_core.schema.scenario import HarmonicTrack, Scenario
 
 from .utils import ROOT
 

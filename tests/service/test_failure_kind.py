@@ -9,11 +9,11 @@ import math
 import pytest
 from rq.timeouts import JobTimeoutException
 
-from app.blobs import BlobUnavailable
 from app.models import ScenarioPublic
 from app.storage import FailureKind, NewTask, Storage
+from app.storage.blobs import BlobUnavailable
 from raildyn_core.errors import SimulationError, error_for
-from raildyn_core.integrate import failure
+from raildyn_core.simulation.integrate import failure
 from raildyn_core.status import Status
 from worker.jobs import failure_kind
 
@@ -48,7 +48,7 @@ def test_a_time_out_and_any_other_exception():
     assert failure_kind(JobTimeoutException("late")) == (FailureKind.TIMEOUT, None)
     assert failure_kind(ZeroDivisionError("bug")) == (FailureKind.INTERNAL, None)
     assert failure_kind(ValueError("bug")) == (FailureKind.INTERNAL, None)
-    # an OSError only counts as the store's once the blob store's retry gave up on it (app.blobs.retry)
+    # an OSError only counts as the store's once the blob store's retry gave up on it (app.storage.blobs.retry)
     assert failure_kind(PermissionError(13, "denied")) == (FailureKind.INTERNAL, None)
     assert failure_kind(BlobUnavailable("scenario/x", "full disk")) == (FailureKind.STORAGE, None)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from raildyn_core.scenario import MIN_WAVELENGTH_M
+from raildyn_core.schema.scenario import MIN_WAVELENGTH_M
 
 from .test_errors import problem
 from .utils import short_scenario
@@ -68,7 +68,7 @@ def test_domain_speeds_have_the_scenario_bounds(client, speeds, field):
 def test_domain_wavelengths_beyond_range_are_422(client):
     body = {"speeds_kmh": [100], "track": {"type": "harmonic", "wavelengths_m": [50, 5e-324]}}
     p = problem(client.post("/analysis/domain", json=body), 422)
-    # the field bound (raildyn_core.scenario.MIN_WAVELENGTH_M) names the item
+    # the field bound (raildyn_core.schema.scenario.MIN_WAVELENGTH_M) names the item
     assert fields(p) == ["track.wavelengths_m.1"] and f"{MIN_WAVELENGTH_M:g}" in p["detail"], p
 
 

@@ -279,7 +279,7 @@ def test_the_cap_counts_planned_work_too(keyed_settings, redis, workers):
     of which two fit a steps cap are taken two, the third is 429 naming the steps limit (the other key is
     not affected), and the planned work is given back when the runs end."""
     from app.tasks import scenario_task
-    from raildyn_core.scenario import Scenario
+    from raildyn_core.schema.scenario import Scenario
 
     runs = [short_scenario(181, amplitude_mm=a) for a in (0.5, 0.6, 0.7)]
     steps = [scenario_task(Scenario(**r), keyed_settings.queue, keyed_settings).planned_steps for r in runs]

@@ -13,10 +13,10 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.blobs import open_blob_store
 from app.core.config import Settings
 from app.main import create_app
 from app.storage import Storage, job_id_for
+from app.storage.blobs import open_blob_store
 
 from .utils import ROOT, poll_status, service_env, short_scenario, wait_until
 

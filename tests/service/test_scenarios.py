@@ -130,8 +130,7 @@ def test_every_figure_endpoint_returns_a_valid_image_of_the_expected_size(client
     import struct
     import xml.etree.ElementTree as ET
 
-    from raildyn_core import figures
-
+    from raildyn_core.report import figures
     workers.start(1)
     sid = client.post("/scenarios", json=short_scenario()).json()["id"]
     poll_status(client, f"/scenarios/{sid}")

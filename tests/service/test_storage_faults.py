@@ -18,9 +18,9 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, open_blob_store, retry
 from app.core.config import Settings
 from app.main import create_app
+from app.storage.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, open_blob_store, retry
 
 from .utils import poll_status, short_scenario, wait_until
 

@@ -26,7 +26,7 @@ from app.problems import FieldError, ProblemError, responses
 from app.storage import NewTask, Status, Storage
 from app.tasks import domain_plan
 from raildyn_core.analysis import DomainRequest
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, fingerprint
+from raildyn_core.schema.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 

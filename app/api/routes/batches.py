@@ -16,7 +16,7 @@ from fastapi.responses import HTMLResponse, StreamingResponse
 from redis.exceptions import RedisError
 from starlette.concurrency import run_in_threadpool
 
-from app import examples, storage_tracks, table
+from app import examples, table
 from app.api import listing
 from app.api.common import location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
@@ -25,8 +25,9 @@ from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, times
 from app.problems import ProblemError, responses
 from app.quota import current_owner
 from app.storage import Batch, Status, Storage
+from app.storage import tracks as storage_tracks
 from app.tasks import TaskQueue, batch_scenario_tasks
-from raildyn_core.scenario import fingerprint
+from raildyn_core.schema.scenario import fingerprint
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 
@@ -71,7 +72,7 @@ def list_batches(store: StoreDep, offset: OffsetQuery = 0, limit: LimitQuery = l
 
 
 def _load(store: Storage, batch_id: str) -> Batch:
-    """The batch; 404 when unknown or another key's (``app.storage_owners``)."""
+    """The batch; 404 when unknown or another key's (``app.storage.owners``)."""
     batch = store.get_batch(batch_id) if store.owns(current_owner.get(), "batch", batch_id) else None
     if batch is None:
         raise ProblemError(404, f"no batch with id {batch_id!r}")
@@ -327,7 +328,7 @@ def batch_results(
 def batch_report(batch_id: str, store: StoreDep, tasks: TasksDep) -> HTMLResponse:
     """An HTML report of the batch: its table and the linear/non-linear comparison. The report of a
     finished batch is made once and kept in the blob store."""
-    from raildyn_core.report import batch_report_html
+    from raildyn_core.report.batch import batch_report_html
 
     batch = _load(store, batch_id)
     state, _ = _state(store, tasks, batch, False)

@@ -24,7 +24,7 @@ def domain_figure(analysis_id: str, fmt: Literal["png", "svg"], store: StoreDep,
     """Map of a finished domain analysis: the largest valid amplitude per case against speed (valid below),
     speeds above the linear critical speed, random-track verdicts, and the UIC 518 QN1 / QN2 alignment
     limits per speed band drawn in."""
-    from raildyn_core.figures_analysis import render_domain_map
+    from raildyn_core.report.figures_analysis import render_domain_map
 
     _, result = finished_result(store, tasks, KIND, analysis_id, "domain analysis")
     track = result.get("request", {}).get("track", {}).get("type", "")

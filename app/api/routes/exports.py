@@ -1,6 +1,6 @@
 """Outputs of a finished scenario that engineers open elsewhere: the compare figure (both models on the
-same axes, :mod:`raildyn_core.figures_compare`) and the time series of every model as one CSV or MATLAB
-file (:mod:`raildyn_core.export`: the columns, their names and units).
+same axes, :mod:`raildyn_core.report.figures_compare`) and the time series of every model as one CSV or MATLAB
+file (:mod:`raildyn_core.report.export`: the columns, their names and units).
 
 Registered before the scenarios router: ``/scenarios/{id}/figures/compare.{fmt}`` would otherwise be
 taken by the generic ``/scenarios/{id}/figures/{name}.{fmt}``.
@@ -16,7 +16,7 @@ from app.api.deps import StoreDep, TasksDep
 from app.api.routes.scenarios import FIGURE_MEDIA, _series, load_finished
 from app.problems import ProblemError, responses
 from app.storage import Record, Storage
-from raildyn_core.scenario import Result, Scenario
+from raildyn_core.schema.scenario import Result, Scenario
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
@@ -44,7 +44,7 @@ def compare_figure(scenario_id: str, fmt: Literal["png", "svg"], store: StoreDep
     three carbody accelerations, the creepage of the critical contact, Y/Q and sum Y, and |y_w - zeta|
     against half the clearance; axes scaled to the data, limits drawn (or named when far off scale).
     409 when the scenario did not run both models."""
-    from raildyn_core.figures_compare import render_compare, sigma_of
+    from raildyn_core.report.figures_compare import render_compare, sigma_of
 
     rec, result = load_finished(store, tasks, scenario_id)
     _both(scenario_id, result)
@@ -67,7 +67,7 @@ def timeseries_csv(scenario_id: str, store: StoreDep, tasks: TasksDep) -> Respon
     alignment ``zeta_w1_mm`` ... once, then per model (``linear_``, ``nonlinear_``) the accelerations
     ``acc_front_ms2`` ..., creepage per contact and per wheelset, ``y_rel_w1_mm``, flange force and
     wheel forces in kN; the unit is the name's last part (none: dimensionless)."""
-    from raildyn_core.export import to_csv
+    from raildyn_core.report.export import to_csv
 
     rec, result = load_finished(store, tasks, scenario_id)
     return Response(to_csv(_all_series(store, scenario_id, rec, result)), media_type="text/csv", headers={
@@ -81,7 +81,7 @@ def timeseries_mat(scenario_id: str, store: StoreDep, tasks: TasksDep) -> Respon
     """The CSV's columns as a MATLAB 5 ``.mat`` file (``load`` in MATLAB or Octave, ``scipy.io.loadmat``):
     one column vector per name, a ``units`` struct (field = variable name), ``columns`` (the names in
     order) and ``scenario`` (its JSON)."""
-    from raildyn_core.export import to_mat
+    from raildyn_core.report.export import to_mat
 
     rec, result = load_finished(store, tasks, scenario_id)
     data = to_mat(_all_series(store, scenario_id, rec, result), rec.request)

@@ -9,20 +9,21 @@ from fastapi import APIRouter, Body, Path, Query, Request, Response
 from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
-from app import examples, storage_tracks
+from app import examples
 from app.api.common import accept, finished_result, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
 from app.problems import ProblemError, responses
 from app.quota import current_owner
-from app.series import NpzSeries, page
 from app.storage import Record, Storage
+from app.storage import tracks as storage_tracks
+from app.storage.series import NpzSeries, page
 from app.table import POINTS
 from app.tasks import TaskQueue, scenario_task
-from raildyn_core.figure_names import FIGURE_NAMES
-from raildyn_core.scenario import Result, Scenario
-from raildyn_core.timeseries import TimeSeries
+from raildyn_core.post.timeseries import TimeSeries
+from raildyn_core.report.figure_names import FIGURE_NAMES
+from raildyn_core.schema.scenario import Result, Scenario
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
@@ -220,7 +221,7 @@ def figure(scenario_id: str, name: Annotated[str, Path(json_schema_extra={"enum"
     """A figure of a finished scenario (both models side by side): acceleration, creepage, track, psd,
     forces (Y/Q and sum Y against the EN 14363 limits); the two models on the same axes are at
     /scenarios/{id}/figures/compare.{fmt}."""
-    from raildyn_core.figures import render
+    from raildyn_core.report.figures import render
 
     if name not in FIGURE_NAMES:
         raise ProblemError(404, f"no figure {name!r}; figures: {', '.join(FIGURE_NAMES)}")

@@ -13,7 +13,7 @@ from app.models import SpeedKmh, VehicleOverrides
 from app.problems import FieldError, ProblemError, responses
 from app.storage import Storage
 from raildyn_core.request_base import JsonInt
-from raildyn_core.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, fingerprint
+from raildyn_core.schema.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, Request, fingerprint
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 
@@ -100,7 +100,7 @@ _FIGURE_RESPONSES = {**responses(422, 503), 200: {"content": {
 
 
 def _tornado(store: Storage, req: SensitivityRequest, fmt: str) -> Response:
-    from raildyn_core.figures_analysis import render_tornado
+    from raildyn_core.report.figures_analysis import render_tornado
 
     title = "paper vehicle" if not req.vehicle else "vehicle " + ", ".join(f"{k} = {v:g}" for k, v in
                                                                            sorted(req.vehicle.items()))

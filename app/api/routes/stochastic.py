@@ -61,7 +61,7 @@ def batch_ensemble(batch_id: str, store: StoreDep, tasks: TasksDep) -> dict[str,
     t-based 95 % interval of the mean and 2.5-97.5 percentiles of the realisations, with the linear
     model's exact spectral expectation beside them. Unfinished scenarios are left out and counted."""
     from app.api.routes.batches import _load, _state
-    from raildyn_core.ensemble import ensembles
+    from raildyn_core.analysis.ensemble import ensembles
 
     batch = _load(store, batch_id)
     entries = _state(store, tasks, batch, True)[1]

@@ -1,5 +1,5 @@
 """Stored track recordings: ``POST /tracks`` (CSV text with its column mapping), listing, GET, DELETE.
-Parsing and cleaning: ``raildyn_core.track.recording``; storage and admission: ``app.storage_tracks``."""
+Parsing and cleaning: ``raildyn_core.track.recording``; storage and admission: ``app.storage.tracks``."""
 
 from __future__ import annotations
 
@@ -7,11 +7,11 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
 
-from app import storage_tracks
 from app.api.deps import StoreDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery
 from app.problems import FieldError, ProblemError, responses
 from app.quota import current_owner
+from app.storage import tracks as storage_tracks
 from raildyn_core.track.recording import RecordingError, RecordingMapping, import_recording, verdict_at
 
 router = APIRouter(prefix="/tracks", tags=["tracks"])
