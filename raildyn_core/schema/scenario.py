@@ -98,15 +98,16 @@ class Scenario(Request):
         'the linear result may be invalid; the result\'s fidelity block says which)')
     vehicle: dict[str, float] = Field(default_factory=dict,
                                       description="parameter overrides by symbol, SI units")
-    duration_s: float | None = Field(default=None, gt=0, le=3600,
+    # at least (MIN_WINDOW_SAMPLES - 1) / 5000 Hz: anything shorter holds too few samples at every rate
+    duration_s: float | None = Field(default=None, ge=(MIN_WINDOW_SAMPLES - 1) / 5000, le=3600,
                                      description="simulated time, s (default from the track)")
     sample_rate_hz: float = Field(default=200.0, gt=MIN_SAMPLE_RATE_HZ, le=5000,
                                   description="output sample rate, Hz (above 8 Hz: the comfort filters)")
     creepage_limit: float = Field(default=0.0015, gt=0, le=1, description="validity limit of creepage")
     step_s: float | None = Field(default=None, gt=0, le=0.01, description="integration step override, s")
     evaluation_start_s: float | None = Field(
-        default=None, ge=0, description="start of the window for maxima and RMS, s "
-        "(default: harmonic, the last half of the run; otherwise the whole run)")
+        default=None, ge=0, lt=MAX_SAMPLES / MIN_SAMPLE_RATE_HZ, description="start of the window for maxima and "
+        "RMS, s, before the end of the run (default: harmonic, the last half of the run; otherwise the whole run)")
     contact_geometry: Literal["paper"] | ContactGeometry = Field(
         default="paper", description='"paper": the paper\'s constant cone and flange spring; or a wheel and '
         'rail profile pair (docs/contact-geometry.md), on whose contact table both models run (the linear '

@@ -53,6 +53,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator
 
+from raildyn_core.request_base import JsonInt
 from raildyn_core.track.base import Irregularity
 from raildyn_core.track.hermite import (
     faded_hermite5_inputs_into,
@@ -298,7 +299,7 @@ class RandomTrack(TrackSpec):
 
     type: Literal["random"]
     quality: Literal["QN1", "QN2"] = "QN1"
-    seed: int = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
+    seed: JsonInt = Field(default=0, ge=0, le=2**32 - 1, description="seed of the random phases")
     length_m: float | None = Field(default=None, gt=0, le=200_000,
                                    description="track length, m (default: speed x duration)")
     amplitude_limit_mm: float | None = Field(default=None, gt=0, le=100,
@@ -309,7 +310,7 @@ class RandomTrack(TrackSpec):
         "level of the quality, unscaled (a sample of the PSD)")
     wavelength_band_m: list[float] = Field(
         default_factory=lambda: [3.0, 150.0], min_length=2, max_length=2,
-        description="[shortest, longest] wavelength of the components, m (1-1000 m)")
+        description="[shortest, longest] wavelength of the components, m (1-1000 m; either order)")
     amplitude_table: Literal["paper", "uic518"] = Field(
         default="paper", description="zeta_adm preset with 'paper' scaling: 'paper' 4 / 6 mm (QN1 / QN2), "
         "'uic518' the UIC 518 speed bands")
@@ -317,11 +318,10 @@ class RandomTrack(TrackSpec):
     @field_validator("wavelength_band_m")
     @classmethod
     def _band(cls, v: list[float]) -> list[float]:
-        lo, hi = v
+        lo, hi = sorted(v)  # its two ends in either order (JSON Schema can state that, not an order)
         if not (1.0 <= lo < hi <= 1000.0):
-            raise ValueError(f"wavelength_band_m must be [shortest, longest] with 1 <= shortest < longest "
-                             f"<= 1000 m, got [{lo}, {hi}]")
-        return v
+            raise ValueError(f"wavelength_band_m must be two different wavelengths within 1-1000 m, got {v}")
+        return [lo, hi]  # stored as [shortest, longest], so either order gives the same scenario id
 
     def irregularity(self, speed_ms: float, duration_s: float) -> RandomIrregularity:
         length_m = self.length_m if self.length_m is not None else speed_ms * duration_s
