@@ -8,12 +8,13 @@ import hmac
 import re
 from typing import Annotated
 
-from fastapi import Depends, Request, Security
+from fastapi import Depends, Request, Security, params
+from fastapi.dependencies.utils import get_flat_params
 from fastapi.params import Depends as DependsParam
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from app.core.config import Settings
-from app.problems import ProblemError
+from app.problems import FieldError, ProblemError
 from app.quota import current_owner
 from app.storage import Storage
 from app.tasks import TaskQueue
@@ -95,5 +96,22 @@ async def check_path_ids(request: Request) -> None:
                                     "ids are 32 lower-case hexadecimal characters")
 
 
-#: Router dependencies of every endpoint but /health (``include_router(..., dependencies=PROTECTED)``).
-PROTECTED: list[DependsParam] = [Depends(require_key), Depends(check_path_ids)]
+def known_query(request: Request) -> None:
+    """A query parameter the operation does not declare is a 422 naming it: ignored, a misspelt
+    ``speed_kmh`` would silently give the default speed's answer."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None or not request.query_params:
+        return
+    declared = {f.alias for f in get_flat_params(dependant) if isinstance(f.field_info, params.Query)}
+    unknown = sorted(set(request.query_params) - declared)
+    if unknown:
+        known = ", ".join(sorted(declared)) or "none"
+        raise ProblemError(422, f"unknown query parameter {', '.join(unknown)} (this operation takes: {known})",
+                           [FieldError(field=name, message=f"not a query parameter of this operation (it takes: "
+                                       f"{known})", type="extra_forbidden") for name in unknown])
+
+
+#: Router dependencies of every endpoint but /health (``include_router(..., dependencies=PROTECTED)``):
+#: the key first, so a request without one is a 401 whatever else it holds.
+PROTECTED: list[DependsParam] = [Depends(require_key), Depends(check_path_ids), Depends(known_query)]

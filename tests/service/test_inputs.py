@@ -89,3 +89,12 @@ def test_a_refusal_at_submission_names_the_batch_scenario(client):
     bad = short_scenario(duration_s=60, step_s=1e-6)
     p = problem(client.post("/batches", json={"scenarios": [short_scenario(), bad]}), 422)
     assert fields(p) == ["scenarios.1.step_s"], p
+
+
+@pytest.mark.parametrize("url, unknown", [("/analysis/modes?speed_kmh=150&sped_kmh=3", "sped_kmh"),
+                                          ("/scenarios?limit=5&limt=5", "limt")])
+def test_an_undeclared_query_parameter_is_422_naming_it(client, url, unknown):
+    # ignored, a misspelt speed_kmh would answer for the default speed without a word
+    p = problem(client.get(url), 422)
+    assert [e["field"] for e in p["errors"]] == [unknown] and unknown in p["detail"]
+    assert client.get(url.split("&")[0]).status_code == 200  # the same request without it
