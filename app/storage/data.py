@@ -155,15 +155,18 @@ class ResultsAndBatches(StorageBase):
         except ValueError as e:
             raise self.data_lost(rec, BlobCorrupt(key, f"not readable JSON (truncated or damaged): {e}")) from None
 
+    def _cached_blob(self, key: str, what: str, redo: str) -> bytes | None:
+        """A cache blob (a figure, a report), or None when absent or unreadable: the caller makes it again."""
+        try:
+            return self.blobs.get(key)
+        except OSError as e:
+            log.warning("%s cache %s unreadable, %s it again: %s", what, key, redo, e)
+            return None
+
     def figure(self, rec: Record, name: str) -> bytes | None:
         if not rec.blob_folder:
             return None
-        key = f"{rec.blob_folder}/figures/{name}"
-        try:
-            return self.blobs.get(key)
-        except OSError as e:  # a cache: render it again
-            log.warning("figure cache %s unreadable, rendering again: %s", key, e)
-            return None
+        return self._cached_blob(f"{rec.blob_folder}/figures/{name}", "figure", "rendering")
 
     def put_figure(self, rec: Record, name: str, data: bytes) -> None:
         """Cache a rendered figure in the record's blob folder, only while the record still names it. A
@@ -201,12 +204,7 @@ class ResultsAndBatches(StorageBase):
         return existed
 
     def report(self, batch_id: str, digest: str) -> bytes | None:
-        key = f"batch/{batch_id}/report-{digest}.html"
-        try:
-            return self.blobs.get(key)
-        except OSError as e:  # a cache: make it again
-            log.warning("report cache %s unreadable, making it again: %s", key, e)
-            return None
+        return self._cached_blob(f"batch/{batch_id}/report-{digest}.html", "report", "making")
 
     def put_report(self, batch_id: str, digest: str, html: bytes) -> None:
         """Keep a finished batch's report, only while the batch exists. A write that fails is logged,
