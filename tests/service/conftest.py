@@ -58,6 +58,21 @@ def client(settings: Settings) -> Iterator[TestClient]:
         yield c
 
 
+#: two API keys of the tests that need keys set (owners, tracks, the results page)
+KEY_A, KEY_B = "key-a-0123456789", "key-b-9876543210"
+
+
+@pytest.fixture
+def keyed_settings(settings: Settings) -> Settings:
+    return settings.model_copy(update={"api_keys": f"{KEY_A},{KEY_B}"})
+
+
+@pytest.fixture
+def keyed(keyed_settings: Settings) -> Iterator[TestClient]:
+    with TestClient(create_app(keyed_settings)) as c:
+        yield c
+
+
 @pytest.fixture
 def workers(settings: Settings) -> Iterator[Workers]:
     w = Workers(settings)

@@ -23,27 +23,16 @@ from app.core.config import Settings
 from app.main import create_app
 from app.quota import Quota
 
+from .conftest import KEY_A, KEY_B
 from .test_errors import problem
 from .utils import LiveServer, poll_status, short_scenario, wait_until
 
-KEY_A, KEY_B = "key-a-0123456789", "key-b-9876543210"
 OTHER_ID = "0123456789abcdef0123456789abcdef"  # an id nobody issued
 DOMAIN = {"speeds_kmh": [100], "track": {"type": "harmonic", "frequencies_hz": [0.78]}, "duration_s": 4}
 
 
 def auth(key: str) -> dict[str, str]:
     return {"Authorization": f"Bearer {key}"}
-
-
-@pytest.fixture
-def keyed_settings(settings: Settings) -> Settings:
-    return settings.model_copy(update={"api_keys": f"{KEY_A},{KEY_B}"})
-
-
-@pytest.fixture
-def keyed(keyed_settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(keyed_settings)) as c:
-        yield c
 
 
 class As:

@@ -4,7 +4,6 @@ headless Chromium, a finished batch is listed with its status and links."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
@@ -13,23 +12,12 @@ from browser import browser, needs_browser
 from fastapi.testclient import TestClient
 
 from app.core.config import Settings
-from app.main import create_app
 
-from .test_owners import KEY_A, KEY_B, As
+from .conftest import KEY_A, KEY_B
+from .test_owners import As
 from .utils import LiveServer, Workers, poll_status, short_scenario
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
-
-
-@pytest.fixture
-def keyed_settings(settings: Settings) -> Settings:
-    return settings.model_copy(update={"api_keys": f"{KEY_A},{KEY_B}"})
-
-
-@pytest.fixture
-def keyed(keyed_settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(keyed_settings)) as c:
-        yield c
 
 
 def test_page_holds_no_data_and_the_listing_is_per_key(keyed: TestClient):

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.core.config import Settings
-from app.main import create_app
-
+from .conftest import KEY_A, KEY_B
 from .test_errors import problem
-from .test_owners import KEY_A, KEY_B, As
+from .test_owners import As
 
 GAUGE = 1435.0
 
@@ -29,12 +25,6 @@ def recording(length_m: float = 400.0, step_m: float = 0.5, amp_mm: float = 1.0,
 def upload_body(text: str, **kw) -> dict:
     return {"name": "km 12", "csv": text, "delimiter": ";", "chainage_column": "km", "chainage_unit": "km",
             "alignment_columns": ["left_mm", "right_mm"], "alignment_unit": "mm"} | kw
-
-
-@pytest.fixture
-def keyed(settings: Settings) -> Iterator[TestClient]:
-    with TestClient(create_app(settings.model_copy(update={"api_keys": f"{KEY_A},{KEY_B}"}))) as c:
-        yield c
 
 
 def track_keys(redis: Redis) -> set[bytes]:
