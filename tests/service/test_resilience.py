@@ -37,6 +37,8 @@ pytestmark = pytest.mark.slow
 
 def _started(client, sid: str) -> bool:
     s = client.get(f"/scenarios/{sid}").json()
+    # a run that ended before the test saw it under way cannot be killed mid-job: say so, not time out
+    assert s["status"] not in ("finished", "failed"), f"the job ended before it could be killed: {s['status']}"
     return s["status"] == "started" and s["progress"] > 0
 
 
@@ -45,7 +47,7 @@ def test_worker_killed_mid_job_finishes_after_retry(client, workers, settings: S
     for lost_after_s and run again on another worker."""
     (first,) = workers.start(1)
     sid = client.post("/scenarios", json=long_scenario()).json()["id"]
-    wait_until(lambda: _started(client, sid), 60, what="the job to run")
+    wait_until(lambda: _started(client, sid), 120, what="the job to run")
     assert horses(first.pid), "the worker should be running the job in a work horse"
     workers.kill(first)
     workers.start(1)
@@ -60,7 +62,7 @@ def test_work_horse_killed_is_retried_by_rq(client, workers, redis: Redis, setti
     """SIGKILL of the work horse only (e.g. the OOM killer): RQ's Retry re-runs the same job."""
     (worker,) = workers.start(1)
     sid = client.post("/scenarios", json=long_scenario()).json()["id"]
-    wait_until(lambda: _started(client, sid), 60, what="the job to run")
+    wait_until(lambda: _started(client, sid), 120, what="the job to run")
     job = Job.fetch(f"scenario-{sid}-1", connection=redis, serializer="json")
     assert 0 < job.get_meta()["progress"] < 1  # progress is in the job's meta too
     pids = horses(worker.pid)
@@ -132,7 +134,7 @@ def test_redis_restart_mid_job_still_finishes(own_redis: RedisServer):
         with TestClient(create_app(settings)) as client:
             workers.start(1)
             sid = client.post("/scenarios", json=long_scenario()).json()["id"]
-            wait_until(lambda: _started(client, sid), 60, what="the job to run")
+            wait_until(lambda: _started(client, sid), 120, what="the job to run")
             own_redis.crash()
             own_redis.start()
             state = poll_status(client, f"/scenarios/{sid}", 120)
@@ -176,7 +178,7 @@ def test_redis_down_mid_job_same_worker_finishes_it(own_redis: RedisServer):
         with TestClient(create_app(settings)) as client:
             (worker,) = workers.start(1)
             sid = client.post("/scenarios", json=long_scenario()).json()["id"]
-            wait_until(lambda: _started(client, sid), 60, what="the job to run")
+            wait_until(lambda: _started(client, sid), 120, what="the job to run")
             own_redis.crash()
             time.sleep(5)
             own_redis.start()
@@ -238,7 +240,7 @@ def test_redis_hung_under_a_job_longer_than_the_socket_timeout(own_redis: RedisS
         with TestClient(create_app(settings)) as client:
             (worker,) = workers.start(1)
             sid = client.post("/scenarios", json=long_scenario()).json()["id"]
-            wait_until(lambda: _started(client, sid), 60, what="the job to run")
+            wait_until(lambda: _started(client, sid), 120, what="the job to run")
             os.kill(own_redis.proc.pid, signal.SIGSTOP)
             try:
                 time.sleep(15)

@@ -32,9 +32,10 @@ def short_scenario(speed_kmh: float = 200.0, amplitude_mm: float = 0.5, **extra)
 
 
 def long_scenario() -> dict:
-    """A scenario running several seconds (non-linear model, long run): time to kill its worker."""
+    """A scenario running several seconds (non-linear model, long run): time to kill its worker (900 s of
+    track, 1.5 s on an idle core, once ended before a loaded machine's polls saw it under way)."""
     return {"speed_kmh": 100, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},
-            "models": ["nonlinear"], "duration_s": 900, "sample_rate_hz": 20}
+            "models": ["nonlinear"], "duration_s": 1800, "sample_rate_hz": 20}
 
 
 def wait_until(predicate: Callable[[], object], timeout_s: float = 30.0, interval_s: float = 0.1,
