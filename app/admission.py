@@ -31,12 +31,15 @@ DEFAULT_SAMPLE_RATE_HZ = Scenario.model_fields["sample_rate_hz"].default
 
 
 @lru_cache(maxsize=64)
-def critical_speed_kmh(vehicle: tuple[tuple[str, float], ...]) -> float | None:
-    """The linear critical speed of a vehicle, km/h; None when the search finds none."""
+def critical_speed_kmh(vehicle: tuple[tuple[str, float], ...], geometry: str = "paper") -> float | None:
+    """The linear critical speed of a vehicle on a contact geometry (``_geometry_key``'s form), km/h; None
+    when the search finds none."""
     from raildyn_core.analysis import critical_speed
+    from raildyn_core.schema.contact_geometry import ContactGeometry
 
+    geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
     try:
-        v = critical_speed(dict(vehicle) or None).get("critical_speed_kmh")
+        v = critical_speed(dict(vehicle) or None, contact_geometry=geom).get("critical_speed_kmh")
     except (ValueError, ArithmeticError):
         return None
     return float(v) if v is not None else None
@@ -101,7 +104,10 @@ def check_scenario(scenario: Scenario, settings: Settings) -> WorkEstimate:
                                    "shorten the run, lower sample_rate_hz or run one model", "stored_samples")
     check_timeout("duration_s", work.wall_time_s(), settings)
     if unstable:
-        vcr = critical_speed_kmh(tuple(sorted(scenario.vehicle.items())))
+        from raildyn_core.simulation.simulate import _geometry_key
+
+        # the refusal quotes the critical speed of the geometry it ran on, not the paper cone's
+        vcr = critical_speed_kmh(tuple(sorted(scenario.vehicle.items())), _geometry_key(scenario))
         where = (f"above its critical speed of {vcr:.1f} km/h" if vcr is not None
                  else "with no stable speed found: this vehicle's linear model is unstable")
         raise unprocessable("models", f"the linear model is unstable at {scenario.speed_kmh:g} km/h, {where}: it "

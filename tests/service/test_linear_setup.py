@@ -48,3 +48,24 @@ def test_other_vehicles_models_and_user_steps_take_the_same_answers():
         _same(_scenario(v, models=["nonlinear"], step_s=1e-4))
     with pytest.raises(SimulationError):  # a step beyond the stability limit is refused by the exact check
         linear_setup.admission_work(_scenario(150.0, models=["nonlinear"], step_s=0.0099))  # h_max is about 8 ms there
+
+
+def test_a_linear_run_above_the_profiles_critical_speed_is_refused_quoting_that_speed():
+    # S1002/60E1 at 1:40 hunts below the paper cone (about 208 against 254 km/h): between the two, the refusal
+    # must give the critical speed of the geometry the scenario runs on
+    from app.admission import check_scenario
+    from app.core.config import Settings
+    from app.problems import ProblemError
+    from raildyn_core.analysis import critical_speed
+    from raildyn_core.schema.contact_geometry import ContactGeometry
+
+    profile = critical_speed(None, contact_geometry=ContactGeometry())["critical_speed_kmh"]
+    paper = critical_speed(None)["critical_speed_kmh"]
+    assert profile < paper - 10
+    speed = (profile + paper) / 2
+    with pytest.raises(ProblemError) as e:
+        check_scenario(_scenario(speed, contact_geometry={}, models=["linear"]), Settings())
+    assert e.value.errors[0].field == "models" and e.value.errors[0].type == "above_critical_speed"
+    assert f"above its critical speed of {profile:.1f} km/h" in e.value.detail, e.value.detail
+    # on the paper cone the same speed is below the critical speed: accepted
+    check_scenario(_scenario(speed, models=["linear"]), Settings())
