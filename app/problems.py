@@ -8,6 +8,7 @@ request (``track.amplitude_mm``, ``scenarios.3.speed_kmh``) and the reason.
 from __future__ import annotations
 
 import logging
+import re
 from http import HTTPStatus
 from typing import Any
 
@@ -33,6 +34,28 @@ PROBLEM_JSON = "application/problem+json"
 
 #: Track types (the core's registry): the discriminator tag pydantic puts in the location of a track field.
 _TRACK_TAGS = frozenset(TRACK_TAGS)
+#: The labels pydantic puts in an error's location for the branch of a plain union that failed
+#: (``literal['paper']``, ``function-after[_play(), ContactGeometry]``, ``str``, ``PointTable``): not fields.
+_BRANCH = re.compile(r"^(literal\[.*\]|function-(after|before|wrap|plain)\[.*\]|str|int|float|bool|none|"
+                     r"list\[.*\]|dict\[.*\]|[A-Z][A-Za-z0-9]*)$")
+#: A branch that failed on the input's type only: the input was meant for another branch
+_WRONG_BRANCH = frozenset({"literal_error", "string_type", "int_type", "float_type", "bool_type", "none_required",
+                           "list_type", "dict_type", "model_type", "model_attributes_type", "is_instance_of"})
+
+
+def _meant_branches(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Drop the errors of the union branches the input was not meant for: ``{"contact_geometry": {...}}`` with
+    a bad gauge failed both as the literal "paper" (wrong type) and as a geometry (the reason); only the
+    reason is said. Kept when every branch failed on type (then each says what it takes)."""
+    def prefix(loc: tuple[Any, ...]) -> tuple[Any, ...] | None:
+        return loc[:-1] if loc and isinstance(loc[-1], str) and _BRANCH.match(loc[-1]) else None
+
+    def past_type(e: dict[str, Any], i: int) -> bool:  # the branch at loc[i] took the input's type
+        return i < len(e["loc"]) - 1 or e.get("type") not in _WRONG_BRANCH
+
+    deeper = {tuple(e.get("loc", ()))[:i] for e in errors for i, x in enumerate(e.get("loc", ()))
+              if isinstance(x, str) and _BRANCH.match(x) and past_type(e, i)}
+    return [e for e in errors if not (e.get("type") in _WRONG_BRANCH and prefix(tuple(e.get("loc", ()))) in deeper)]
 
 
 class FieldError(BaseModel):
@@ -132,11 +155,12 @@ def field_errors(errors: list[dict[str, Any]]) -> list[FieldError]:
     """pydantic's errors as ``FieldError``: the location as a dotted path without the request part
     (body/query/path) and without the track-type tag pydantic adds, the message without its prefix."""
     out = []
-    for e in errors:
+    for e in _meant_branches(errors):
         loc = [str(x) for x in e.get("loc", ())]
         if loc and loc[0] in ("body", "query", "path", "header"):
             loc = loc[1:] or loc[:1]
         loc = [x for i, x in enumerate(loc) if not (i and loc[i - 1] == "track" and x in _TRACK_TAGS)]
+        loc = [x for x in loc if not _BRANCH.match(x)] or loc
         msg = str(e.get("msg", "invalid"))
         msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
         inner = (e.get("ctx") or {}).get("field")  # a validator naming a field below its own location

@@ -252,3 +252,19 @@ def test_cli_stochastic_and_ensemble_report(tmp_path, capsys):
     html = (tmp_path / "rep" / "index.html").read_text()
     spectral = stochastic(short)["acceleration_rms"]["front"]
     assert "Ensemble 1" in html and "3 seeds" in html and f"{spectral:.4f}" in html
+
+
+def test_the_spectral_answer_takes_no_part_of_the_time_domain_window():
+    # nothing is sampled in the exact stationary response: a window with too few samples for a run (refused as a
+    # Scenario) is no reason to refuse the analysis, and the sampling fields change no number
+    from raildyn_core.analysis.stochastic import StochasticRequest, stochastic
+    from raildyn_core.schema.scenario import Scenario
+
+    base = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length_m": 300}}
+    late = {**base, "evaluation_start_s": 6.74, "sample_rate_hz": 10}  # the run is 6.75 s: no sample after 6.74 s
+    with pytest.raises(ValueError, match="too_few_samples|fewer than"):
+        Scenario.model_validate(late)
+    a, b = (stochastic(StochasticRequest.model_validate(r)) for r in (base, late))
+    for d in (a, b):
+        d.pop("wall_time_s", None)
+    assert a == b

@@ -80,7 +80,7 @@ from __future__ import annotations
 import math
 import time
 from functools import lru_cache
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -119,7 +119,11 @@ DEFAULT_CONFIDENCE = 0.95
 
 class StochasticRequest(Scenario):
     """A random-track scenario and the confidence of the verdict: the request of ``raildyn stochastic``
-    and ``POST /analysis/stochastic``."""
+    and ``POST /analysis/stochastic``. The answer is exact in frequency: nothing is sampled, so
+    ``sample_rate_hz``, ``step_s`` and ``evaluation_start_s`` play no part and the time-domain run's window
+    checks are not applied (a scenario refused for too few window samples was refused here too)."""
+
+    records_samples: ClassVar[bool] = False
 
     confidence: float = Field(
         default=DEFAULT_CONFIDENCE, gt=0, lt=1,

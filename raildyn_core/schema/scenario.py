@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import BaseModel, Field, ValidationInfo, field_validator, model_validator
 from pydantic_core import PydanticCustomError
@@ -165,9 +165,13 @@ class Scenario(Request):
                 'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
         return self
 
+    #: a request that runs in time and records samples; the spectral analysis (StochasticRequest) does not,
+    #: so the window and sample checks of a time-domain run do not apply to it
+    records_samples: ClassVar[bool] = True
+
     @model_validator(mode="after")
     def _sample_budget(self) -> Scenario:
-        if not self.track.resolved:
+        if not self.track.resolved or not self.records_samples:
             return self  # checked again when admission puts the stored samples in (app.storage.tracks)
         if self.evaluation_start_s is not None and self.evaluation_start_s >= self.resolved_duration_s():
             raise ValueError("evaluation_start_s must be before the end of the run")

@@ -84,15 +84,16 @@ class RecordingColumns(BaseModel):
 
     name: str = Field(default="recording", max_length=200)
     delimiter: Annotated[str, Field(min_length=1, max_length=1)] = ","
-    chainage_column: str
+    # a column has a name: "" is what a form sends for a field left empty (taken as not given)
+    chainage_column: str = Field(min_length=1, max_length=200)
     chainage_unit: Literal["m", "km"] = "m"
-    alignment_columns: list[str] | None = Field(
+    alignment_columns: list[Annotated[str, Field(min_length=1, max_length=200)]] | None = Field(
         default=None, min_length=2, max_length=2, description="[left rail, right rail]: their mean is the centreline")
-    alignment_column: str | None = Field(default=None, description="a centreline column")
+    alignment_column: str | None = Field(default=None, min_length=1, max_length=200, description="a centreline column")
     alignment_unit: Literal["mm", "m"] = "mm"
     sign: Literal["right", "left"] = Field(
         default="right", description="the direction the recording's positive alignment points to")
-    gauge_column: str | None = None
+    gauge_column: str | None = Field(default=None, min_length=1, max_length=200)
     step_m: float | None = Field(default=None, gt=0.01, le=10.0, description="uniform step; default the median")
     max_gap_m: float = Field(default=5.0, gt=0.0, le=50.0)
     spike_floor_mm: float = Field(default=2.0, gt=0.0)

@@ -45,6 +45,12 @@ INVALID_SCENARIOS = [
                                                              "zeta_mm": [0, 1, 0, 1]}}, "track", "x_m"),
     ("measured lengths differ", {"speed_kmh": 100, "track": {"type": "measured", "x_m": [0, 1, 2, 3],
                                                              "zeta_mm": [0, 1, 0, 1, 0]}}, "track", "differ"),
+    # a profile geometry's own reason, named without pydantic's union-branch labels
+    ("geometry flanges without room", {**short_scenario(), "contact_geometry": {
+        "track_gauge_mm": 1400, "flange_back_spacing_mm": 1390}}, "contact_geometry", "flanges need room"),
+    ("geometry profile too short", {**short_scenario(), "contact_geometry": {
+        "wheel_profile": {"y_mm": [3, 1, 2], "z_mm": [0, 0, 0]}}}, "contact_geometry.wheel_profile", "too few points"),
+    ("geometry neither", {**short_scenario(), "contact_geometry": "papr"}, "contact_geometry", "paper"),
 ]
 
 
@@ -56,6 +62,10 @@ def test_invalid_scenario_is_422_naming_the_field(client, case, body, field, rea
     message = next(e["message"] for e in p["errors"] if e["field"] == field)
     assert reason.lower() in message.lower(), p
     assert field in p["detail"]
+    # no location carries a union branch's label, and a geometry object is not told it should be "paper"
+    assert not any("literal[" in f or "function-after" in f for f in fields), p
+    if isinstance(body.get("contact_geometry"), dict):
+        assert all(e["type"] != "literal_error" for e in p["errors"]), p
 
 
 def test_malformed_json_is_400_with_the_position(client):
