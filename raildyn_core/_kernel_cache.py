@@ -29,8 +29,9 @@ from typing import Any
 KERNEL_SOURCES = (
     "simulation/integrate.py", "simulation/linear_response.py", "post/safety.py", "models/nonlinear.py",
     "models/suspension.py", "models/params.py", "contact/flange.py", "contact/geometry.py", "contact/polach.py",
-    "contact/normal_load.py", "contact/contact_table.py", "contact/table_load.py", "contact/table_kernel.py",
-    "contact/laws.py", "track/random.py", "track/hermite.py", "status.py", "post/iir.py", "post/spectra.py",
+    "contact/normal_load.py", "contact/table_data.py", "contact/contact_search.py", "contact/table_load.py",
+    "contact/table_kernel.py", "contact/laws.py", "track/random.py", "track/hermite.py", "status.py", "post/iir.py",
+    "post/spectra.py",
 )
 _BASE_ENV = "RAILDYN_NUMBA_CACHE_BASE"  # the directory before the hash was appended (for child processes)
 

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from raildyn_core.contact import hertz
-from raildyn_core.contact.contact_table import ContactTable
+from raildyn_core.contact.table_data import ContactTable
 from raildyn_core.contact.table_load import (
     ANG_1,
     H_APPROACH_1,
