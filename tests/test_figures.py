@@ -8,7 +8,7 @@ import pytest
 from synthetic import synthetic_series
 
 from raildyn_core.post.timeseries import TimeSeries
-from raildyn_core.report import figures, figures_base
+from raildyn_core.report import figures, figures_analysis, figures_base, figures_modal
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -79,12 +79,12 @@ def test_single_model_figure_has_its_own_stated_size(name):
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_domain_sweep_and_root_locus_render_png_and_svg():
-    png = figures.render_domain_sweep(SWEEP, "png", title="100 km/h harmonic 0.46 Hz")
+    png = figures_analysis.render_domain_sweep(SWEEP, "png", title="100 km/h harmonic 0.46 Hz")
     assert _png_size(png) == PX_DOMAIN_SWEEP
-    _check_svg(figures.render_domain_sweep(SWEEP, "svg"), PX_DOMAIN_SWEEP)
-    png = figures.render_root_locus(LOCUS, "png", title="linear model")
+    _check_svg(figures_analysis.render_domain_sweep(SWEEP, "svg"), PX_DOMAIN_SWEEP)
+    png = figures_modal.render_root_locus(LOCUS, "png", title="linear model")
     assert _png_size(png) == PX_ROOT_LOCUS
-    _check_svg(figures.render_root_locus(LOCUS, "svg"), PX_ROOT_LOCUS)
+    _check_svg(figures_modal.render_root_locus(LOCUS, "svg"), PX_ROOT_LOCUS)
 
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
@@ -113,9 +113,9 @@ def test_unknown_name_and_format_are_refused_naming_the_allowed_ones():
     with pytest.raises(ValueError):
         figures.render("track", {}, "t")
     with pytest.raises(ValueError):
-        figures.render_domain_sweep([], "png")
+        figures_analysis.render_domain_sweep([], "png")
     with pytest.raises(ValueError):
-        figures.render_root_locus({"speeds_kmh": [100], "modes": [{"label": "m", "frequency_hz": [1, 2],
+        figures_modal.render_root_locus({"speeds_kmh": [100], "modes": [{"label": "m", "frequency_hz": [1, 2],
                                                                    "damping_ratio": [0.1, 0.1]}]})
 
 

@@ -12,7 +12,7 @@ from synthetic import synthetic_series
 
 from raildyn_core.post import safety
 from raildyn_core.post.timeseries import TimeSeries
-from raildyn_core.report import figures, figures_analysis, figures_compare
+from raildyn_core.report import figures, figures_analysis, figures_compare, figures_modal
 from raildyn_core.report.figures_base import new_figure, scale_to_data
 
 LIMIT = 0.0015
@@ -135,12 +135,12 @@ def test_tornado_labels_name_the_parameter_and_its_unit_and_set_constants_apart(
 def test_root_locus_labels_are_unique_and_the_legend_is_outside_the_axes():
     modes = [{"label": lab, "frequency_hz": [1.0 + k, 1.1 + k], "damping_ratio": [0.1, 0.05]}
              for k, lab in enumerate(["bogie hunting", "bogie hunting", "carbody yaw"] + [f"m{i}" for i in range(11)])]
-    labels = figures._unique_labels(modes)
+    labels = figures_modal._unique_labels(modes)
     assert len(set(labels)) == len(labels) == 14
     assert labels[:2] == ["bogie hunting (1 of 2)", "bogie hunting (2 of 2)"]
-    colors = {figures._mode_style(k)["color"] for k in range(14)}
+    colors = {figures_modal._mode_style(k)["color"] for k in range(14)}
     assert len(colors) == 14
-    svg = figures.render_root_locus({"speeds_kmh": [100, 200], "modes": modes}, "svg").decode()
+    svg = figures_modal.render_root_locus({"speeds_kmh": [100, 200], "modes": modes}, "svg").decode()
     assert "bogie hunting (2 of 2)" in svg and "stability limit" in svg
 
 

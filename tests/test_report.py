@@ -15,7 +15,7 @@ from synthetic import synthetic_series
 
 from raildyn_core.post.comfort import comfort
 from raildyn_core.post.timeseries import TimeSeries
-from raildyn_core.report import figures
+from raildyn_core.report import figures, figures_analysis
 from raildyn_core.report.batch import batch_report_html, write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -118,7 +118,7 @@ def test_report_shows_comfort_values_from_the_result():
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_embedded_figures_are_the_given_bytes():
     rows = _rows()
-    study = {"domain sweep": figures.render_domain_sweep(
+    study = {"domain sweep": figures_analysis.render_domain_sweep(
         [{"amplitude_mm": a, "max_creepage": 1e-3 * a, "label": "wheelset 1"} for a in (0.5, 1.0, 2.0)])}
     page = batch_report_html(rows, "t", figures=study)
     srcs = [a["src"] for t, a in _parse(page).tags if t == "img"]
@@ -211,7 +211,7 @@ def test_console_check_catches_a_script_error(tmp_path):
 @needs_chromium
 def test_report_loads_in_headless_chromium_without_console_errors(tmp_path):
     rows = _rows()
-    study = {"domain_sweep": figures.render_domain_sweep(
+    study = {"domain_sweep": figures_analysis.render_domain_sweep(
         [{"amplitude_mm": a, "max_creepage": 1e-3 * a * w, "label": f"wheelset {w}"}
          for a in (0.1, 0.5, 1.0, 2.0) for w in (1, 2)], title="100 km/h, 0.46 Hz")}
     index = write_report(tmp_path / "report", rows, "raildyn report test", figures=study)

@@ -68,7 +68,7 @@ def _format_of(key: str) -> Callable[[Any], str]:
 def ensemble_groups(rows: list[dict]) -> list[Group]:
     """The ensembles among ``rows`` (report rows), each with its statistics and spectral expectation."""
     from raildyn_core.analysis.ensemble import ensembles
-    from raildyn_core.report.figures import render_spectral_psd
+    from raildyn_core.report.figures_modal import render_spectral_psd
 
     pairs = [(as_dict(r).get("scenario"), as_dict(r).get("result")) for r in rows]
     if not any(isinstance(s, dict) for s, _ in pairs):

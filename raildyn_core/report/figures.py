@@ -1,4 +1,4 @@
-"""Figures of a run, a domain sweep and a modal analysis, as PNG or SVG bytes (matplotlib, no display).
+"""Figures of a run, as PNG or SVG bytes (matplotlib, no display).
 
 Figures are built as :mod:`raildyn_core.report.figures_base` says: no display, no global state, repeatable bytes.
 
@@ -24,7 +24,9 @@ Names for :func:`render` are in :data:`FIGURE_NAMES`:
 The y axes are scaled to the data: a limit line far from it would flatten the signal, so a limit within
 one data span is drawn and one farther out is named at the axis edge with the peak as a fraction of it
 (:func:`raildyn_core.report.figures_base.scale_to_data`). The two models on the same axes with their difference
-are the ``compare`` figure (:mod:`raildyn_core.report.figures_compare`).
+are the ``compare`` figure (:mod:`raildyn_core.report.figures_compare`). The figures of analyses are in
+``figures_analysis`` (domain sweep and map, sensitivities), ``figures_modal`` (root locus, stationary PSD),
+``figures_sweep`` (a batch) and ``figures_conicity``.
 """
 
 from __future__ import annotations
@@ -38,9 +40,11 @@ from raildyn_core.post import spectra
 from raildyn_core.post.timeseries import MODEL_LABELS, POINTS, TimeSeries
 from raildyn_core.report.figure_names import FIGURE_NAMES
 from raildyn_core.report.figures_base import (
+    DEFAULT_CREEPAGE_LIMIT,
     DPI,
     FORMATS,
     MAX_POINTS_PER_LINE,
+    POINT_LABELS,
     check_fmt,
     new_figure,
     scale_to_data,
@@ -55,14 +59,7 @@ SIZE_IN = {
     "track": lambda n_models: (8.0, 4.5),
     "psd": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 4.5),
     "forces": lambda n_models: (5.0 * max(n_models, 1) + 1.0, 7.0),
-    "domain_sweep": lambda n_models: (8.0, 5.0),
-    "root_locus": lambda n_models: (11.0, 4.5),
-    "spectral_psd": lambda n_models: (8.0, 4.5),
 }
-#: Default validity limit of creepage for the linear model (the paper's 0.0015; scenario.creepage_limit).
-DEFAULT_CREEPAGE_LIMIT = 0.0015
-
-POINT_LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 
 
 def _model_label(name: str) -> str:
@@ -284,166 +281,7 @@ def render(name: str, series: dict[str, TimeSeries], title: str, fmt: str = "png
     return to_bytes(fig, fmt)
 
 
-def render_domain_sweep(rows: list[dict], fmt: str = "png", *, title: str = "domain sweep",
-                        creepage_limit: float = DEFAULT_CREEPAGE_LIMIT) -> bytes:
-    """Maximum creepage versus irregularity amplitude (the paper's Figs. 4-5), with the validity limit.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Each ``{"amplitude_mm": float, "max_creepage": float, "label": str}``; rows sharing a label form
-        one curve (a wheelset, a case, a speed), sorted by amplitude.
-    fmt : {"png", "svg"}
-        Output format.
-    title : str
-        Figure title (name the sweep: speed, track type, model).
-    creepage_limit : float
-        Validity limit drawn, dimensionless.
-
-    Returns
-    -------
-    bytes
-        The encoded image.
-    """
-    check_fmt(fmt)
-    if not rows:
-        raise ValueError("no rows to plot")
-    curves: dict[str, list[tuple[float, float]]] = {}
-    for r in rows:
-        curves.setdefault(str(r.get("label", "")), []).append((float(r["amplitude_mm"]), float(r["max_creepage"])))
-    fig = _new_figure("domain_sweep")
-    ax = fig.subplots()
-    for label, pts in curves.items():
-        pts.sort()
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=4, lw=1.2, label=label or None)
-    ax.axhline(creepage_limit, color="red", ls="--", lw=1.2, label=f"validity limit {creepage_limit:g}")
-    ax.set_xlabel("irregularity amplitude $\\zeta_0$ (mm)")
-    ax.set_ylabel("maximum creepage (-)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
-    ax.set_title(f"Maximum creepage versus amplitude: {title}")
-    return to_bytes(fig, fmt)
-
-
-#: 20 distinct colours, then line styles and markers: a root locus has 14 or more branches, and the
-#: 10-colour cycle gave two branches the same colour.
-_MODE_LINESTYLES = ("-", "--", "-.", ":")
-_MODE_MARKERS = (".", "x", "+", "1")
-
-
-def _mode_style(k: int) -> dict:
-    from matplotlib import colormaps
-
-    return {"color": colormaps["tab20"](k % 20), "ls": _MODE_LINESTYLES[(k // 5) % 4],
-            "marker": _MODE_MARKERS[(k // 20) % 4], "ms": 4, "lw": 1.3}
-
-
-def _unique_labels(modes: list[dict]) -> list[str]:
-    """Each branch's label, numbered where several branches carry the same one (the twin branches of a
-    mode, or two wheelset motions labelled alike), so no legend entry is repeated."""
-    labels = [str(m.get("label") or f"mode {k + 1}") for k, m in enumerate(modes)]
-    counts = {lab: labels.count(lab) for lab in labels}
-    seen: dict[str, int] = {}
-    out = []
-    for lab in labels:
-        if counts[lab] > 1:
-            seen[lab] = seen.get(lab, 0) + 1
-            lab = f"{lab} ({seen[lab]} of {counts[lab]})"
-        out.append(lab)
-    return out
-
-
-def render_root_locus(locus: dict, fmt: str = "png", *, title: str = "modal analysis") -> bytes:
-    """Natural frequency and damping ratio of the modes versus speed (two panels).
-
-    Parameters
-    ----------
-    locus : dict
-        ``{"speeds_kmh": [...], "modes": [{"label": str, "frequency_hz": [...], "damping_ratio": [...]}]}``,
-        one value per speed for each mode (None or NaN where a mode is absent).
-    fmt : {"png", "svg"}
-        Output format.
-    title : str
-        Figure title (name the vehicle and model).
-
-    Returns
-    -------
-    bytes
-        The encoded image.
-    """
-    check_fmt(fmt)
-    speeds = np.asarray(locus.get("speeds_kmh", []), dtype=float)
-    modes = locus.get("modes", [])
-    if speeds.size == 0 or not modes:
-        raise ValueError("root locus needs speeds_kmh and at least one mode")
-    fig = _new_figure("root_locus")
-    ax_f, ax_d = fig.subplots(1, 2, sharex=True)
-    for k, (mode, label) in enumerate(zip(modes, _unique_labels(modes), strict=True)):
-        freq = np.array([np.nan if v is None else v for v in mode["frequency_hz"]], dtype=float)
-        damp = np.array([np.nan if v is None else v for v in mode["damping_ratio"]], dtype=float)
-        if freq.shape != speeds.shape or damp.shape != speeds.shape:
-            raise ValueError(f"mode {mode.get('label', k)!r}: one frequency and damping value per speed needed")
-        style = _mode_style(k)
-        ax_f.plot(speeds, freq, label=label, **style)
-        ax_d.plot(speeds, damp, **style)
-    # zero damping is the stability limit: a mode crossing it marks the critical speed
-    ax_d.axhline(0.0, color="red", ls="--", lw=1.0, label="stability limit (zero damping)")
-    ax_f.set_ylabel("natural frequency (Hz)")
-    ax_d.set_ylabel("damping ratio (-)")
-    for ax in (ax_f, ax_d):
-        ax.set_xlabel("speed (km/h)")
-        ax.grid(True, alpha=0.3)
-    # one legend for both panels, outside them on the right: it never covers a curve
-    handles = ax_f.get_legend_handles_labels()[0] + ax_d.get_legend_handles_labels()[0][-1:]
-    fig.legend(handles=handles, loc="outside right center", fontsize="x-small", title="mode")
-    fig.suptitle(f"Root locus: {title}")
-    return to_bytes(fig, fmt)
-
-
-def render_spectral_psd(spectral: dict, fmt: str = "png", *, title: str = "spectral response",
-                        welch: dict | None = None) -> bytes:
-    """Exact stationary acceleration PSD of the linear model (``analysis.stochastic``), modes marked.
-
-    Parameters
-    ----------
-    spectral : dict
-        Output of :func:`raildyn_core.analysis.stochastic.stochastic` (its ``psd`` and ``modes``).
-    fmt : {"png", "svg"}
-    title : str
-    welch : dict, optional
-        A run's Welch PSD (``ModelResult.psd``) to draw beside it, dashed, for the front point.
-
-    Returns
-    -------
-    bytes
-    """
-    check_fmt(fmt)
-    psd = spectral["psd"]
-    f = np.asarray(psd["frequency_hz"], dtype=float)
-    fig = _new_figure("spectral_psd")
-    ax = fig.subplots()
-    for point in POINTS:
-        ax.loglog(f, psd["psd"][point], lw=1.2, label=f"{POINT_LABELS[point]} (exact)")
-    if welch:
-        fw, pw = np.asarray(welch["frequency_hz"]), np.asarray(welch["psd"]["front"])
-        keep = (fw >= f[0]) & (fw <= f[-1]) & (pw > 0)
-        ax.loglog(fw[keep], pw[keep], "k--", lw=0.8, label="above front bogie (one run, Welch)")
-    for k, m in enumerate(spectral.get("modes", [])):
-        ax.axvline(m["frequency_hz"], color="grey", ls=":", lw=1.0)
-        ax.annotate(f"{m['label']}\n{m['frequency_hz']:.2f} Hz", (m["frequency_hz"], 1.0),
-                    xycoords=("data", "axes fraction"), xytext=(2, -4 - 22 * k), textcoords="offset points",
-                    fontsize="x-small", va="top", color="dimgrey", bbox={"fc": "white", "alpha": 0.7, "lw": 0})
-    p_max = max(max(psd["psd"][p]) for p in POINTS)
-    if p_max > 0:
-        ax.set_ylim(p_max * 1e-6, p_max * 3.0)
-    ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("PSD of lateral acc. ((m/s$^2$)$^2$/Hz)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="lower left", fontsize="small")
-    ax.set_title(f"Stationary response, linear model: {title}")
-    return to_bytes(fig, fmt)
-
-
-# DPI, FORMATS and MAX_POINTS_PER_LINE are figures_base's, named here too for the callers of this module
+# DPI, FORMATS, MAX_POINTS_PER_LINE, DEFAULT_CREEPAGE_LIMIT and POINT_LABELS are figures_base's, named here
+# too for the callers of this module
 __all__ = ["FIGURE_NAMES", "FORMATS", "DPI", "SIZE_IN", "DEFAULT_CREEPAGE_LIMIT", "MAX_POINTS_PER_LINE",
-           "POINT_LABELS", "render", "render_domain_sweep", "render_root_locus", "render_spectral_psd"]
+           "POINT_LABELS", "render"]

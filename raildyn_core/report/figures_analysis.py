@@ -1,5 +1,9 @@
-"""Figures of two analyses, as PNG or SVG bytes (the conventions of :mod:`raildyn_core.report.figures`).
+"""Figures of the applicability domain and the sensitivities, as PNG or SVG bytes (the conventions of
+:mod:`raildyn_core.report.figures_base`).
 
+``render_domain_sweep``
+    Maximum creepage against irregularity amplitude, one curve per label, with the validity limit (the
+    paper's Figs. 4-5).
 ``render_domain_map``
     The applicability domain of the linear model, speed by amplitude: the largest valid amplitude of each
     harmonic frequency or wavelength (or of the isolated defect) against speed, the valid region below
@@ -18,14 +22,56 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from raildyn_core.report.figures_base import check_fmt, new_figure, to_bytes
+from raildyn_core.report.figures_base import DEFAULT_CREEPAGE_LIMIT, check_fmt, new_figure, to_bytes
 from raildyn_core.track.random import UIC518_ALIGNMENT_LIMITS_MM
 
 #: figure sizes, inches (PNG size = size x figures_base.DPI)
+DOMAIN_SWEEP_SIZE_IN = (8.0, 5.0)
 DOMAIN_MAP_SIZE_IN = (8.0, 5.5)
 TORNADO_SIZE_IN = (14.0, 6.5)
 #: bars shown per panel of the tornado figure
 TORNADO_TOP = 15
+
+
+def render_domain_sweep(rows: list[dict], fmt: str = "png", *, title: str = "domain sweep",
+                        creepage_limit: float = DEFAULT_CREEPAGE_LIMIT) -> bytes:
+    """Maximum creepage versus irregularity amplitude (the paper's Figs. 4-5), with the validity limit.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Each ``{"amplitude_mm": float, "max_creepage": float, "label": str}``; rows sharing a label form
+        one curve (a wheelset, a case, a speed), sorted by amplitude.
+    fmt : {"png", "svg"}
+        Output format.
+    title : str
+        Figure title (name the sweep: speed, track type, model).
+    creepage_limit : float
+        Validity limit drawn, dimensionless.
+
+    Returns
+    -------
+    bytes
+        The encoded image.
+    """
+    check_fmt(fmt)
+    if not rows:
+        raise ValueError("no rows to plot")
+    curves: dict[str, list[tuple[float, float]]] = {}
+    for r in rows:
+        curves.setdefault(str(r.get("label", "")), []).append((float(r["amplitude_mm"]), float(r["max_creepage"])))
+    fig = new_figure(DOMAIN_SWEEP_SIZE_IN)
+    ax = fig.subplots()
+    for label, pts in curves.items():
+        pts.sort()
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=4, lw=1.2, label=label or None)
+    ax.axhline(creepage_limit, color="red", ls="--", lw=1.2, label=f"validity limit {creepage_limit:g}")
+    ax.set_xlabel("irregularity amplitude $\\zeta_0$ (mm)")
+    ax.set_ylabel("maximum creepage (-)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    ax.set_title(f"Maximum creepage versus amplitude: {title}")
+    return to_bytes(fig, fmt)
 
 
 def _rows_figure(data: dict, fmt: str, size_in: tuple[float, float], what: str) -> tuple[list[dict], Figure]:
@@ -221,5 +267,5 @@ def render_tornado(sens: dict, fmt: str = "png", *, title: str = "paper vehicle"
     return to_bytes(fig, fmt)
 
 
-__all__ = ["render_domain_map", "render_tornado", "parameter_label", "DOMAIN_MAP_SIZE_IN", "PARAMETER_DESCRIPTIONS",
-           "PHYSICAL_CONSTANTS", "TORNADO_SIZE_IN"]
+__all__ = ["render_domain_map", "render_domain_sweep", "render_tornado", "parameter_label", "DOMAIN_MAP_SIZE_IN",
+           "DOMAIN_SWEEP_SIZE_IN", "PARAMETER_DESCRIPTIONS", "PHYSICAL_CONSTANTS", "TORNADO_SIZE_IN"]

@@ -20,6 +20,10 @@ DPI = 100
 #: Longest line drawn per curve; longer series are reduced to min/max pairs per bucket, which keeps every
 #: peak that a reader would look for while keeping SVG files small.
 MAX_POINTS_PER_LINE = 4000
+#: Default validity limit of creepage for the linear model (the paper's 0.0015; scenario.creepage_limit).
+DEFAULT_CREEPAGE_LIMIT = 0.0015
+#: The three carbody points of ``post.timeseries.POINTS`` as figure labels.
+POINT_LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 
 
 def check_fmt(fmt: str) -> None:
@@ -105,5 +109,5 @@ def scale_to_data(ax, arrays: Sequence[np.ndarray], limits: Sequence[tuple[float
     return drawn
 
 
-__all__ = ["DPI", "FORMATS", "LIMIT_REACH_SPANS", "MAX_POINTS_PER_LINE", "check_fmt", "new_figure",
-           "scale_to_data", "thin", "to_bytes"]
+__all__ = ["DEFAULT_CREEPAGE_LIMIT", "DPI", "FORMATS", "LIMIT_REACH_SPANS", "MAX_POINTS_PER_LINE", "POINT_LABELS",
+           "check_fmt", "new_figure", "scale_to_data", "thin", "to_bytes"]

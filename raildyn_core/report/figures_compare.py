@@ -24,7 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from raildyn_core.post.timeseries import MODEL_LABELS, POINTS, TimeSeries
-from raildyn_core.report.figures_base import check_fmt, new_figure, scale_to_data, thin, to_bytes
+from raildyn_core.report.figures_base import POINT_LABELS, check_fmt, new_figure, scale_to_data, thin, to_bytes
 
 #: The two models, in drawing order, and their colours (the same as every other figure: C0, C1).
 MODELS = ("linear", "nonlinear")
@@ -32,8 +32,6 @@ COLORS = {"linear": "C0", "nonlinear": "C1"}
 #: Figure size, inches: a 2.1 in row per quantity.
 SIZE_IN = (13.0, 16.0)
 QUANTITIES = ("acc_centre", "acc_front", "acc_rear", "creepage", "y_q", "sum_y", "y_rel")
-
-_POINT_LABELS = {"centre": "carbody centre", "front": "above front bogie", "rear": "above rear bogie"}
 
 
 @dataclass
@@ -68,7 +66,7 @@ def panels(series: dict[str, TimeSeries], *, creepage_limit: float, sigma_m: flo
     mask = t >= (start_s or 0.0)
     if not mask.any():
         mask = np.ones_like(t, dtype=bool)
-    out = [Panel(f"acc_{p}", "lateral acc. (m/s$^2$)", f"carbody lateral acceleration, {_POINT_LABELS[p]}",
+    out = [Panel(f"acc_{p}", "lateral acc. (m/s$^2$)", f"carbody lateral acceleration, {POINT_LABELS[p]}",
                  {m: series[m].acc[i] for m in MODELS}, []) for i, p in enumerate(POINTS)]
     creep = {m: series[m].creepage for m in MODELS}
     c = _critical(creep, mask)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from raildyn_core.report import figures
+from raildyn_core.report import figures, figures_analysis, figures_modal
 from raildyn_core.report.batch import write_report
 from raildyn_core.report.paper_tables import POINTS, TABLE_ROWS
 from raildyn_core.report.reproduce import table_scenario
@@ -66,7 +66,8 @@ def creepage_sweep_figure(speed_kmh: float) -> bytes:
             per_ws = simulate(sc).result.models["nonlinear"].creepage.per_wheelset_max
             rows += [{"amplitude_mm": amp, "max_creepage": c, "label": f"{f} Hz, wheelset {j + 1}"}
                      for j, c in enumerate(per_ws)]
-    return figures.render_domain_sweep(rows, "png", title=f"Figs. 4-5: wheelset creepage at {speed_kmh:g} km/h")
+    return figures_analysis.render_domain_sweep(rows, "png",
+                                                title=f"Figs. 4-5: wheelset creepage at {speed_kmh:g} km/h")
 
 
 def write_paper_report(directory: Path, rep: dict, sims: dict | None = None) -> Path:
@@ -90,7 +91,7 @@ def write_paper_report(directory: Path, rep: dict, sims: dict | None = None) -> 
         row["label"] = f"{label}: " + row["label"]
         rows.append(row)
     study = {f"creepage_sweep_{v}kmh": creepage_sweep_figure(v) for v in (100, 200)}
-    study["root_locus"] = figures.render_root_locus(root_locus(None, list(range(20, 301, 10))), "png",
+    study["root_locus"] = figures_modal.render_root_locus(root_locus(None, list(range(20, 301, 10))), "png",
                                                     title="linear model: frequency and damping versus speed")
     title = (f"raildyn: the paper's study ({rep['within_tolerance']} of {rep['cells']} cells of Tables 3 and 4 "
              f"within {rep['tolerance_pct']:.0f} % at the printed wavelengths, "
