@@ -14,10 +14,11 @@ import pytest
 from scipy import stats as sps
 
 from raildyn_core.analysis import ensemble
-from raildyn_core.analysis.frequency_response import shifted_solve, steady_state, steady_states
+from raildyn_core.analysis.frequency_response import steady_state, steady_states
 from raildyn_core.analysis.modes import linear_system
 from raildyn_core.analysis.stochastic import stochastic
 from raildyn_core.errors import SimulationError
+from raildyn_core.models.phasor import shifted_solve
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
 from raildyn_core.track import random as rt

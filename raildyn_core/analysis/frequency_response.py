@@ -21,11 +21,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from raildyn_core.analysis.modes import linear_system
+from raildyn_core.models import phasor
 from raildyn_core.models.linear import acceleration_rows, linear_creepages
-from raildyn_core.models.params import N_Q, N_STATE, WHEELSET_LATERAL, Params, as_params, wheelset_index
+from raildyn_core.models.params import N_Q, WHEELSET_LATERAL, Params, as_params, wheelset_index
 from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
 from raildyn_core.vehicle import Vehicle
 
@@ -45,67 +45,19 @@ def input_phasor(P: Params | np.ndarray, omega: float, amplitude_m: float = 1e-3
 
 def steady_state(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: float,
                  amplitude_m: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """(x, u) phasors of the periodic steady state (38,), (8,)."""
+    """(x, u) phasors of the periodic steady state (38,), (8,) (``models.phasor.solve``)."""
     u = input_phasor(P, omega, amplitude_m)
-    x = np.linalg.solve(1j * omega * np.eye(N_STATE) - A, B @ u)
-    return x, u
-
-
-#: shifted_solve refuses a system whose condition number exceeds this (forward error above ~1e-4)
-MAX_SHIFTED_CONDITION = 1e12
-#: frequencies, spread over the set, at which shifted_solve estimates the condition (LAPACK ztrcon)
-N_CONDITION_CHECKS = 32
-
-
-def shifted_solve(A: np.ndarray, R: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """X (n, m) with (i omega_k I - A) X[:, k] = R[:, k] for every k, through one balanced Schur form.
-
-    A = S Z T Z^H S^-1 (diagonal balancing S, scipy.linalg.matrix_balance; complex Schur T upper
-    triangular) turns each shifted system into a triangular one, solved for all frequencies at once by
-    back substitution (n row steps over m columns): O(n^2 m) against O(n^3 m) for a solve per frequency
-    (an order of magnitude faster for n = 38, m = 800). Unitary Z keeps it backward stable whatever the
-    eigenvectors' conditioning; the balancing keeps the stiffness and mass rows' different scales out of
-    the error (without it the answer agreed with per-frequency LU solves to 1e-11, with it to 3e-14).
-    """
-    Ab, S = scipy.linalg.matrix_balance(A)
-    T, Z = scipy.linalg.schur(Ab.astype(complex), output="complex")
-    s = 1j * np.asarray(omega, dtype=float)
-    n = A.shape[0]
-    # forward error <= condition x backward error (~1e-16): refuse where no digit of the answer would hold
-    for k in np.unique(np.linspace(0, s.size - 1, min(s.size, N_CONDITION_CHECKS)).astype(int)):
-        rcond, _ = scipy.linalg.lapack.ztrcon(s[k] * np.eye(n) - T)
-        if not rcond > 1.0 / MAX_SHIFTED_CONDITION:
-            raise ValueError(f"the linear model's frequency response is numerically singular for these "
-                             f"parameters: condition number {1 / max(rcond, 1e-300):.1e} at "
-                             f"{omega[k] / (2 * np.pi):.3g} Hz")
-    Y = Z.conj().T @ np.linalg.solve(S, R)
-    for k in range(n - 1, -1, -1):
-        if k < n - 1:
-            Y[k] += T[k, k + 1:] @ Y[k + 1:]
-        Y[k] /= s - T[k, k]
-    return S @ (Z @ Y)
+    return phasor.solve(A, B @ u, omega), u
 
 
 def steady_states(P: Params | np.ndarray, A: np.ndarray, B: np.ndarray, omega: np.ndarray,
                   amplitude_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(x (38, n), u (8, n)) phasors of the periodic steady state at many angular frequencies omega (n,).
-
-    One eigendecomposition A = V diag(lambda) V^-1 serves every frequency: x = V (V^-1 B u) / (i omega -
-    lambda). When V is ill-conditioned (near-defective eigenvalues) that can lose digits, so the residual
-    of (i omega I - A) x = B u is checked and the frequencies above 1e-8 of |B u| are solved again by
-    ``shifted_solve``, which does not depend on the eigenvectors.
-    """
+    """(x (38, n), u (8, n)) phasors of the periodic steady state at many angular frequencies omega (n,)
+    (``models.phasor.solve_many``: one eigendecomposition, checked, the Schur form where it fails)."""
     omega = np.asarray(omega, dtype=float).reshape(-1)
     z = amplitude_m * np.exp(1j * np.outer(wheelset_positions(P) / as_params(P).V, omega))
     u = np.vstack([z, 1j * omega * z])
-    bu = B @ u
-    lam, vec = np.linalg.eig(A)
-    x = vec @ (np.linalg.solve(vec, bu) / (1j * omega[np.newaxis, :] - lam[:, np.newaxis]))
-    resid = np.abs(1j * omega * x - A @ x - bu).max(axis=0)
-    bad = np.flatnonzero(resid > 1e-8 * np.maximum(np.abs(bu).max(axis=0), 1e-300))
-    if bad.size:
-        x[:, bad] = shifted_solve(A, bu[:, bad], omega[bad])
-    return x, u
+    return phasor.solve_many(A, B @ u, omega), u
 
 
 def creepage_components(P: Params | np.ndarray, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -198,6 +150,6 @@ def frequency_response(speed_kmh: float, frequencies_hz: list[float] | np.ndarra
     }
 
 
-__all__ = ["frequency_response", "harmonic_response", "steady_state", "steady_states", "shifted_solve",
+__all__ = ["frequency_response", "harmonic_response", "steady_state", "steady_states",
            "creepage_phasors", "creepage_components", "ellipse_max",
            "input_phasor", "wheelset_positions"]

@@ -63,10 +63,11 @@ import numpy as np
 import scipy.linalg
 
 from raildyn_core.analysis.critical_speed import critical_speed
-from raildyn_core.analysis.frequency_response import shifted_solve, wheelset_positions
+from raildyn_core.analysis.frequency_response import wheelset_positions
 from raildyn_core.analysis.modes import REAL_TOL, resolve_vehicle
 from raildyn_core.models.linear import acceleration_rows, state_space
 from raildyn_core.models.params import SPEED, pack
+from raildyn_core.models.phasor import output_phasors
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from raildyn_core.post.timeseries import POINTS
 from raildyn_core.schema.scenario import MAX_SPEED_KMH, RandomTrack
@@ -88,8 +89,6 @@ COMFORT_REL_STEP = 1e-3
 ZERO_REL_STEP = 1e-6
 #: wavenumbers of the spectral comfort integral (log grid over the track's wavelength band)
 N_WAVENUMBERS = 800
-#: above this condition number of the eigenvector matrix the spectral response goes through the Schur form
-MAX_MODAL_CONDITION = 1e8
 #: default speed of the comfort evaluation, km/h (the paper's higher QN1 case, below V_cr = 254 km/h)
 DEFAULT_SPEED_KMH = 200.0
 #: default duration of a random-track scenario, s (scenario.Scenario.resolved_duration_s): sets K
@@ -187,14 +186,7 @@ def spectral_comfort(vehicle: Vehicle, speed_kmh: float, K: float, level: str = 
     om = V * Om
     z = np.exp(1j * om[:, None] * wheelset_positions(P)[None, :] / V)  # per metre of alignment
     u = np.concatenate([z, 1j * om[:, None] * z], axis=1)  # (n, 8)
-    lam, W = np.linalg.eig(A)
-    if np.linalg.cond(W) < MAX_MODAL_CONDITION:
-        # modal form (i omega I - A)^-1 = W diag(1 / (i omega - lambda)) W^-1: one eigenproblem instead of a
-        # solve per wavenumber (12x faster; agrees with the solves to 1e-13 for the paper's vehicle)
-        q = (u @ np.linalg.solve(W, B).T) / (1j * om[:, None] - lam[None, :])
-        H = q @ (C @ W).T + u @ D.T
-    else:  # near-defective eigenvectors: the Schur form, which needs none (15x faster than a solve each)
-        H = (C @ shifted_solve(A, B @ u.T, om)).T + u @ D.T
+    H = output_phasors(A, B, C, u, om) + u @ D.T
     H2 = np.abs(H) ** 2  # (n, 3), (m/s^2 per m)^2
     S = K * K * ore_b176_alignment_psd(Om, level)
     f = om / (2 * math.pi)

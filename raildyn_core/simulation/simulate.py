@@ -15,7 +15,7 @@ import numpy as np
 
 from raildyn_core import track as trackmod
 from raildyn_core.errors import InputError, SimulationError, UnstableModelError
-from raildyn_core.models import linear
+from raildyn_core.models import linear, phasor
 from raildyn_core.models.geometries import geometry_for, geometry_of
 from raildyn_core.models.params import (
     A_B,
@@ -153,7 +153,7 @@ def harmonic_steady_state(setup: Setup) -> tuple[float, np.ndarray] | None:
     omega = 2 * np.pi * V / tr.wavelength_at(V)
     z, zd, _ = excitation(setup, np.array([0.0, 0.5 * np.pi / omega]))
     u_hat = np.concatenate([z[:, 0] - 1j * z[:, 1], zd[:, 0] - 1j * zd[:, 1]])
-    return omega, np.linalg.solve(1j * omega * np.eye(N_STATE) - setup.A, setup.B @ u_hat)
+    return omega, phasor.solve(setup.A, setup.B @ u_hat, omega)
 
 
 def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
