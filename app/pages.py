@@ -22,7 +22,7 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 
 from app.api.deps import PROTECTED
 from app.quota import current_owner
-from app.storage import Status, Storage
+from app.storage import Storage, TaskStatus
 from app.tasks import TaskQueue
 from raildyn_core.post.timeseries import MODEL_NAMES
 from raildyn_core.report.figure_names import COMPARE_FIGURE, FIGURE_NAMES
@@ -81,7 +81,7 @@ def _title(request_json: str) -> str:
 
 def _scenario_line(sid: str, rec: Any, result: dict | None) -> ScenarioLine:
     line = ScenarioLine(sid, rec.status.value, _title(rec.request), rec.created_at, rec.error)
-    if rec.status != Status.FINISHED or result is None:
+    if rec.status != TaskStatus.FINISHED or result is None:
         return line
     for m, mr in (result.get("models") or {}).items():
         p = mr.get("critical_point") or "centre"
@@ -112,7 +112,7 @@ def _newest(store: Storage, owner: str, kind: str, limit: int) -> tuple[int, lis
 def recent_scenarios(store: Storage, owner: str, limit: int) -> tuple[int, list[ScenarioLine]]:
     total, ids = _newest(store, owner, "scenario", limit)
     recs = store.get_many("scenario", ids)
-    done = [i for i, r in zip(ids, recs, strict=True) if r is not None and r.status == Status.FINISHED]
+    done = [i for i, r in zip(ids, recs, strict=True) if r is not None and r.status == TaskStatus.FINISHED]
     results = dict(zip(done, store.results("scenario", done), strict=True))
     return total, [_scenario_line(i, r, results.get(i)) for i, r in zip(ids, recs, strict=True) if r is not None]
 

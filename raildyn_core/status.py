@@ -34,7 +34,3 @@ class RunStatus(IntEnum):
     STEP_TOO_LARGE = 30  # a user step beyond the Runge-Kutta stability limit
     STEP_TOO_SMALL = 31  # a user step far below the automatic one
     FAILED = 99  # a failure not classified further (``SimulationError(message)``)
-
-
-#: the name before RunStatus, while code written against it (other branches) still says Status
-Status = RunStatus

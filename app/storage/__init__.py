@@ -62,7 +62,6 @@ from app.storage.records import (
     FailureKind,
     NewTask,
     Record,
-    Status,
     TaskStatus,
     job_id_for,
     new_blob_token,
@@ -78,9 +77,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 # the names other modules import from here
-__all__ = ["LIGHT_FIELDS", "TERMINAL", "Batch", "DocCache", "FailureKind", "NewTask", "Record", "Status", "Storage",
-           "TaskStatus",
-           "job_id_for", "new_blob_token", "split_psd", "token_age_s"]
+__all__ = ["LIGHT_FIELDS", "TERMINAL", "Batch", "DocCache", "FailureKind", "NewTask", "Record", "Storage",
+           "TaskStatus", "job_id_for", "new_blob_token", "split_psd", "token_age_s"]
 
 
 class Storage(ResultsAndBatches, Maintenance, Owners):
@@ -149,7 +147,7 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
     def create(self, tasks: list[NewTask]) -> list[bool]:
         """Create each record unless one with its id exists; True where created. One round trip."""
         now = repr(time.time())
-        shared = {"status": Status.QUEUED.value, "attempts": "1", "created_at": now, "enqueued_at": now,
+        shared = {"status": TaskStatus.QUEUED.value, "attempts": "1", "created_at": now, "enqueued_at": now,
                   "progress": "0"}
         head = [self.prefix, str(len(shared))] + [x for kv in shared.items() for x in kv]
         pipe = self.redis.pipeline(transaction=False)

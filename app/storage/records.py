@@ -21,9 +21,6 @@ class TaskStatus(StrEnum):
     FAILED = "failed"
 
 
-#: the name before TaskStatus, while code written against it (other branches) still says Status
-Status = TaskStatus
-
 TERMINAL = frozenset({TaskStatus.FINISHED, TaskStatus.FAILED})
 
 #: the kinds of failure the service adds to the core's: its own names, in the order of the enum
