@@ -22,6 +22,7 @@ from raildyn_core.models.phasor import shifted_solve
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
 from raildyn_core.track import random as rt
+from raildyn_core.track import spectrum
 
 POINTS = ("centre", "front", "rear")
 BASE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length_m": 4500, "scaling": "spectrum"},
@@ -98,7 +99,7 @@ def test_psd_integrates_to_the_variance_and_marks_the_carbody_modes():
 
 def test_response_scales_with_the_spectrum_level_and_the_paper_factor():
     low, high = stochastic(BASE), stochastic(_with(BASE, quality="QN2"))
-    ratio = math.sqrt(rt.ORE_B176_ALIGNMENT["A_high"] / rt.ORE_B176_ALIGNMENT["A_low"])
+    ratio = math.sqrt(spectrum.ORE_B176_ALIGNMENT["A_high"] / spectrum.ORE_B176_ALIGNMENT["A_low"])
     for p in POINTS:
         assert math.isclose(high["acceleration_rms"][p] / low["acceleration_rms"][p], ratio, rel_tol=1e-9)
     paper = stochastic(_with(BASE, scaling="paper"))

@@ -18,9 +18,10 @@ from raildyn_core.track import (
     RandomIrregularity,
     build_irregularity,
     front_wheelset_start,
+    hermite,
+    spectrum,
     wheelset_excitation,
 )
-from raildyn_core.track import random as random_track
 
 A_C, A_B = 9.5, 1.28  # paper Table 1 half distances, m
 V100, V200 = 100 / 3.6, 200 / 3.6
@@ -171,23 +172,23 @@ def test_isolated_defect_reaches_wheelsets_in_turn():
 def test_ore_b176_constants_reproduce_published_high_level_table():
     # GENSYS TRC_IPSD manual, "ORE B176 high level" lateral PSD, m^2/(1/m), at 50, 10 and 5 m
     n = 1.0 / np.array([50.0, 10.0, 5.0])
-    per_cycle = 2 * math.pi * random_track.ore_b176_alignment_psd(2 * math.pi * n, "high")
+    per_cycle = 2 * math.pi * spectrum.ore_b176_alignment_psd(2 * math.pi * n, "high")
     np.testing.assert_allclose(per_cycle, [2.3194e-4, 6.1608e-6, 7.3333e-7], rtol=2e-4)
 
 
 def test_alignment_limits():
-    assert random_track.alignment_limit_mm("QN1", 100.0) == 4.0  # paper section 5 b
-    assert random_track.alignment_limit_mm("QN2", 200.0) == 6.0
-    uic = random_track.UIC518_ALIGNMENT_LIMITS_MM
-    assert random_track.alignment_limit_mm("QN1", 100.0, uic) == 8.0
-    assert random_track.alignment_limit_mm("QN2", 250.0, uic) == 6.0
-    assert random_track.alignment_limit_mm("QN1", 400.0, uic) == 4.0  # above the last band
+    assert spectrum.alignment_limit_mm("QN1", 100.0) == 4.0  # paper section 5 b
+    assert spectrum.alignment_limit_mm("QN2", 200.0) == 6.0
+    uic = spectrum.UIC518_ALIGNMENT_LIMITS_MM
+    assert spectrum.alignment_limit_mm("QN1", 100.0, uic) == 8.0
+    assert spectrum.alignment_limit_mm("QN2", 250.0, uic) == 6.0
+    assert spectrum.alignment_limit_mm("QN1", 400.0, uic) == 4.0  # above the last band
     bands = sorted(uic)
     for lo, hi in pairwise(bands):
         assert uic[hi]["QN1"] <= uic[lo]["QN1"] and uic[hi]["QN2"] <= uic[lo]["QN2"]
     assert all(uic[b]["QN2"] > uic[b]["QN1"] for b in bands)
     with pytest.raises(ValueError, match="quality"):
-        random_track.alignment_limit_mm("QN3", 100.0)
+        spectrum.alignment_limit_mm("QN3", 100.0)
 
 
 def test_random_zeta_adm_from_quality_or_override():
@@ -264,7 +265,7 @@ def test_random_track_psd_follows_ore_b176():
     dx = 0.1
     z = irr.evaluate(np.arange(100.0, 20000.0, dx))[0]
     n, psd = welch(z, fs=1 / dx, nperseg=8192)  # n in cycles/m, psd in m^2/(1/m)
-    ore = irr.K**2 * 2 * math.pi * random_track.ore_b176_alignment_psd(2 * math.pi * n, irr.level)
+    ore = irr.K**2 * 2 * math.pi * spectrum.ore_b176_alignment_psd(2 * math.pi * n, irr.level)
     edges = 1.0 / np.geomspace(100.0, 5.0, 9)
     for lo, hi in pairwise(edges):
         band = (n >= lo) & (n < hi)
@@ -303,7 +304,7 @@ def test_spectrum_scaling_is_unscaled_and_has_the_band_variance():
     s = np.arange(0.0, irr.period_m, irr.grid_step_m) + 1e-9
     z = irr.evaluate(s)[0]
     om = np.geomspace(2 * math.pi / band[1], 2 * math.pi / band[0], 20001)
-    exact = np.trapezoid(random_track.ore_b176_alignment_psd(om, "low"), om)
+    exact = np.trapezoid(spectrum.ore_b176_alignment_psd(om, "low"), om)
     assert np.mean(z * z) == pytest.approx(0.5 * np.sum(irr.amplitude ** 2), rel=1e-9)
     assert np.mean(z * z) == pytest.approx(exact, rel=0.02)
     # the same seed with "paper" scaling is the same shape times K
@@ -331,7 +332,7 @@ def test_amplitude_table_and_scaling_options_of_the_spec():
     assert unscaled.K == 1.0
     # QN2 is the ORE high level: unscaled, its components are sqrt(A_high / A_low) times QN1's
     qn2 = build_irregularity(spec.model_copy(update={"scaling": "spectrum", "quality": "QN2"}), V100, 10.0)
-    ratio = math.sqrt(random_track.ORE_B176_ALIGNMENT["A_high"] / random_track.ORE_B176_ALIGNMENT["A_low"])
+    ratio = math.sqrt(spectrum.ORE_B176_ALIGNMENT["A_high"] / spectrum.ORE_B176_ALIGNMENT["A_low"])
     np.testing.assert_allclose(qn2.amplitude / unscaled.amplitude, ratio, rtol=1e-12)
 
 
@@ -364,7 +365,7 @@ def test_measured_interpolates_its_samples_exactly():
     past = x >= x[0] + fade
     np.testing.assert_allclose(zeta[past], z_mm[past] * 1e-3, rtol=1e-13, atol=0)
     # inside the fade-in: the samples times f of eq. (62); the start is at rest
-    f = random_track.quintic_fade(x[~past] - x[0], fade)[0]
+    f = hermite.quintic_fade(x[~past] - x[0], fade)[0]
     np.testing.assert_allclose(zeta[~past], f * z_mm[~past] * 1e-3, rtol=1e-13, atol=1e-18)
     assert [q[0] for q in irr.evaluate(np.array([x[0]]))] == [0.0, 0.0, 0.0]
     # zero outside the samples' range

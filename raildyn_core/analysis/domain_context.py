@@ -40,7 +40,7 @@ from raildyn_core.simulation.integrate import choose_step, foh_discretisation, l
 from raildyn_core.simulation.linear_response import linear_step
 from raildyn_core.simulation.rk4_driver import default_chunk, rk4_chunks
 from raildyn_core.simulation.simulate import evaluation_start, excitation, initial_state, prepare
-from raildyn_core.track.random import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
+from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
 
 #: UIC 518 judges alignment in the D1 band, 3-25 m (the comment on UIC518_ALIGNMENT_LIMITS_MM)
 UIC518_BAND_M = (3.0, 25.0)

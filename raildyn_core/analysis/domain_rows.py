@@ -241,7 +241,7 @@ def isolated_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
 def random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     tr = req.track
     assert isinstance(tr, RandomDomainTrack)
-    from raildyn_core.track.random import AMPLITUDE_TABLES, alignment_limit_mm
+    from raildyn_core.track.spectrum import AMPLITUDE_TABLES, alignment_limit_mm
 
     rows, n, k = [], len(req.speeds_kmh) * len(tr.qualities), 0
     for q in tr.qualities:

@@ -73,12 +73,8 @@ from raildyn_core.post.timeseries import POINTS
 from raildyn_core.schema.scenario import MAX_SPEED_KMH, RandomTrack
 from raildyn_core.simulation.linear_response import few_blas_threads
 from raildyn_core.track import build_irregularity
-from raildyn_core.track.random import (
-    DEFAULT_WAVELENGTH_BAND_M,
-    QUALITY_SPECTRUM_LEVEL,
-    RandomIrregularity,
-    ore_b176_alignment_psd,
-)
+from raildyn_core.track.random import DEFAULT_WAVELENGTH_BAND_M, RandomIrregularity
+from raildyn_core.track.spectrum import QUALITY_SPECTRUM_LEVEL, ore_b176_alignment_psd
 from raildyn_core.vehicle import DEFAULT_VEHICLE, UNITS, Vehicle
 
 #: relative step of the central differences of the state matrix (see the module docstring)

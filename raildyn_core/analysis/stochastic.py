@@ -94,6 +94,7 @@ from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_later
 from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
 from raildyn_core.schema.scenario import RandomTrack, Scenario
 from raildyn_core.track import random as rt
+from raildyn_core.track import spectrum
 from raildyn_core.verdict import stochastic_verdict
 
 #: log-spaced base grid points over the band (the band spans a factor 50 by default: 0.2 % spacing)
@@ -213,14 +214,14 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
         raise SimulationError(f"the linear model is unstable at this speed (above the critical speed): eigenvalue "
                               f"{worst.real:.3g} {worst.imag:+.3g}j 1/s has no stationary response")
 
-    level = rt.QUALITY_SPECTRUM_LEVEL[tr.quality]
+    level = spectrum.QUALITY_SPECTRUM_LEVEL[tr.quality]
     lam_min, lam_max = (float(v) for v in tr.wavelength_band_m)
     omega_lo, omega_hi = 2 * math.pi / lam_max, 2 * math.pi / lam_min
     length_m = float(tr.length_m) if tr.length_m is not None else V * sc.resolved_duration_s()
     duration_s = length_m / V
 
-    s_zeta = rt.ore_b176_alignment_psd  # m^2/(rad/m)
-    sigma_unit = math.sqrt(float(rt.ore_b176_alignment_integral(omega_lo, omega_hi, level)))  # m, K = 1
+    s_zeta = spectrum.ore_b176_alignment_psd  # m^2/(rad/m)
+    sigma_unit = math.sqrt(float(spectrum.ore_b176_alignment_integral(omega_lo, omega_hi, level)))  # m, K = 1
     track_info: dict[str, Any] = {"quality": tr.quality, "spectrum_level": level, "scaling": tr.scaling,
                                   "wavelength_band_m": [lam_min, lam_max], "length_m": length_m,
                                   "frequency_band_hz": [float(V / lam_max), float(V / lam_min)]}
@@ -228,7 +229,7 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
         K = 1.0
         track_info["K_method"] = "1 (ORE B176 level unscaled)"
     else:
-        zadm = rt.zeta_adm_mm(tr, sc.speed_kmh) * 1e-3
+        zadm = spectrum.zeta_adm_mm(tr, sc.speed_kmh) * 1e-3
         om = np.geomspace(omega_lo, omega_hi, 4001)
         sig2 = s_zeta(om, level)
         nu0 = math.sqrt(_integral(om * om * sig2, om) / _integral(sig2, om)) / math.pi  # zero crossings per m

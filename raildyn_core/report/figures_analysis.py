@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from raildyn_core.report.figures_base import DEFAULT_CREEPAGE_LIMIT, check_fmt, new_figure, to_bytes
-from raildyn_core.track.random import UIC518_ALIGNMENT_LIMITS_MM
+from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM
 
 #: figure sizes, inches (PNG size = size x figures_base.DPI)
 DOMAIN_SWEEP_SIZE_IN = (8.0, 5.0)

@@ -28,7 +28,7 @@ Options (``RandomTrack`` fields)
     max |zeta|: the same zeta_adm then leaves less amplitude in the band the vehicle responds to.
 ``amplitude_table``
     ``"paper"`` (default): zeta_adm = 4 / 6 mm for QN1 / QN2 at every speed up to 300 km/h (the paper's
-    reading); ``"uic518"``: the leaflet's speed bands (:data:`UIC518_ALIGNMENT_LIMITS_MM`, e.g. 8 mm
+    reading); ``"uic518"``: the leaflet's speed bands (``spectrum.UIC518_ALIGNMENT_LIMITS_MM``, e.g. 8 mm
     for QN1 at 100 km/h, twice the paper's). Only used with ``"paper"`` scaling.
 
 Components and evaluation
@@ -62,19 +62,7 @@ from raildyn_core.track.hermite import (
     quintic_fade,
 )
 from raildyn_core.track.spec import TrackSpec, register
-from raildyn_core.track.spectrum import (
-    ALIGNMENT_LIMITS_MM,
-    AMPLITUDE_TABLES,
-    ORE_B176_ALIGNMENT,
-    PAPER_ALIGNMENT_LIMITS_MM,
-    QUALITY_SPECTRUM_LEVEL,
-    SCALINGS,
-    UIC518_ALIGNMENT_LIMITS_MM,
-    alignment_limit_mm,
-    ore_b176_alignment_integral,
-    ore_b176_alignment_psd,
-    zeta_adm_mm,
-)
+from raildyn_core.track.spectrum import QUALITY_SPECTRUM_LEVEL, SCALINGS, ore_b176_alignment_integral, zeta_adm_mm
 
 # ------------------------------------------------------------------ numerical choices
 
@@ -110,7 +98,7 @@ class RandomIrregularity(Irregularity):
     fade_in_m : float
         L_0 of eq. (62), m.
     level : {"low", "high"}
-        ORE B176 level (see :data:`QUALITY_SPECTRUM_LEVEL`); with ``"paper"`` scaling it only changes the
+        ORE B176 level (see ``spectrum.QUALITY_SPECTRUM_LEVEL``); with ``"paper"`` scaling it only changes the
         reported ``K``.
     scaling : {"paper", "spectrum"}
         ``"paper"``: K of eq. (61); ``"spectrum"``: K = 1 (``zeta_adm_m`` unused).
@@ -337,8 +325,5 @@ class RandomTrack(TrackSpec):
         return f"random track {self.quality} (seed {self.seed})"
 
 
-# re-exported: the published tables and the interpolation lived here before they had modules of their own
-__all__ = ["ALIGNMENT_LIMITS_MM", "AMPLITUDE_TABLES", "DEFAULT_POINTS_PER_WAVELENGTH", "DEFAULT_WAVELENGTH_BAND_M",
-           "MIN_COMPONENTS", "ORE_B176_ALIGNMENT", "PAPER_ALIGNMENT_LIMITS_MM", "QUALITY_SPECTRUM_LEVEL",
-           "RandomIrregularity", "RandomTrack", "SCALINGS", "UIC518_ALIGNMENT_LIMITS_MM", "alignment_limit_mm",
-           "from_spec", "ore_b176_alignment_integral", "ore_b176_alignment_psd", "quintic_fade", "zeta_adm_mm"]
+__all__ = ["DEFAULT_POINTS_PER_WAVELENGTH", "DEFAULT_WAVELENGTH_BAND_M", "MIN_COMPONENTS", "RandomIrregularity",
+           "RandomTrack", "from_spec"]
