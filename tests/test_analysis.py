@@ -15,8 +15,8 @@ from raildyn_core.analysis import (
     root_locus,
 )
 from raildyn_core.analysis.frequency_response import ellipse_max
-from raildyn_core.analysis.modes import eigen_decomposition
 from raildyn_core.models.linear import state_space
+from raildyn_core.models.modal import eigen_decomposition
 from raildyn_core.models.params import pack
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate

@@ -2,7 +2,7 @@
 
 The linear critical speed is the lowest speed at which an oscillatory eigenvalue of the linear model
 crosses into the right half-plane. ``g(V) = max Re(lambda)`` over the oscillatory eigenvalues
-(|Im lambda| > 1e-3 |lambda|, see ``modes.REAL_TOL``) is continuous in V; a scan from ``v_min_kmh``
+(|Im lambda| > 1e-3 |lambda|, see ``models.modal.REAL_TOL``) is continuous in V; a scan from ``v_min_kmh``
 in steps of at most ``scan_step_kmh`` finds the first interval on which it changes sign, and
 ``scipy.optimize.brentq`` solves g(V) = 0 inside it. The result is then checked on both sides: the
 least damping ratio is evaluated ``check_offset_kmh`` below and above the root and must be positive
@@ -19,8 +19,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from raildyn_core.analysis.modes import describe, linearisation_of, resolve_vehicle, vehicle_on
+from raildyn_core.analysis.modes import linearisation_of, resolve_vehicle, vehicle_on
 from raildyn_core.models.linear import state_space
+from raildyn_core.models.modal import describe
 from raildyn_core.models.params import N_STATE, pack, wheelset_index
 from raildyn_core.models.stability import eigensystem, first_crossing, oscillatory
 from raildyn_core.request_base import Request

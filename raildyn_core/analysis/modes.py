@@ -22,17 +22,7 @@ from typing import Any
 import numpy as np
 
 from raildyn_core.models.linear import state_space
-from raildyn_core.models.modal import (
-    GROUPS,
-    REAL_TOL,
-    describe,
-    eigen_decomposition,
-    energy_weights,
-    front_share,
-    label_mode,
-    participation,
-    vehicle_modes,
-)
+from raildyn_core.models.modal import vehicle_modes
 from raildyn_core.models.params import Params, pack
 from raildyn_core.models.table_vehicle import on_geometry
 from raildyn_core.schema.contact_geometry import ContactGeometry, conflicting_overrides
@@ -138,7 +128,4 @@ def modes(speed_kmh: float, vehicle: Vehicle | dict | None = None,
     return out
 
 
-# the decomposition and labels live in models.modal; named here too, where analysis code imports them
-__all__ = ["modes", "vehicle_on", "linearisation_of",
-           "eigen_decomposition", "vehicle_modes", "label_mode", "participation", "linear_system",
-           "resolve_vehicle", "GROUPS", "REAL_TOL", "describe", "energy_weights", "front_share", "public_mode"]
+__all__ = ["modes", "vehicle_on", "linearisation_of", "linear_system", "resolve_vehicle", "public_mode"]

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from raildyn_core.analysis.modes import REAL_TOL, describe, resolve_vehicle
+from raildyn_core.analysis.modes import resolve_vehicle
+from raildyn_core.models.modal import REAL_TOL, describe
 from raildyn_core.models.stability import eigensystem
 from raildyn_core.vehicle import Vehicle
 

@@ -64,8 +64,9 @@ import scipy.linalg
 
 from raildyn_core.analysis.critical_speed import critical_speed
 from raildyn_core.analysis.frequency_response import wheelset_positions
-from raildyn_core.analysis.modes import REAL_TOL, resolve_vehicle
+from raildyn_core.analysis.modes import resolve_vehicle
 from raildyn_core.models.linear import acceleration_rows, state_space
+from raildyn_core.models.modal import REAL_TOL
 from raildyn_core.models.params import SPEED, pack
 from raildyn_core.models.phasor import output_phasors
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain

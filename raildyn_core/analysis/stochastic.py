@@ -86,9 +86,10 @@ import numpy as np
 from pydantic import Field
 
 from raildyn_core.analysis.frequency_response import creepage_components, steady_states
-from raildyn_core.analysis.modes import linear_system, linearisation_of, vehicle_modes, vehicle_on
+from raildyn_core.analysis.modes import linear_system, linearisation_of, vehicle_on
 from raildyn_core.errors import SimulationError
 from raildyn_core.models.linear import acceleration_rows
+from raildyn_core.models.modal import vehicle_modes
 from raildyn_core.models.params import SIGMA, SPEED, WHEELSET_LATERAL
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
