@@ -23,4 +23,7 @@ def warmup() -> float:
     t0 = time.perf_counter()
     for track in (IsolatedTrack(type="isolated", amplitude_mm=1.0), RandomTrack(type="random", quality="QN1")):
         simulate(Scenario(speed_kmh=100, track=track, duration_s=0.05))
+    from raildyn_core.contact.en15302 import _nodes
+
+    _nodes()  # made once here, not in each work horse that linearises on a profile
     return time.perf_counter() - t0

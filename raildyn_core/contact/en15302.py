@@ -8,15 +8,21 @@ importing the analyses.
 from __future__ import annotations
 
 import math
+from functools import cache
 from typing import Any
 
 import numpy as np
 
 #: Gauss-Legendre nodes of the wavelength integral in theta (a contact jump makes V kink: many nodes).
 N_NODES = 800
-_THETA, _WEIGHT = np.polynomial.legendre.leggauss(N_NODES)
-_THETA = _THETA * (math.pi / 2)
-_WEIGHT = _WEIGHT * (math.pi / 2)
+
+
+@cache
+def _nodes() -> tuple[np.ndarray, np.ndarray]:
+    """The nodes and weights on [-pi/2, pi/2], made on first use: leggauss(800) solves an 800 x 800
+    eigenproblem, about a second of CPU that every import of the service paid (docs/performance.md)."""
+    theta, weight = np.polynomial.legendre.leggauss(N_NODES)
+    return theta * (math.pi / 2), weight * (math.pi / 2)
 #: Refinement of the Delta r grid for V: V is exact at the refined nodes for a piecewise-linear Delta r.
 _REFINE = 8
 
@@ -87,9 +93,10 @@ def equivalent_conicity(y_mm, delta_r_mm, amplitudes_mm) -> dict[str, Any]:
     e = hi
     ym, yp = turning(e)
     c, a = 0.5 * (yp + ym), 0.5 * (yp - ym)
-    yy = c[:, None] + a[:, None] * np.sin(_THETA)[None, :]
+    theta, weight = _nodes()
+    yy = c[:, None] + a[:, None] * np.sin(theta)[None, :]
     de = np.maximum(e[:, None] - np.interp(yy, yf, v), 1e-300)
-    j = np.sum(_WEIGHT[None, :] * a[:, None] * np.cos(_THETA)[None, :] / np.sqrt(2.0 * de), axis=1)
+    j = np.sum(weight[None, :] * a[:, None] * np.cos(theta)[None, :] / np.sqrt(2.0 * de), axis=1)
     tan_g = np.where(reach & (amps > 0), math.pi ** 2 / (2.0 * j ** 2), np.nan)
     return {"equivalent_conicity": tan_g, "centre_mm": y0,
             "turning_points_mm": np.stack([np.where(reach, ym, np.nan), np.where(reach, yp, np.nan)], axis=1),
