@@ -94,3 +94,16 @@ def test_csv_and_json_tables_give_the_same_profile():
         read_csv_profile("y,z\n1,2\n3\n", kind="rail", field="rail_profile")
     with pytest.raises(ProfileError, match="unknown wheel profile 'S78'"):
         profile_from_spec("S78", kind="wheel", field="wheel_profile")
+
+
+def test_the_schema_names_exactly_the_shipped_profiles():
+    # the request's enums are written out for the type checker: they must be the registries' names
+    from raildyn_core.contact.profiles import MIN_POINTS, RAIL_PROFILES, WHEEL_PROFILES
+    from raildyn_core.schema.contact_geometry import ContactGeometry, PointTable
+
+    schema = ContactGeometry.model_json_schema()["properties"]
+    for field, shipped in (("wheel_profile", WHEEL_PROFILES), ("rail_profile", RAIL_PROFILES)):
+        names = {b.get("const") for b in schema[field]["anyOf"]} | {
+            v for b in schema[field]["anyOf"] for v in b.get("enum", ())}
+        assert names - {None} == set(shipped), field
+    assert PointTable.model_json_schema()["properties"]["y_mm"]["minItems"] == MIN_POINTS

@@ -6,13 +6,13 @@ Here, not in ``analysis.conicity``, because the scenario uses it too (``Scenario
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.contact.contact_table import ContactTable, Geometry, contact_table
-from raildyn_core.contact.profiles import Profile, ProfileError, profile_from_spec
+from raildyn_core.contact.profiles import MIN_POINTS, Profile, ProfileError, profile_from_spec
 from raildyn_core.request_base import Request
 
 #: Vehicle parameters that a profile geometry replaces: sent with one, they are refused (422) naming them.
@@ -30,8 +30,8 @@ def conflicting_overrides(overrides: dict[str, float]) -> list[str]:
 class PointTable(Request):
     """A profile as a point table in mm, y strictly increasing (conventions: docs/contact-geometry.md)."""
 
-    y_mm: list[float] = Field(min_length=2, max_length=20_000)
-    z_mm: list[float] = Field(min_length=2, max_length=20_000)
+    y_mm: list[float] = Field(min_length=MIN_POINTS, max_length=20_000)
+    z_mm: list[float] = Field(min_length=MIN_POINTS, max_length=20_000)
 
 
 class CsvProfile(Request):
@@ -42,14 +42,22 @@ class CsvProfile(Request):
 
 ProfileSpec = Annotated[str | PointTable | CsvProfile,
                         Field(description="a shipped name, a point table {y_mm, z_mm} or {csv: text}")]
+# the shipped names as the schema's enums (contact.profiles' WHEEL_PROFILES and RAIL_PROFILES; a test keeps
+# them equal), so a schema-valid name is one that exists
+WheelProfileSpec = Annotated[Literal["S1002"] | PointTable | CsvProfile,
+                             Field(description="the shipped \"S1002\", a point table {y_mm, z_mm} or {csv: text}")]
+RailProfileSpec = Annotated[Literal["60E1", "UIC60"] | PointTable | CsvProfile,
+                            Field(description="the shipped \"60E1\" (\"UIC60\" the same), a point table {y_mm, z_mm} "
+                                              "or {csv: text}")]
 
 class ContactGeometry(Request):
     """A wheel and rail profile pair on a track (the ``contact_geometry`` object of a request)."""
 
-    wheel_profile: ProfileSpec = Field(default="S1002", description="\"S1002\" or a table (wheel frame)")
-    rail_profile: ProfileSpec = Field(default="60E1", description="\"60E1\" or a table (upright rail)")
-    right_wheel_profile: ProfileSpec | None = Field(default=None, description="when the right differs (else mirror)")
-    right_rail_profile: ProfileSpec | None = Field(default=None, description="when the right differs (else mirror)")
+    wheel_profile: WheelProfileSpec = Field(default="S1002", description="\"S1002\" or a table (wheel frame)")
+    rail_profile: RailProfileSpec = Field(default="60E1", description="\"60E1\" or a table (upright rail)")
+    right_wheel_profile: WheelProfileSpec | None = Field(default=None,
+                                                         description="when the right differs (else mirror)")
+    right_rail_profile: RailProfileSpec | None = Field(default=None, description="when the right differs (else mirror)")
     track_gauge_mm: float = Field(default=1435.0, ge=1300.0, le=1750.0, description="between gauge points, mm")
     rail_inclination: float = Field(default=0.025, ge=0.0, le=0.1, description="cant as a tangent (1:40 = 0.025)")
     flange_back_spacing_mm: float = Field(default=1360.0, ge=1250.0, le=1700.0, description="mm")

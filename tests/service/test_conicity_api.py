@@ -7,7 +7,9 @@ def test_http_route_answers_and_refuses_with_a_422_naming_the_field(client):
     assert set(r.json()) >= {"amplitude_mm", "equivalent_conicity", "delta_r_mm"}
     r = client.post("/analysis/conicity", json={"rail_profile": {"y_mm": [0, 1, 2], "z_mm": [0, 0, 0]}})
     assert r.status_code == 422
-    assert "rail_profile" in r.text and "too few points" in r.text
+    assert "rail_profile" in r.text and "at least 10" in r.text  # the schema's minItems, as the check's
+    r = client.post("/analysis/conicity", json={"wheel_profile": "S78"})  # not shipped: the schema's enum says so
+    assert r.status_code == 422 and "wheel_profile" in r.text and "S1002" in r.text, r.text
 
 
 def test_profiles_that_never_meet_are_a_422_not_a_server_error(client):
