@@ -45,6 +45,14 @@ Every row also gives, at its limit amplitude, the carbody floor acceleration, th
 stroke, what bounded it, and whether the limit reaches the UIC 518 QN1 / QN2 alignment limits at the
 row's speed (``domain_context.py``; the limit amplitude runs once more to keep its states).
 
+Contact geometry
+----------------
+With a profile ``contact_geometry`` (as on a scenario) every run, the linear estimate and the instability
+check use its contact table: the linear model linearised at ``linearisation_amplitude_mm`` (default 3 mm,
+``models.table_vehicle``), sigma / 2 the table's flange contact onset. Each row gives that amplitude
+(``linearisation_amplitude_mm``) and the result the whole ``linearisation`` block. The linear model's
+limit is then the limit of a model linearised at one amplitude: far from it, the table's conicity differs.
+
 Random tracks
 -------------
 For each quality (QN1, QN2) and speed, the scenario is run once on both models and judged on the
@@ -58,7 +66,14 @@ import time
 from typing import Any
 
 from raildyn_core.analysis.domain_context import uic518_table
-from raildyn_core.analysis.domain_rows import Progress, harmonic_rows, isolated_rows, planned_runs, random_rows
+from raildyn_core.analysis.domain_rows import (
+    Progress,
+    harmonic_rows,
+    isolated_rows,
+    planned_runs,
+    random_rows,
+    request_vehicle,
+)
 from raildyn_core.analysis.domain_schema import (
     DomainRequest,
     HarmonicDomainTrack,
@@ -66,7 +81,7 @@ from raildyn_core.analysis.domain_schema import (
     RandomDomainTrack,
 )
 from raildyn_core.analysis.domain_search import largest_valid_amplitude
-from raildyn_core.analysis.modes import linear_system
+from raildyn_core.analysis.modes import linear_system, linearisation_of
 from raildyn_core.models.params import SIGMA
 from raildyn_core.simulation.simulate import WorkEstimate, estimate_work
 
@@ -87,7 +102,8 @@ def domain(request: dict | DomainRequest, progress: Progress | None = None) -> d
     -------
     dict
         ``{"rows": [...], "request": {...normalised}, "creepage_limit", "half_clearance_mm",
-        "wall_time_s", "method"}``; rows as in the module docstring.
+        "wall_time_s", "method"}``, and on a profile ``contact_geometry`` ``"linearisation"`` (where the
+        linear model was linearised, as ``modes``); rows as in the module docstring.
     """
     req = request if isinstance(request, DomainRequest) else DomainRequest.model_validate(request)
     t0 = time.perf_counter()
@@ -97,8 +113,11 @@ def domain(request: dict | DomainRequest, progress: Progress | None = None) -> d
         rows = isolated_rows(req, progress)
     else:
         rows = random_rows(req, progress)
-    P, _, _ = linear_system(req.speeds_kmh[0], req.vehicle)
+    veh = request_vehicle(req)
+    P, _, _ = linear_system(req.speeds_kmh[0], veh)
+    lin = linearisation_of(veh)
     return {
+        **({"linearisation": lin} if lin is not None else {}),
         "rows": rows,
         "request": req.model_dump(mode="json"),
         "creepage_limit": req.creepage_limit,

@@ -23,11 +23,12 @@ from raildyn_core.analysis.domain_schema import (
 )
 from raildyn_core.analysis.domain_search import largest_valid_amplitude, limited_by
 from raildyn_core.analysis.frequency_response import harmonic_response
-from raildyn_core.analysis.modes import linear_system
+from raildyn_core.analysis.modes import linear_system, vehicle_on
 from raildyn_core.errors import SimulationError
 from raildyn_core.models.params import SIGMA
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
+from raildyn_core.vehicle import Vehicle
 from raildyn_core.verdict import invalid_reasons, linear_model_valid
 
 Progress = Callable[[float], None]
@@ -36,10 +37,23 @@ Progress = Callable[[float], None]
 # ---------------------------------------------------------------- the runs of a row
 
 
+def request_vehicle(req: DomainRequest) -> Vehicle:
+    """The linear model's vehicle of the request: on its contact geometry (the paper's cone, or the table
+    linearised at its amplitude), as every run of the rows sees it."""
+    return vehicle_on(req.vehicle or None, req.contact_geometry)
+
+
+def geometry_context(v: Vehicle) -> dict[str, Any]:
+    """What each row says of the geometry: where its linear model was linearised (nothing on the cone)."""
+    lg = getattr(v, "linearisation", None)
+    return {} if lg is None else {"linearisation_amplitude_mm": lg.amplitude_mm}
+
+
 def row_scenario(req: DomainRequest, speed_kmh: float, track: dict, duration_s: float | None,
                  models: list[str]) -> Scenario:
     return Scenario.model_validate({"speed_kmh": speed_kmh, "track": track, "models": models, "vehicle": req.vehicle,
-                                    "duration_s": duration_s, "creepage_limit": req.creepage_limit})
+                                    "duration_s": duration_s, "creepage_limit": req.creepage_limit,
+                                    "contact_geometry": req.contact_geometry})
 
 
 def _harmonic_cases(tr: HarmonicDomainTrack) -> list[float]:
@@ -121,8 +135,8 @@ def _search_row(req: DomainRequest, speed_kmh: float, make_track: Callable[[floa
                 duration_s: float | None, c1: float, y1_mm: float, base: dict[str, Any]) -> dict[str, Any]:
     """Common part of a harmonic or isolated row (``base``: its speed and case): linear estimate, search,
     verdict, and the quantities at the limit (``domain_context``)."""
-    P, _, _ = linear_system(speed_kmh, req.vehicle)
-    half = 0.5 * P[SIGMA] * 1e3
+    P, _, _ = linear_system(speed_kmh, request_vehicle(req))
+    half = 0.5 * P[SIGMA] * 1e3  # on a table: its flange contact onset (table_vehicle.on_geometry)
     est_c = req.creepage_limit / c1 if c1 > 0 else math.inf
     est_f = half / y1_mm if y1_mm > 0 else math.inf
     a_lin = min(est_c, est_f)
@@ -165,7 +179,7 @@ def _search_row(req: DomainRequest, speed_kmh: float, make_track: Callable[[floa
     return row
 
 
-def _unstable(speed_kmh: float, vehicle: dict) -> float | None:
+def _unstable(speed_kmh: float, vehicle: Vehicle) -> float | None:
     """Largest real part of the linear model's eigenvalues if positive (the speed is supercritical)."""
     _, A, _ = linear_system(speed_kmh, vehicle)
     re = float(np.linalg.eigvals(A).real.max())
@@ -185,13 +199,15 @@ def harmonic_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     assert isinstance(tr, HarmonicDomainTrack)
     cases = _harmonic_cases(tr)
     rows, n, k = [], len(req.speeds_kmh) * len(cases), 0
+    veh = request_vehicle(req)
     for v in req.speeds_kmh:
         V = v / 3.6
-        re = _unstable(v, req.vehicle)
-        P, A, B = linear_system(v, req.vehicle)
+        re = _unstable(v, veh)
+        P, A, B = linear_system(v, veh)
         for c in cases:
             f, spec = _harmonic_case(tr, V, c)
-            row: dict[str, Any] = {"speed_kmh": float(v), "frequency_hz": float(f), "wavelength_m": float(V / f)}
+            row: dict[str, Any] = {"speed_kmh": float(v), "frequency_hz": float(f), "wavelength_m": float(V / f),
+                                   **geometry_context(veh)}
             if re is not None:
                 row.update(_unstable_row(req, re))
                 row.update(limit_context(None, req.model, {}, row))
@@ -215,11 +231,12 @@ def isolated_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     tr = req.track
     assert isinstance(tr, IsolatedDomainTrack)
     rows = []
+    veh = request_vehicle(req)
     for i, v in enumerate(req.speeds_kmh):
         V = v / 3.6
         row: dict[str, Any] = {"speed_kmh": float(v), "length_m": tr.length_m, "frequency_hz": V / tr.length_m,
-                               "wavelength_m": tr.length_m}
-        re = _unstable(v, req.vehicle)
+                               "wavelength_m": tr.length_m, **geometry_context(veh)}
+        re = _unstable(v, veh)
         if re is not None:
             row.update(_unstable_row(req, re))
             row.update(limit_context(None, req.model, {}, row))
@@ -244,13 +261,14 @@ def random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     from raildyn_core.track.random import AMPLITUDE_TABLES, alignment_limit_mm
 
     rows, n, k = [], len(req.speeds_kmh) * len(tr.qualities), 0
+    veh = request_vehicle(req)
     for q in tr.qualities:
         for v in req.speeds_kmh:
             spec = _random_spec(tr, q)
             row: dict[str, Any] = {"speed_kmh": float(v), "quality": q, "seed": tr.seed,
                                    "amplitude_limit_mm": alignment_limit_mm(q, v, AMPLITUDE_TABLES[tr.amplitude_table]),
-                                   "amplitude_table": tr.amplitude_table}
-            re = _unstable(v, req.vehicle)
+                                   "amplitude_table": tr.amplitude_table, **geometry_context(veh)}
+            re = _unstable(v, veh)
             lin = _run(req, v, spec, req.duration_s, ["linear"]) if re is None else {"failed": True}
             non = _run(req, v, spec, req.duration_s, ["nonlinear"])
             notes = []
@@ -280,4 +298,5 @@ def random_rows(req: DomainRequest, progress: Progress | None) -> list[dict]:
     return rows
 
 
-__all__ = ["harmonic_rows", "isolated_rows", "random_rows", "planned_runs", "row_scenario", "Progress"]
+__all__ = ["harmonic_rows", "isolated_rows", "random_rows", "planned_runs", "row_scenario", "request_vehicle",
+           "Progress"]

@@ -8,6 +8,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.request_base import JsonInt
+from raildyn_core.schema.contact_geometry import ContactGeometry, conflicting_overrides
 from raildyn_core.schema.scenario import (
     MAX_HARMONIC_FREQUENCY_HZ,
     MAX_SPEED_KMH,
@@ -101,6 +102,12 @@ class DomainRequest(Request):
     abs_tol_mm: float = Field(default=0.001, gt=0, le=10, description="absolute tolerance of the amplitude, mm")
     max_runs: JsonInt = Field(default=16, ge=2, le=100, description="runs per row at most")
     duration_s: float | None = Field(default=None, ge=MIN_RUN_S, le=600, description="simulated time per run, s")
+    contact_geometry: Literal["paper"] | ContactGeometry = Field(
+        default="paper", description='"paper" (the constant cone) or a wheel and rail profile pair '
+        '(docs/contact-geometry.md): the search, its linear estimate and every run use its contact table, '
+        'the linear model linearised at linearisation_amplitude_mm',
+        # left out of the dump when "paper": the stored request of every earlier analysis stays the same
+        exclude_if=lambda g: g == "paper")
 
     @field_validator("vehicle")
     @classmethod
@@ -110,6 +117,17 @@ class DomainRequest(Request):
 
         validate_overrides(v)
         return v
+
+    @model_validator(mode="after")
+    def _geometry(self) -> DomainRequest:
+        # the scenario's rule and message (Scenario._geometry): each run is such a scenario
+        bad = [] if isinstance(self.contact_geometry, str) else conflicting_overrides(self.vehicle)
+        if bad:
+            raise PydanticCustomError(
+                "geometry_override", "vehicle: {names} cannot be set with a profile contact_geometry, which "
+                "gives them (the contact table's conicity, contact angle, radii and flange); leave them out or "
+                'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
+        return self
 
     @model_validator(mode="after")
     def _bounded(self) -> DomainRequest:

@@ -297,6 +297,8 @@ class DomainRow(BaseModel):
     linear_model_valid: bool | None = Field(default=None, description="random: the verdict of the non-linear "
                                             "run, creepage below the limit and no flange contact")
     max_creepage: float | None = Field(default=None, description="random: largest creepage, -")
+    linearisation_amplitude_mm: float | None = Field(default=None, description="on a profile contact_geometry: "
+                                                     "the amplitude the linear model was linearised at, mm")
     note: str | None = None
 
 
@@ -307,3 +309,4 @@ class DomainResult(BaseModel):
     half_clearance_mm: float = Field(description="sigma / 2, mm")
     wall_time_s: float
     method: str
+    linearisation: Linearisation | None = Field(default=None, description="on a profile contact_geometry")
