@@ -268,7 +268,11 @@ class SensitivityResult(AnalysisResult):
     speed_kmh: float = Field(description="speed of the comfort evaluation, km/h")
     comfort: SensitivityComfort | None = Field(description="nominal comfort: a_Wd r.m.s. (m/s^2) and Sperling Wz "
                                                "at the worst reference point; null at or above V_cr")
-    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|")
+    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|; "
+                                       "on a profile contact_geometry also contact_geometry.track_gauge_mm, "
+                                       "rail_inclination, flange_back_spacing_mm and wheel_diameter_mm, and none "
+                                       "for the parameters the geometry gives")
+    linearisation: Linearisation | None = optional("on a profile contact_geometry")
     comfort_ranking: list[str] = Field(description="parameters by |comfort elasticity|")
     method: dict[str, str]
     note: str = ""

@@ -42,6 +42,15 @@ so it cancels from the elasticity. Each parameter costs two spectral evaluations
 The whole call takes about 2 s for the paper's vehicle on an idle core (about 200 builds of the state
 matrix, the critical-speed search and 100 spectral evaluations), up to 4 s on a loaded one.
 
+Profile contact geometries
+--------------------------
+With a profile ``contact_geometry`` the linear model runs on its contact table (linearised at its
+amplitude, ``models.table_vehicle``): vehicle parameters are perturbed before the vehicle is put on the
+table, the parameters the geometry gives have no row, and the geometry's track gauge, rail inclination,
+flange-back spacing and wheel diameter get rows ``contact_geometry.<field>`` from tables rebuilt at
+p +- h (``geometry_sensitivity``: the steps, why they are small, and the note a row gets where the
+table's constants jump within the step).
+
 Parameters with a zero nominal value
 ------------------------------------
 ``Q_w = 0`` means "(m_c + 2 m_b + 4 m_w) g / 8": its row is at that effective wheel load (the masses
@@ -56,7 +65,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import fields, replace
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -64,11 +73,19 @@ import scipy.linalg
 
 from raildyn_core.analysis.critical_speed import critical_speed
 from raildyn_core.analysis.frequency_response import shifted_solve, wheelset_positions
-from raildyn_core.analysis.modes import REAL_TOL, resolve_vehicle
+from raildyn_core.analysis.geometry_sensitivity import (
+    GEOMETRY_UNITS,
+    PREFIX,
+    OnGeometry,
+    describe_steps,
+    one_sided_note,
+)
+from raildyn_core.analysis.modes import REAL_TOL, linearisation_of, resolve_vehicle, vehicle_on
 from raildyn_core.models.linear import acceleration_rows, state_space
 from raildyn_core.models.params import SPEED, pack
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from raildyn_core.post.timeseries import POINTS
+from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.schema.scenario import MAX_SPEED_KMH, RandomTrack
 from raildyn_core.simulation.linear_response import few_blas_threads
 from raildyn_core.track import build_irregularity
@@ -99,12 +116,6 @@ PARAMETERS = tuple(f.name for f in fields(Vehicle))
 
 
 # ---------------------------------------------------------------- helpers
-
-
-def _vehicle_with(v: Vehicle, name: str, value: float) -> Vehicle:
-    out = replace(v, **{name: float(value)})
-    out.check()
-    return out
 
 
 def _nominal(v: Vehicle, name: str) -> tuple[float, str]:
@@ -150,8 +161,11 @@ def _dre(w: np.ndarray, v: np.ndarray, dA: np.ndarray) -> float:
     return float((w.conj() @ dA @ v / (w.conj() @ v)).real)
 
 
-def critical_speed_derivatives(vehicle: Vehicle, v_cr_kmh: float) -> dict[str, Any]:
-    """d V_cr / d p (km/h per unit) for every parameter, by the eigenvalue derivative (module docstring)."""
+def critical_speed_derivatives(vehicle: Vehicle, v_cr_kmh: float, on: OnGeometry | None = None) -> dict[str, Any]:
+    """d V_cr / d p (km/h per unit) for every parameter, by the eigenvalue derivative (module docstring);
+    with ``on`` (the vehicle on a profile geometry), of its parameters and the geometry's
+    (``contact_geometry.<field>``, with a note where the one-sided differences disagree)."""
+    on = on or OnGeometry(vehicle, None)
     V = v_cr_kmh / 3.6
     lam, w, vr, gap = _critical_mode(_A(vehicle, V))
     hV = MATRIX_REL_STEP * V
@@ -159,13 +173,21 @@ def critical_speed_derivatives(vehicle: Vehicle, v_cr_kmh: float) -> dict[str, A
     if not dre_dV > 0:
         raise ValueError(f"the critical mode does not cross the axis at {v_cr_kmh:.3f} km/h "
                          f"(d Re lambda / dV = {dre_dV:.3g}): no derivative of the critical speed")
-    out = {}
-    for name in PARAMETERS:
+    out, notes = {}, {}
+    for name in on.parameters(PARAMETERS):
         p0, _ = _nominal(vehicle, name)
         (pa, pb), div = _steps(vehicle, name, p0, MATRIX_REL_STEP)
-        dA = (_A(_vehicle_with(vehicle, name, pa), V) - _A(_vehicle_with(vehicle, name, pb), V)) / div
+        dA = (_A(on.with_vehicle(name, pa), V) - _A(on.with_vehicle(name, pb), V)) / div
         out[name] = -_dre(w, vr, dA) / dre_dV * 3.6  # km/h per unit
-    return {"derivatives": out, "eigenvalue": lam, "d_re_lambda_d_speed": dre_dV / 3.6, "gap": gap}
+    if on.geometry_parameters():
+        A0 = _A(vehicle, V)
+        for name in on.geometry_parameters():
+            va, vb, h = on.geometry_triple(name)
+            Aa, Ab = _A(va, V), _A(vb, V)
+            out[PREFIX + name] = -_dre(w, vr, (Aa - Ab) / (2 * h)) / dre_dV * 3.6
+            notes[PREFIX + name] = one_sided_note(-_dre(w, vr, (Aa - A0) / h) / dre_dV * 3.6,
+                                                  -_dre(w, vr, (A0 - Ab) / h) / dre_dV * 3.6, name)
+    return {"derivatives": out, "notes": notes, "eigenvalue": lam, "d_re_lambda_d_speed": dre_dV / 3.6, "gap": gap}
 
 
 # ---------------------------------------------------------------- comfort (spectral)
@@ -217,7 +239,7 @@ def qn1_scale(speed_kmh: float, seed: int) -> float:
 
 
 def sensitivity(vehicle: Vehicle | dict | None = None, speed_kmh: float = DEFAULT_SPEED_KMH, *,
-                seed: int = 0) -> dict[str, Any]:
+                seed: int = 0, contact_geometry: ContactGeometry | dict | str | None = None) -> dict[str, Any]:
     """Elasticities of the linear critical speed and of the ride comfort to every vehicle parameter.
 
     Parameters
@@ -227,6 +249,8 @@ def sensitivity(vehicle: Vehicle | dict | None = None, speed_kmh: float = DEFAUL
         Speed of the ride-comfort evaluation on a QN1 track, km/h (below the critical speed).
     seed : int
         Seed of the QN1 track (sets only the scale K of the comfort values, not their elasticities).
+    contact_geometry : "paper" / None (the paper's cone) or a profile geometry; on one the answer adds
+        ``"linearisation"`` and the geometry's rows ``contact_geometry.<field>`` (module docstring)
 
     Returns
     -------
@@ -238,25 +262,30 @@ def sensitivity(vehicle: Vehicle | dict | None = None, speed_kmh: float = DEFAUL
     """
     # small matrix products: BLAS threads only contend (4x slower on a loaded 2-core host, measured)
     with few_blas_threads():
-        return _sensitivity(vehicle, speed_kmh, seed)
+        return _sensitivity(vehicle, speed_kmh, seed, contact_geometry)
 
 
-def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) -> dict[str, Any]:
+def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int,
+                 contact_geometry: ContactGeometry | dict | str | None) -> dict[str, Any]:
     t0 = time.perf_counter()
     speed_kmh = float(speed_kmh)
     if not (math.isfinite(speed_kmh) and 0 < speed_kmh <= MAX_SPEED_KMH):
         raise ValueError(f"speed_kmh: must be in (0, {MAX_SPEED_KMH}] km/h, got {speed_kmh}")
-    v = resolve_vehicle(vehicle)
+    v = vehicle_on(vehicle, contact_geometry)  # refuses the overrides a profile geometry replaces
+    lg = getattr(v, "linearisation", None)
+    on = OnGeometry(resolve_vehicle(vehicle), None if lg is None else _geometry(contact_geometry))
+    names = on.parameters(PARAMETERS) + tuple(PREFIX + n for n in on.geometry_parameters())
     cs = critical_speed(v)
     v_cr = cs["critical_speed_kmh"]
     notes: list[str] = []
     cs_der: dict[str, float] = {}
+    row_notes: dict[str, str] = {}
     gap = None
     if v_cr is None:
         notes.append(f"no linear critical speed: {cs['note']}; critical-speed elasticities are null")
     else:
-        d = critical_speed_derivatives(v, v_cr)
-        cs_der, gap = d["derivatives"], d["gap"]
+        d = critical_speed_derivatives(v, v_cr, on)
+        cs_der, gap, row_notes = d["derivatives"], d["gap"], d["notes"]
 
     comfort_ok = v_cr is None or speed_kmh < v_cr
     c_der: dict[str, tuple[float, float]] = {}
@@ -276,17 +305,24 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
         comfort_doc = {"point": POINTS[ip], "a_wd_rms_ms2": c0, "sperling_wz": w0,
                        "a_wd_rms_ms2_by_point": dict(zip(POINTS, map(float, base["rms"]), strict=True)),
                        "track": {"type": "random", "quality": "QN1", "seed": seed, "K": K}}
-        for name in PARAMETERS:
+        for name in on.parameters(PARAMETERS):
             p0, _ = _nominal(v, name)
             (pa, pb), div = _steps(v, name, p0, COMFORT_REL_STEP)
-            ra = spectral_comfort(_vehicle_with(v, name, pa), speed_kmh, K, level)
-            rb = spectral_comfort(_vehicle_with(v, name, pb), speed_kmh, K, level)
+            ra = spectral_comfort(on.with_vehicle(name, pa), speed_kmh, K, level)
+            rb = spectral_comfort(on.with_vehicle(name, pb), speed_kmh, K, level)
             c_der[name] = (float(ra["rms"][ip] - rb["rms"][ip]) / div, float(ra["wz"][ip] - rb["wz"][ip]) / div)
+        for name in on.geometry_parameters():
+            va, vb, h = on.geometry_triple(name)  # the tables are cached (table_vehicle.linearise)
+            ra, rb = spectral_comfort(va, speed_kmh, K, level), spectral_comfort(vb, speed_kmh, K, level)
+            c_der[PREFIX + name] = (float(ra["rms"][ip] - rb["rms"][ip]) / (2 * h),
+                                    float(ra["wz"][ip] - rb["wz"][ip]) / (2 * h))
 
     rows = []
-    for name in PARAMETERS:
-        p0, note = _nominal(v, name)
-        row: dict[str, Any] = {"parameter": name, "value": p0, "unit": UNITS.get(name, ""),
+    for name in names:
+        geo = name.removeprefix(PREFIX) if name.startswith(PREFIX) else None
+        p0, note = (on.geometry_value(geo), row_notes.get(name, "")) if geo else _nominal(v, name)
+        row: dict[str, Any] = {"parameter": name, "value": p0,
+                               "unit": GEOMETRY_UNITS[geo] if geo else UNITS.get(name, ""),
                                "critical_speed_elasticity": None, "critical_speed_derivative": None,
                                "comfort_elasticity": None, "sperling_wz_elasticity": None,
                                "comfort_derivative": None, "note": note}
@@ -316,7 +352,9 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
         return lambda r: (r[key] is None, -abs(r[key] or 0.0))
     rows.sort(key=rank("critical_speed_elasticity"))
     comfort_ranking = [r["parameter"] for r in sorted(rows, key=rank("comfort_elasticity"))]
+    lin = linearisation_of(v)
     return {
+        **({"linearisation": lin} if lin is not None else {}),
         "critical_speed_kmh": v_cr,
         "critical_frequency_hz": cs.get("frequency_hz"),
         "critical_mode": cs.get("label"),
@@ -335,9 +373,14 @@ def _sensitivity(vehicle: Vehicle | dict | None, speed_kmh: float, seed: int) ->
                        f"differences, relative step {COMFORT_REL_STEP:g}",
             "zero_values": "Q_w = 0 is taken at the derived wheel load; other zero parameters get derivatives, "
                            "no elasticity",
+            **({"contact_geometry": describe_steps()} if lin is not None else {}),
         },
         "wall_time_s": time.perf_counter() - t0,
     }
+
+
+def _geometry(spec: ContactGeometry | dict | str | None) -> ContactGeometry:
+    return spec if isinstance(spec, ContactGeometry) else ContactGeometry.model_validate(spec)
 
 
 __all__ = ["sensitivity", "critical_speed_derivatives", "spectral_comfort", "qn1_scale", "PARAMETERS"]
