@@ -123,3 +123,19 @@ def test_the_gauge_step_spans_whole_periods_of_the_tables_grid(monkeypatch, doc)
     finally:
         _linearise.cache_clear()
     assert (hi - lo) / 0.2 == pytest.approx(coarse, rel=0.005)
+
+
+@pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
+def test_cli_sensitivity_on_profiles_and_the_tornado_shows_the_geometry(tmp_path, capsys, doc):
+    import json
+
+    from raildyn_core.cli.main import main
+
+    geo = tmp_path / "g.json"
+    geo.write_text(json.dumps({"contact_geometry": {}}))
+    fig = tmp_path / "tornado.svg"
+    assert main(["sensitivity", "--contact-geometry", str(geo), "--figure", str(fig)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["critical_speed_kmh"] == pytest.approx(doc["critical_speed_kmh"], abs=1e-9)
+    assert _row(out, PREFIX + "track_gauge_mm")["critical_speed_elasticity"] > 0
+    assert b"track_gauge_mm" in fig.read_bytes()

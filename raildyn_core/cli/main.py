@@ -17,25 +17,13 @@ import sys
 from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
-from typing import Any
 
 from pydantic import ValidationError
 
+from raildyn_core.cli.inputs import geometry_file as _geometry
+from raildyn_core.cli.inputs import read_json as _read_json
+from raildyn_core.cli.inputs import vehicle_file as _vehicle
 from raildyn_core.errors import SimulationError
-
-
-def _read_json(path: str) -> Any:
-    text = sys.stdin.read() if path == "-" else Path(path).read_text()
-    return json.loads(text)
-
-
-def _vehicle(path: str | None) -> dict:
-    if path is None:
-        return {}
-    data = _read_json(path)
-    if not isinstance(data, dict):
-        raise ValueError("vehicle file must hold a JSON object of parameter overrides")
-    return data.get("vehicle", data)
 
 
 def _finite(doc: object) -> object:
@@ -105,13 +93,7 @@ def cmd_reproduce(args) -> int:
 def cmd_modes(args) -> int:
     from raildyn_core.analysis import modes
 
-    geometry = None
-    if args.contact_geometry is not None:  # the geometry object, or "paper", as JSON
-        from raildyn_core.schema.contact_geometry import ContactGeometry
-
-        data = _read_json(args.contact_geometry)
-        geometry = data if data == "paper" else ContactGeometry.model_validate(data.get("contact_geometry", data))
-    doc = modes(args.speed_kmh, _vehicle(args.vehicle), contact_geometry=geometry)
+    doc = modes(args.speed_kmh, _vehicle(args.vehicle), contact_geometry=_geometry(args.contact_geometry))
     # oscillatory modes first, by frequency: they are the ones a reader looks for (0.46 / 0.78 / 1.21 Hz);
     # the real (overdamped, frequency 0) ones follow, by their decay rate
     doc["modes"] = sorted(doc["modes"], key=lambda m: (m["frequency_hz"] == 0, m["frequency_hz"] or
@@ -186,7 +168,7 @@ def cmd_sensitivity(args) -> int:
 
     if args.figure:
         _figure_format(args.figure)  # refuse a bad name before the few seconds of work
-    doc = sensitivity(_vehicle(args.vehicle), args.speed_kmh)
+    doc = sensitivity(_vehicle(args.vehicle), args.speed_kmh, contact_geometry=_geometry(args.contact_geometry))
     if args.figure:
         from raildyn_core.report.figures_analysis import render_tornado
 
@@ -298,6 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--vehicle", help="JSON file of vehicle parameter overrides")
     s.add_argument("--speed-kmh", type=float, default=200.0, help="speed of the comfort evaluation (default 200)")
     s.add_argument("--figure", metavar="PATH", help="also write the tornado chart (.png or .svg)")
+    s.add_argument("--contact-geometry", help='JSON file of the contact geometry (docs/contact-geometry.md) or '
+                   '"paper"; adds the elasticities to gauge, rail inclination, flange-back spacing and wheel diameter')
     s.set_defaults(func=cmd_sensitivity)
     s = sub.add_parser("stochastic", help="linear model's exact stationary response to a random-track scenario "
                        "(JSON file or -): expected RMS, PSDs, comfort, P(valid) and the verdict at a confidence")
