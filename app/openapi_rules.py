@@ -116,6 +116,8 @@ def apply(schema: dict[str, Any]) -> None:
     _random_track(components["RandomTrack"])
     _profiles(components["ContactGeometry"])
     _profiles(components["ConicityRequest"])
+    for name in ("DomainRequest", "SensitivityRequest"):  # their runs are scenarios on the same geometry
+        _profile_geometry(components[name])
     components["RecordingMapping"]["properties"]["csv"]["minLength"] = 1  # a header row at least (recording.py)
     _ensemble(components)
     body = schema["paths"]["/analysis/stochastic"]["post"]["requestBody"]["content"]["application/json"]

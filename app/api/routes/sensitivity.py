@@ -10,7 +10,7 @@ from pydantic import ConfigDict, Field
 
 from app.api.common import FIGURE_MEDIA, figure_response
 from app.api.deps import StoreDep
-from app.models import SpeedKmh, VehicleOverrides
+from app.models import GeometryField, SpeedKmh, VehicleOverrides
 from app.problems import FieldError, ProblemError, responses
 from app.storage import Storage
 from raildyn_core.analysis.results import SensitivityResult
@@ -30,6 +30,7 @@ class SensitivityRequest(Request):
                                                                         "on a QN1 track, km/h")
     seed: JsonInt = Field(default=0, ge=0, le=2**32 - 1, description="seed of the QN1 track (sets only the comfort "
                                                                  "value's scale K, not the elasticities)")
+    contact_geometry: GeometryField  # on a profile pair: also the elasticities to gauge, inclination, ...
 
 
 class SensitivityPublic(SensitivityResult):
@@ -39,15 +40,18 @@ class SensitivityPublic(SensitivityResult):
 def _sensitivity(store: Storage, req: SensitivityRequest) -> dict[str, Any]:
     from raildyn_core.analysis.sensitivity import sensitivity
 
-    data = req.model_dump(mode="json")
+    # the paper's key as before (answers cached earlier stay valid); a profile pair's key adds it
+    data = req.model_dump(mode="json", exclude={"contact_geometry"} if req.contact_geometry == "paper" else None)
     key = fingerprint(data)
     found = store.cached(CACHE, key)
     if found is None:
         try:
-            found = sensitivity(req.vehicle or None, req.speed_kmh, seed=req.seed)
+            found = sensitivity(req.vehicle or None, req.speed_kmh, seed=req.seed,
+                                contact_geometry=req.contact_geometry)
         except ValueError as e:  # a vehicle the linear model cannot use (no critical mode crossing ...)
-            msg = str(e) if str(e).startswith("vehicle") else f"vehicle: {e}"
-            raise ProblemError(422, msg, [FieldError(field="vehicle", message=str(e), type="value_error")]) from None
+            field = "contact_geometry" if str(e).startswith("contact_geometry") else "vehicle"
+            msg = str(e) if str(e).startswith(field) else f"{field}: {e}"
+            raise ProblemError(422, msg, [FieldError(field=field, message=str(e), type="value_error")]) from None
         found.pop("wall_time_s", None)  # the cached answer is not timed again
         store.put_cached(CACHE, key, found)
     return found
