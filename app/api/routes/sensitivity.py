@@ -65,7 +65,7 @@ _EXAMPLES = {"softer primary lateral": {"value": {"vehicle": {"k_yb": 2.0e6}, "s
 def sensitivity_default(store: StoreDep, speed_kmh: Annotated[float, _SPEED_QUERY] = DEFAULT_SPEED_KMH
                         ) -> dict[str, Any]:
     """Elasticities of the paper vehicle's linear critical speed and QN1 ride comfort to every parameter."""
-    return _sensitivity(store, SensitivityRequest(vehicle={}, speed_kmh=speed_kmh))
+    return _sensitivity(store, SensitivityRequest(vehicle={}, speed_kmh=speed_kmh, contact_geometry="paper"))
 
 
 @router.post("/sensitivity", response_model=SensitivityPublic, responses=responses(422, 503))
@@ -94,7 +94,7 @@ def _tornado(store: Storage, req: SensitivityRequest, fmt: str) -> Response:
 def tornado_default(fmt: Literal["png", "svg"], store: StoreDep,
                     speed_kmh: Annotated[float, _SPEED_QUERY] = DEFAULT_SPEED_KMH) -> Response:
     """Tornado chart of the paper vehicle's largest elasticities (critical speed and ride comfort)."""
-    return _tornado(store, SensitivityRequest(vehicle={}, speed_kmh=speed_kmh), fmt)
+    return _tornado(store, SensitivityRequest(vehicle={}, speed_kmh=speed_kmh, contact_geometry="paper"), fmt)
 
 
 @router.post("/sensitivity/tornado.{fmt}", response_class=Response, responses=_FIGURE_RESPONSES)
