@@ -13,26 +13,28 @@ On a profile pair (``contact_geometry``) the linear model's wheel-rail constants
 The steps are absolute, and chosen for two properties of the table's constants:
 
 - they are not smooth everywhere: on S1002 / 60E1 the centred wheelset's contact point jumps from the
-  tread (gamma_w 0.024) to near the flange root (0.063) 0.45 mm narrower than 1435 mm, at 1:40 - 0.0006
-  and 0.3-0.5 mm more flange-back spacing. A step across such a jump gives a difference quotient, no
+  tread (gamma_w 0.024) to near the flange root (0.063) 0.46 mm narrower than 1435 mm, 0.00088 below 1:40
+  and 0.46 mm more flange-back spacing. A step across such a jump gives a difference quotient, no
   derivative: each row compares the forward and the backward difference of the critical eigenvalue and
-  says so in its note when they differ by more than ``ONE_SIDED_TOL`` (the steps stay clear of them at the
-  defaults);
-- the table is sampled every 0.05 mm of lateral displacement (``ContactGeometry.table``), and a change of
-  gauge or flange-back spacing by h moves each rail or wheel by h / 2: the constants follow the gauge as a
-  staircase of period 0.1 mm on a smooth trend (about 0.05 km/h of V_cr per tread). A step of whole
-  periods samples both sides in the same phase, so the staircase cancels: 0.2 mm. A step of half a period
-  does not (0.05 mm gives d V_cr / d gauge 1.3 % off). The rail inclination (a rotation: its contact
-  points move by far less than the grid) and the wheel diameter (smooth) need no such care.
+  says so in its note when they differ by more than ``ONE_SIDED_TOL`` of the larger (a jump flips or
+  multiplies one of them; the staircase below moves them by up to 35 %). The steps stay clear of the
+  jumps at the defaults;
+- they are staircases on a smooth trend. The table is sampled every 0.05 mm of lateral displacement
+  (``ContactGeometry.table``), and a change of gauge or flange-back spacing by h moves each rail or wheel
+  by h / 2: the constants step with period 0.1 mm of gauge. A step of whole periods samples both sides
+  in the same phase, so the staircase cancels: 0.2 mm (half a period, 0.05 mm, is 1.3 % off; on a table
+  sampled 4x finer +-0.1 mm agrees with it to 0.5 %). A rotation of the rail moves its contact point
+  along the 60E1 points irregularly: V_cr steps every 1e-4 or so of inclination, so its step, 4e-4, spans
+  several of them; its derivative is known to about 10 % (halving the step moves it by that much). The
+  wheel diameter is smooth.
 
-Halving the steps (0.1 mm: still whole periods) changes every elasticity by less than 1 %
-(tests/test_sensitivity_profiles.py): they are in the converged range.
+Halving the steps changes the elasticities to gauge, flange-back spacing and wheel diameter by less than
+1 %, to the inclination by less than 15 % (tests/test_sensitivity_profiles.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
 
 from raildyn_core.models.table_vehicle import on_geometry
 from raildyn_core.schema.contact_geometry import REPLACED_BY_GEOMETRY, ContactGeometry
@@ -40,12 +42,12 @@ from raildyn_core.vehicle import Vehicle
 
 #: central-difference step of each geometry parameter, in its unit (module docstring: whole periods of the
 #: table's grid for gauge and flange-back spacing, clear of the contact-point jumps of S1002 / 60E1)
-GEOMETRY_STEPS: dict[str, float] = {"track_gauge_mm": 0.2, "rail_inclination": 5e-5,
+GEOMETRY_STEPS: dict[str, float] = {"track_gauge_mm": 0.2, "rail_inclination": 4e-4,
                                     "flange_back_spacing_mm": 0.2, "wheel_diameter_mm": 1.0}
 GEOMETRY_UNITS = {"track_gauge_mm": "mm", "rail_inclination": "-", "flange_back_spacing_mm": "mm",
                   "wheel_diameter_mm": "mm"}
 #: relative disagreement of the forward and backward differences above which a row warns of a jump
-ONE_SIDED_TOL = 0.2
+ONE_SIDED_TOL = 0.5
 PREFIX = "contact_geometry."
 
 
@@ -106,12 +108,6 @@ def describe_steps() -> str:
             "tables rebuilt at p +- h, h = " + ", ".join(f"{k} {v:g} {GEOMETRY_UNITS[k]}"
                                                          for k, v in GEOMETRY_STEPS.items())
             + "; vehicle parameters perturbed before the vehicle is put on the table")
-
-
-def linearisation_doc(v: Vehicle) -> dict[str, Any] | None:
-    from raildyn_core.analysis.modes import linearisation_of
-
-    return linearisation_of(v)
 
 
 __all__ = ["GEOMETRY_STEPS", "GEOMETRY_UNITS", "OnGeometry", "PREFIX", "describe_steps", "one_sided_note",
