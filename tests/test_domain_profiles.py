@@ -92,3 +92,16 @@ def test_overrides_the_geometry_replaces_are_refused_naming_them(name, value):
     (err,) = e.value.errors()
     assert name in err["msg"] and "contact_geometry" in err["msg"] and err["ctx"]["field"] == "vehicle"
     DomainRequest.model_validate({**HARMONIC, "vehicle": {name: value}})  # on the cone they are the vehicle's
+
+
+def test_random_and_isolated_rows_run_on_the_table():
+    # the random row's runs are scenarios on the profiles: their creepage is the table's, not the cone's
+    req = {"speeds_kmh": [160], "track": {"type": "random", "qualities": ["QN1"], "length_m": 2000}}
+    (p,), (t,) = domain(req)["rows"], domain({**req, "contact_geometry": {}})["rows"]
+    assert t["linearisation_amplitude_mm"] == 3.0 and "linearisation_amplitude_mm" not in p
+    assert t["max_creepage_linear"] != pytest.approx(p["max_creepage_linear"], rel=0.05)
+    (row,) = domain({"speeds_kmh": [160], "track": {"type": "isolated"}, "model": "linear",
+                     "contact_geometry": {}})["rows"]
+    assert row["linearisation_amplitude_mm"] == 3.0 and row["limited_by"] in ("creepage", "flange")
+    # the linear model is linear on the table too: its limit is its own 1 mm run scaled
+    assert row["max_valid_amplitude_mm"] == pytest.approx(row["linear_estimate_mm"], rel=0.011)
