@@ -268,7 +268,11 @@ class SensitivityResult(AnalysisResult):
     speed_kmh: float = Field(description="speed of the comfort evaluation, km/h")
     comfort: SensitivityComfort | None = Field(description="nominal comfort: a_Wd r.m.s. (m/s^2) and Sperling Wz "
                                                "at the worst reference point; null at or above V_cr")
-    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|")
+    rows: list[SensitivityRow] = Field(description="one per vehicle parameter, by |critical-speed elasticity|; "
+                                       "on a profile contact_geometry also contact_geometry.track_gauge_mm, "
+                                       "rail_inclination, flange_back_spacing_mm and wheel_diameter_mm, and none "
+                                       "for the parameters the geometry gives")
+    linearisation: Linearisation | None = optional("on a profile contact_geometry")
     comfort_ranking: list[str] = Field(description="parameters by |comfort elasticity|")
     method: dict[str, str]
     note: str = ""
@@ -297,6 +301,8 @@ class DomainRow(BaseModel):
     linear_model_valid: bool | None = Field(default=None, description="random: the verdict of the non-linear "
                                             "run, creepage below the limit and no flange contact")
     max_creepage: float | None = Field(default=None, description="random: largest creepage, -")
+    linearisation_amplitude_mm: float | None = Field(default=None, description="on a profile contact_geometry: "
+                                                     "the amplitude the linear model was linearised at, mm")
     note: str | None = None
 
 
@@ -307,3 +313,4 @@ class DomainResult(BaseModel):
     half_clearance_mm: float = Field(description="sigma / 2, mm")
     wall_time_s: float
     method: str
+    linearisation: Linearisation | None = Field(default=None, description="on a profile contact_geometry")
