@@ -93,6 +93,19 @@ class JobMetrics:
 
         self._send(fill)
 
+    def fill_counts(self, pipe, kind: str, started: int, blob_bytes: int) -> None:
+        """Add ``started`` jobs and ``blob_bytes`` to ``pipe``: a chunk counts its runs in the round trip that
+        finishes them (``worker.chunks``)."""
+        if started:
+            pipe.hincrby(f"{self.prefix}:metrics:jobs", f"started:{kind}", started)
+        if blob_bytes:
+            pipe.incrby(f"{self.prefix}:metrics:blob_bytes", blob_bytes)
+
+    def counts(self, kind: str, started: int, blob_bytes: int) -> None:
+        """``fill_counts`` in a round trip of its own."""
+        if started or blob_bytes:
+            self._send(lambda p: self.fill_counts(p, kind, started, blob_bytes))
+
     def blob_bytes(self, n: int) -> None:
         if n:
             self._send(lambda p: p.incrby(f"{self.prefix}:metrics:blob_bytes", n))

@@ -195,13 +195,40 @@ def bench_poll(settings: Settings, http: httpx.Client, port: int, api_workers: i
         print(f"  {clients:3d} clients: status / trivial throughput {rates['status'] / rates['trivial']:.2f}")
 
 
+def tree_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) of a process, of its children it has waited for and of its live
+    descendants, from /proc (0 for a process that is gone)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    total += sum(int(x) for x in fields[11:15]) / tick  # utime, stime, cutime, cstime
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                total += tree_cpu_s(int(d.name))
+    return total
+
+
+def redis_cpu_s(redis: Redis) -> float:
+    info = redis.info("cpu")
+    return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
+
+
 def sweep_scenario(i: int) -> dict:
     """A random-track scenario of 20 s, both models, its own seed (the sweep of issue 24)."""
     return {"speed_kmh": 160.0, "track": {"type": "random", "quality": "QN1", "seed": 1000 + i},
             "duration_s": 20, "models": ["linear", "nonlinear"]}
 
 
-def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, timeout_s: float) -> None:
+def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, timeout_s: float,
+                api_pid: int | None = None) -> None:
     """n random-track scenarios through the service on two warm workers, then the same n in this process
     with the library, one after another; both rates and their ratio from this one run."""
     from raildyn_core import warmup
@@ -219,6 +246,8 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
         wait_until(lambda: http.get(f"/scenarios/{warm.json()['id']}").json()["status"] == "finished", timeout_s,
                    0.2, what="the warm-up scenario")
         mem0, blob0 = redis.info("memory")["used_memory"], blobs.size()
+        cpu0 = {"workers": sum(tree_cpu_s(p.pid) for p in workers.procs), "redis": redis_cpu_s(redis),
+                "api": tree_cpu_s(api_pid) if api_pid else 0.0, "bench client": time.process_time()}
         t0 = time.perf_counter()
         batch = http.post("/batches", json={"scenarios": scenarios})
         batch.raise_for_status()
@@ -230,6 +259,8 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
             r.raise_for_status()
             lines = sum(chunk.count("\n") for chunk in r.iter_text())
         wall = time.perf_counter() - t0
+        cpu = {"workers": sum(tree_cpu_s(p.pid) for p in workers.procs), "redis": redis_cpu_s(redis),
+               "api": tree_cpu_s(api_pid) if api_pid else 0.0, "bench client": time.process_time()}
     finally:
         workers.stop_all()
     state = batch_state(http, batch_id)
@@ -242,10 +273,11 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
 
     warmup()
     simulate(Scenario.model_validate(sweep_scenario(n + 1)))  # the library warm too: one run of the vehicle
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     for sc in scenarios:
         simulate(Scenario.model_validate(sc))
     inproc = time.perf_counter() - t1
+    lib_cpu = time.process_time() - c1
     service_rate, library_rate = n / wall, n / inproc
     print(f"sweep: {n} random-track scenarios (QN1, 20 s, both models) through the service, 2 warm workers, in "
           f"{jobs} RQ jobs (accepted in {accepted:.2f} s), results CSV read: {wall:.1f} s, {service_rate:.2f} "
@@ -253,6 +285,10 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
     print(f"  the library in this process, one after another: {inproc:.1f} s, {library_rate:.2f} scenarios/s")
     print(f"  service / library: {service_rate / library_rate:.2f} (2 workers on {os.cpu_count()} CPUs, load "
           f"average {os.getloadavg()[0]:.1f})")
+    used = {k: cpu[k] - cpu0[k] for k in cpu}
+    print("  CPU per scenario: " + ", ".join(f"{k} {1000 * v / n:.1f} ms" for k, v in used.items())
+          + f"; the library {1000 * lib_cpu / n:.1f} ms; service total / library "
+          f"{sum(used.values()) / lib_cpu:.2f}")
     print(f"  Redis used_memory +{mem / n / 1000:.1f} kB per scenario (RQ's finished jobs included), "
           f"blob store +{blob / n / 1000:.1f} kB per scenario")
 
@@ -347,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
             if "poll" in parts:
                 bench_poll(settings, http, service.port, args.api_workers, args.requests)
             if "sweep" in parts:
-                bench_sweep(settings, http, redis, args.sweep, args.timeout)
+                bench_sweep(settings, http, redis, args.sweep, args.timeout, service.proc.pid)
             if "batch" in parts:
                 bench_batch_status(settings, http, service.port, args.batch, args.requests, args.timeout)
     finally:

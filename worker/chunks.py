@@ -10,8 +10,8 @@ gives each unfinished one a job of its own.
 Storage, group-committed (``app.blob_group``): a finished run's blob files are staged without a flush,
 and every ``GROUP_S`` (or ``GROUP_MAX`` runs, and at the end of the chunk) the staged files are made
 durable together (syncfs, renames, syncfs); only then are those runs' records marked finished, one
-Redis script each. So a status poll sees a scenario finished at most ``GROUP_S`` after its run ended,
-and never before its data is on disk.
+Redis script each, all in one round trip with the group's metrics. So a status poll sees a scenario
+finished at most ``GROUP_S`` after its run ended, and never before its data is on disk.
 
 Budget: the chunk's job time-out is computed from the sum of its scenarios' estimates. When it runs out
 (RQ's JobTimeoutException), the scenario running then and those not started yet fail with that reason
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import TYPE_CHECKING
 
 from rq import get_current_job
 from rq.job import Job
@@ -29,10 +30,15 @@ from rq.timeouts import JobTimeoutException
 
 from app.blob_group import GroupWriter
 from app.core.config import get_settings
+from app.logging_json import job_event
 from app.metrics import JobMetrics
 from app.storage import FailureKind, Storage, new_blob_token
 from app.storage.blobs import BlobUnavailable, retry
+from app.storage.records import split_psd_of
 from worker.jobs import TaskRun, failure_reason, with_stored_track
+
+if TYPE_CHECKING:
+    from raildyn_core.schema.scenario import Result
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +47,32 @@ GROUP_MAX = 64  # most runs in one group
 
 
 class _Run(TaskRun):
-    """A scenario of the chunk; a job time-out is the chunk's business (``run_chunk``), not this run's."""
+    """A scenario of the chunk; a job time-out is the chunk's business (``run_chunk``), not this run's.
+
+    Its Redis writes are the chunk's: the start is counted at the group's commit, in the round trip that
+    finishes the group, and progress is written at most once per ``progress_interval_s`` for the whole
+    chunk, not once per scenario (a 20 s sweep scenario runs in 30 ms; each round trip on a loaded machine
+    costs milliseconds of waiting for Redis and then for a core)."""
+
+    def __init__(self, kind: str, task_id: str, group: _Group) -> None:
+        super().__init__(kind, task_id, group.store)
+        self.group = group
+
+    def __enter__(self) -> _Run:
+        self.outcome, self.request = self.store.claim(self.kind, self.task_id, self.job.id)
+        if self.request is not None:
+            self._t0 = time.monotonic()
+            self.group.started += 1
+            job_event(log, "job_started", self.kind, self.task_id, self.job.id, queue=self.job.origin)
+        return self
+
+    def progress(self, fraction: float) -> None:
+        now = time.monotonic()
+        if now - self.group.last_progress < self.settings.progress_interval_s:
+            return
+        self.group.last_progress = now
+        self._last_progress = 0.0  # TaskRun's own throttle: this one decides
+        super().progress(fraction)
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         if isinstance(exc, JobTimeoutException):
@@ -55,18 +86,22 @@ class _Group:
     def __init__(self, store: Storage, job: Job, budget_s: float) -> None:
         self.store, self.job, self.budget_s = store, job, budget_s
         self.writer = GroupWriter(store.blobs)
-        self.metrics = JobMetrics(job.connection, store.prefix)  # /metrics' blob bytes (app.metrics)
+        self.metrics = JobMetrics(job.connection, store.prefix)  # /metrics' counters (app.metrics)
         self.runs: list[tuple[str, str, str]] = []  # (scenario id, result JSON for Redis, blob token)
         self.since = 0.0
+        self.last_progress = float("-inf")  # the chunk's last progress write (_Run.progress)
+        self.started = 0  # runs claimed since the last commit: counted then
+        self.blob_bytes = 0  # bytes staged since the last commit: counted then
 
-    def add(self, sid: str, result_json: str, blobs: dict[str, bytes]) -> None:
-        result_json, files = self.store.run_files("scenario", result_json, blobs)
+    def add(self, sid: str, result: Result, blobs: dict[str, bytes]) -> None:
+        result_json, psd_json = split_psd_of(result)
+        result_json, files = self.store.run_files("scenario", result_json, blobs, psd_json)
         token = new_blob_token() if files else ""
 
         def stage() -> None:
             for name, data in files.items():
                 self.writer.stage(f"scenario/{sid}/{token}/{name}", data)
-                self.metrics.blob_bytes(len(data))
+                self.blob_bytes += len(data)
 
         retry(stage, f"scenario {sid}: staging its results", self.budget_s)
         if not self.runs:
@@ -76,9 +111,20 @@ class _Group:
     def due(self) -> bool:
         return bool(self.runs) and (len(self.runs) >= GROUP_MAX or time.monotonic() - self.since >= GROUP_S)
 
+    def _count(self, pipe) -> None:
+        """The counters since the last commit, into ``pipe``, and zeroed (a commit sent again may lose
+        them, never count them twice)."""
+        self.metrics.fill_counts(pipe, "scenario", self.started, self.blob_bytes)
+        self.started = self.blob_bytes = 0
+
+    def _send_counts(self) -> None:
+        started, blob_bytes, self.started, self.blob_bytes = self.started, self.blob_bytes, 0, 0
+        self.metrics.counts("scenario", started, blob_bytes)
+
     def commit(self) -> dict[str, str]:
         """Data durable first, then the records finished; the outcome of each run committed."""
         if not self.runs:
+            self._send_counts()
             return {}
         out = {}
         try:
@@ -90,14 +136,16 @@ class _Group:
                                 failure_kind=FailureKind("storage"))
                 out[sid] = "failed"
             self.runs.clear()
+            self._send_counts()
             return out
-        while self.runs:  # popped one by one: a commit cut short (the time-out) is resumed, never repeated
-            sid, result_json, token = self.runs[0]
-            ok = self.store.mark_finished("scenario", sid, self.job.id, result_json, token)
-            self.runs.pop(0)
+        # every record of the group finished in one round trip, the counters with them; a commit cut short
+        # (the time-out) before the reply is resumed by sending it again, which finishes the same runs again
+        oks = self.store.mark_finished_many("scenario", self.job.id, self.runs, also=self._count)
+        for (sid, _, token), ok in zip(self.runs, oks, strict=True):
             if not ok and token:  # deleted or superseded meanwhile: leave no orphan
                 self.store.blobs.delete(f"scenario/{sid}/{token}")
             out[sid] = "finished" if ok else "discarded"
+        self.runs.clear()
         return out
 
 
@@ -123,13 +171,12 @@ def run_chunk(scenario_ids: list[str]) -> dict:
     try:
         for i, sid in enumerate(scenario_ids):
             current = i
-            with _Run("scenario", sid, store) as run:
+            with _Run("scenario", sid, group) as run:
                 if run.request is not None:
                     scenario = Scenario.model_validate_json(run.request)
                     sim = simulate(with_stored_track(store, scenario), progress=run.progress)
                     sim.result.track = scenario.track  # a stored track's result echoes its reference
-                    group.add(sid, sim.result.model_dump_json(),
-                              {name: ts.to_npz_bytes() for name, ts in sim.timeseries.items()})
+                    group.add(sid, sim.result, {name: ts.to_npz_bytes() for name, ts in sim.timeseries.items()})
                     run.outcome = "staged"
             outcomes[sid] = run.outcome
             if group.due():

@@ -45,6 +45,7 @@ import asyncio
 import json
 import logging
 import time
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, cast
 
 from redis import Redis
@@ -73,6 +74,7 @@ from app.storage.records import (
 
 if TYPE_CHECKING:
     from redis.asyncio import Redis as AsyncRedis
+    from redis.client import Pipeline
     from redis.commands.core import AsyncScript
 
 log = logging.getLogger(__name__)
@@ -282,10 +284,14 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         return ok
 
     @staticmethod
-    def run_files(kind: str, result_json: str, blobs: dict[str, bytes] | None) -> tuple[str, dict[str, bytes]]:
-        """(the result left for Redis, the run's blob files by name in its folder)."""
+    def run_files(kind: str, result_json: str, blobs: dict[str, bytes] | None,
+                  psd_json: bytes | None = None) -> tuple[str, dict[str, bytes]]:
+        """(the result left for Redis, the run's blob files by name in its folder). ``psd_json``: the result
+        was split already (``split_psd_of``), these are its PSDs."""
         files: dict[str, bytes] = {f"timeseries/{name}.npz": data for name, data in (blobs or {}).items()}
-        if kind == "scenario":
+        if psd_json is not None:
+            files["psd.json"] = psd_json
+        elif kind == "scenario":
             result_json, psd = split_psd(result_json)
             if psd:
                 files["psd.json"] = json.dumps(psd, separators=(",", ":")).encode()
@@ -298,6 +304,25 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
                 self.key(kind, task_id, "doc"), self.timeseries_key]
         return bool(self._finish(keys=keys, args=[job_id, f"{kind}:{task_id}", repr(time.time()), result_json,
                                                   token, self.invalidation_channel, self.prefix]))
+
+    def mark_finished_many(self, kind: str, job_id: str, runs: Sequence[tuple[str, str, str]],
+                           also: Callable[[Pipeline], None] | None = None) -> list[bool]:
+        """``mark_finished`` of several runs of one job, (task id, result JSON, token) each, in one round trip;
+        ``also`` adds commands to the same pipeline (a chunk's metrics). Sent again (a commit cut short and
+        resumed), it finishes the same runs again with the same data: the script checks only the job."""
+        pipe = self.redis.pipeline(transaction=False)
+        for task_id, result_json, token in runs:
+            keys = [self.key(kind, task_id), self.pending_key, self.key(kind, task_id, "result"),
+                    self.key(kind, task_id, "doc"), self.timeseries_key]
+            self._finish(keys=keys, args=[job_id, f"{kind}:{task_id}", repr(time.time()), result_json, token,
+                                          self.invalidation_channel, self.prefix], client=pipe)
+        if also is not None:
+            also(pipe)
+        replies = pipe.execute(raise_on_error=False)
+        for r in replies[:len(runs)]:  # a failed finish is the caller's business; a failed metric is not
+            if isinstance(r, Exception):
+                raise r
+        return [bool(r) for r in replies[:len(runs)]]
 
     def fail(self, kind: str, task_id: str, reason: str, job_id: str = "", *,
              failure_kind: FailureKind | None = None, failure_t_s: float | None = None) -> bool:

@@ -9,7 +9,13 @@ import uuid
 from dataclasses import dataclass
 from enum import StrEnum
 
+from pydantic import TypeAdapter
+
+from raildyn_core.schema.result import Psd
+from raildyn_core.schema.scenario import Result
 from raildyn_core.status import RunStatus
+
+_PSD_DOC = TypeAdapter(dict[str, Psd])
 
 
 class TaskStatus(StrEnum):
@@ -152,6 +158,18 @@ def split_psd(result_json: str) -> tuple[str, dict[str, dict]]:
             psd[name] = model["psd"]
             model["psd"] = None
     return json.dumps(doc, separators=(",", ":")), psd
+
+
+def split_psd_of(result: Result) -> tuple[str, bytes | None]:
+    """``split_psd`` of a result still a model: the result's JSON with each model's ``psd`` null, and the
+    PSDs' JSON by model (None without any), the same documents, each serialised once by pydantic instead of
+    dumped, parsed and dumped again (a millisecond of a 20 s sweep scenario's 30)."""
+    psd = {name: m.psd for name, m in result.models.items() if m.psd is not None}
+    if not psd:
+        return result.model_dump_json(), None
+    bare = result.model_copy(update={"models": {name: m.model_copy(update={"psd": None}) if name in psd else m
+                                                for name, m in result.models.items()}})
+    return bare.model_dump_json(), _PSD_DOC.dump_json(psd)
 
 
 @dataclass(frozen=True)
