@@ -69,6 +69,12 @@ class GroupWriter:
             raise
         self.staged.append((tmp, path))
 
+    def sibling(self) -> GroupWriter:
+        """An empty writer on the same store (to stage on while this one is committed elsewhere: a thread)."""
+        other = GroupWriter.__new__(GroupWriter)
+        other.store, other.local, other.staged = self.store, self.local, []
+        return other
+
     def commit(self) -> None:
         """Make every staged file durable and visible; the staged list is empty afterwards."""
         if self.local is None or not self.staged:

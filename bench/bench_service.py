@@ -13,9 +13,11 @@ flush), a blob directory of its own, uvicorn and ``python -m worker`` processes,
    added by this script that touches neither Redis nor the disk), in the same run: p50/p99 at 10
    keep-alive clients and requests/s at 100;
 4. sweep: a batch of ``--sweep`` (400) random-track scenarios of 20 s, both models, end to end (submit,
-   two workers already warm: they have run one scenario of the vehicle; all finished; results CSV), then
-   the same scenarios in this process with the library one after another: both rates and the
-   service / library ratio from the one run, Redis memory and blob-store bytes per scenario;
+   two workers already warm: they have run one scenario of the vehicle; all finished; results CSV), and
+   the same scenarios in this process with the library one after another (half before the service's
+   sweep, half after): both rates and the service / library ratio from the one run, the CPU time per
+   scenario of the workers (their work horses included), Redis, the API and this client beside the
+   library's, Redis memory and blob-store bytes per scenario;
 5. batch: GET /batches/{id} of a 2000-scenario batch (``--batch``) at 100 keep-alive clients, requests/s
    and p50/p99, each of the default page (counts and the first 100 rows), ``include_results=false`` and
    the trivial endpoint beside them (the machine's yardstick):
@@ -236,6 +238,20 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
     from raildyn_core.simulation.simulate import simulate
 
     scenarios = [sweep_scenario(i) for i in range(n)]
+
+    def library(scs: list[dict]) -> tuple[float, float]:
+        """Wall and CPU seconds of the library's runs of ``scs`` in this process, one after another."""
+        t1, c1 = time.perf_counter(), time.process_time()
+        for sc in scs:
+            simulate(Scenario.model_validate(sc))
+        return time.perf_counter() - t1, time.process_time() - c1
+
+    # the library's half before the service and half after: a machine whose load drifts (other sessions'
+    # test suites) then weighs on both alike, not on whichever ran in its busier minutes
+    warmup()
+    simulate(Scenario.model_validate(sweep_scenario(n + 1)))  # the library warm too: one run of the vehicle
+    half = n // 2
+    lib_wall0, lib_cpu0 = library(scenarios[:half])
     redis.flushdb()
     blobs = DeploymentBlobs(redis, settings.key_prefix, settings.blob_url)  # the service's namespace
     workers = Workers(settings)
@@ -271,18 +287,14 @@ def bench_sweep(settings: Settings, http: httpx.Client, redis: Redis, n: int, ti
     mem = redis.info("memory")["used_memory"] - mem0
     blob = blobs.size() - blob0
 
-    warmup()
-    simulate(Scenario.model_validate(sweep_scenario(n + 1)))  # the library warm too: one run of the vehicle
-    t1, c1 = time.perf_counter(), time.process_time()
-    for sc in scenarios:
-        simulate(Scenario.model_validate(sc))
-    inproc = time.perf_counter() - t1
-    lib_cpu = time.process_time() - c1
+    inproc, lib_cpu = library(scenarios[half:])  # the second half after the service, the first before it
+    inproc, lib_cpu = inproc + lib_wall0, lib_cpu + lib_cpu0
     service_rate, library_rate = n / wall, n / inproc
     print(f"sweep: {n} random-track scenarios (QN1, 20 s, both models) through the service, 2 warm workers, in "
           f"{jobs} RQ jobs (accepted in {accepted:.2f} s), results CSV read: {wall:.1f} s, {service_rate:.2f} "
           "scenarios/s")
-    print(f"  the library in this process, one after another: {inproc:.1f} s, {library_rate:.2f} scenarios/s")
+    print("  the library in this process, one after another (half before the service, half after): "
+          f"{inproc:.1f} s, {library_rate:.2f} scenarios/s")
     print(f"  service / library: {service_rate / library_rate:.2f} (2 workers on {os.cpu_count()} CPUs, load "
           f"average {os.getloadavg()[0]:.1f})")
     used = {k: cpu[k] - cpu0[k] for k in cpu}

@@ -39,6 +39,7 @@ PARTS = [
     ("GroupWriter.stage (write .tmp)", "app.blob_group:GroupWriter", "stage"),
     ("JobMetrics.blob_bytes (Redis)", "app.metrics:JobMetrics", "blob_bytes"),
     ("GroupWriter.commit (CPU)", "app.blob_group:GroupWriter", "commit"),
+    ("_Group.wait (for the commit thread)", "worker.chunks:_Group", "wait"),
     ("Storage.claim (Redis)", "app.storage:Storage", "claim"),
     ("Storage.mark_finished (Redis)", "app.storage:Storage", "mark_finished"),
     ("Storage.mark_finished_many (Redis)", "app.storage:Storage", "mark_finished_many"),
@@ -181,7 +182,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"    {label:34s} CPU {1000 * cpu / n:7.2f} ms   wall {1000 * wall / n:7.2f} ms")
         if prof:
             pstats.Stats(prof).sort_stats("tottime").print_stats(args.top)
-        size = sum(f.stat().st_size for f in Path(blob_dir).rglob("*") if f.is_file())
+        files = [f for f in Path(blob_dir).rglob("*") if f.is_file() and f.name != "deployment.json"]
+        assert not [f for f in files if ".tmp" in f.parts], "staged files left uncommitted"
+        size = sum(f.stat().st_size for f in files)
         print(f"  blob store: {size / (2 * n + 1) / 1e6:.2f} MB per scenario")
     finally:
         server.stop()

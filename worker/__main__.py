@@ -112,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     from raildyn_core.simulation.memory import keep_freed_memory
 
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/simulation/memory.py)
+    import worker.chunks
+    import worker.jobs  # noqa: F401  (RQ imports a job's function in each horse: 4-7 ms a job when not loaded here)
     if not args.no_warmup:
         warm_up()
     preload_blob_store(settings.blob_url)

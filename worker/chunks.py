@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from rq import get_current_job
@@ -80,72 +82,137 @@ class _Run(TaskRun):
         return super().__exit__(exc_type, exc, tb)
 
 
+@dataclass
+class _Part:
+    """One group's share of the chunk: its staged files and finished runs, and the counters since the last."""
+
+    writer: GroupWriter
+    runs: list[tuple[str, str, str]] = field(default_factory=list)  # (scenario id, result JSON, blob token)
+    started: int = 0  # runs claimed: counted at the commit
+    blob_bytes: int = 0  # bytes staged: counted at the commit
+
+
 class _Group:
-    """Runs finished and staged, waiting for their commit."""
+    """Runs finished and staged, waiting for their commit.
+
+    ``commit_behind`` hands the group to a thread of the work horse, which makes its files durable and then
+    finishes its records while the next scenarios run: the flushes (``syncfs`` of a file system other
+    sessions write to as well) and the round trip no longer hold the run loop. One such commit at a time:
+    the next waits for it, so records are still finished in order. ``commit`` commits in this thread
+    (the chunk's end, its time-out); a commit cut short by the time-out is resumed by the next call."""
 
     def __init__(self, store: Storage, job: Job, budget_s: float) -> None:
         self.store, self.job, self.budget_s = store, job, budget_s
-        self.writer = GroupWriter(store.blobs)
         self.metrics = JobMetrics(job.connection, store.prefix)  # /metrics' counters (app.metrics)
-        self.runs: list[tuple[str, str, str]] = []  # (scenario id, result JSON for Redis, blob token)
+        self.part = _Part(GroupWriter(store.blobs))
         self.since = 0.0
         self.last_progress = float("-inf")  # the chunk's last progress write (_Run.progress)
-        self.started = 0  # runs claimed since the last commit: counted then
-        self.blob_bytes = 0  # bytes staged since the last commit: counted then
+        self._pool: ThreadPoolExecutor | None = None
+        self._behind: Future[dict[str, str]] | None = None  # the commit under way in the thread
+        self._resume: _Part | None = None  # a commit in this thread cut short
+
+    @property
+    def started(self) -> int:
+        return self.part.started
+
+    @started.setter
+    def started(self, n: int) -> None:
+        self.part.started = n
 
     def add(self, sid: str, result: Result, blobs: dict[str, bytes]) -> None:
         result_json, psd_json = split_psd_of(result)
         result_json, files = self.store.run_files("scenario", result_json, blobs, psd_json)
         token = new_blob_token() if files else ""
+        part = self.part
 
         def stage() -> None:
             for name, data in files.items():
-                self.writer.stage(f"scenario/{sid}/{token}/{name}", data)
-                self.blob_bytes += len(data)
+                part.writer.stage(f"scenario/{sid}/{token}/{name}", data)
+                part.blob_bytes += len(data)
 
         retry(stage, f"scenario {sid}: staging its results", self.budget_s)
-        if not self.runs:
+        if not part.runs:
             self.since = time.monotonic()
-        self.runs.append((sid, result_json, token))
+        part.runs.append((sid, result_json, token))
 
     def due(self) -> bool:
-        return bool(self.runs) and (len(self.runs) >= GROUP_MAX or time.monotonic() - self.since >= GROUP_S)
+        runs = self.part.runs
+        return bool(runs) and (len(runs) >= GROUP_MAX or time.monotonic() - self.since >= GROUP_S)
 
-    def _count(self, pipe) -> None:
-        """The counters since the last commit, into ``pipe``, and zeroed (a commit sent again may lose
-        them, never count them twice)."""
-        self.metrics.fill_counts(pipe, "scenario", self.started, self.blob_bytes)
-        self.started = self.blob_bytes = 0
+    def _take(self) -> _Part:
+        part, self.part = self.part, _Part(self.part.writer.sibling())
+        return part
 
-    def _send_counts(self) -> None:
-        started, blob_bytes, self.started, self.blob_bytes = self.started, self.blob_bytes, 0, 0
-        self.metrics.counts("scenario", started, blob_bytes)
+    def wait(self) -> dict[str, str]:
+        """The outcomes of the commit under way in the thread, once it has ended (its error raised here)."""
+        if self._behind is None:
+            return {}
+        out = self._behind.result()  # cut short by the time-out: kept, and waited for again
+        self._behind = None
+        return out
+
+    def commit_behind(self) -> dict[str, str]:
+        """Start committing the group in the thread; the outcomes of the previous such commit."""
+        out = self.wait()
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="chunk-commit")
+        self._behind = self._pool.submit(self._commit, self._take())
+        return out
 
     def commit(self) -> dict[str, str]:
+        """Commit everything staged, in this thread, after the commit under way."""
+        out = self.wait()
+        if self._resume is None:
+            self._resume = self._take()
+        out.update(self._commit(self._resume))
+        self._resume = None
+        return out
+
+    def close(self, abort: bool = False) -> None:
+        """End the thread (after its commit); ``abort``: remove what is staged and not committed."""
+        if abort:
+            try:
+                self.wait()
+            except Exception:  # noqa: BLE001  (the chunk is failing already: its own error is the one raised)
+                log.warning("chunk %s: a group commit failed while the chunk failed", self.job.id, exc_info=True)
+            self.part.writer.abort()
+            if self._resume is not None:
+                self._resume.writer.abort()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+
+    def _count(self, part: _Part, pipe) -> None:
+        """The part's counters into ``pipe``, and zeroed (a commit sent again may lose them, never count them
+        twice)."""
+        self.metrics.fill_counts(pipe, "scenario", part.started, part.blob_bytes)
+        part.started = part.blob_bytes = 0
+
+    def _commit(self, part: _Part) -> dict[str, str]:
         """Data durable first, then the records finished; the outcome of each run committed."""
-        if not self.runs:
-            self._send_counts()
+        if not part.runs:
+            started, blob_bytes, part.started, part.blob_bytes = part.started, part.blob_bytes, 0, 0
+            self.metrics.counts("scenario", started, blob_bytes)
             return {}
         out = {}
         try:
-            retry(self.writer.commit, f"a group of {len(self.runs)} runs: committing their results", self.budget_s)
+            retry(part.writer.commit, f"a group of {len(part.runs)} runs: committing their results", self.budget_s)
         except BlobUnavailable as e:  # the store stayed unwritable: these runs fail as storage (retryable)
-            self.writer.abort()
-            for sid, _, _ in self.runs:
+            part.writer.abort()
+            for sid, _, _ in part.runs:
                 self.store.fail("scenario", sid, failure_reason(e, self.job.timeout), job_id=self.job.id,
                                 failure_kind=FailureKind("storage"))
                 out[sid] = "failed"
-            self.runs.clear()
-            self._send_counts()
+            part.runs.clear()
+            self.metrics.counts("scenario", part.started, part.blob_bytes)
             return out
         # every record of the group finished in one round trip, the counters with them; a commit cut short
         # (the time-out) before the reply is resumed by sending it again, which finishes the same runs again
-        oks = self.store.mark_finished_many("scenario", self.job.id, self.runs, also=self._count)
-        for (sid, _, token), ok in zip(self.runs, oks, strict=True):
+        oks = self.store.mark_finished_many("scenario", self.job.id, part.runs, also=lambda p: self._count(part, p))
+        for (sid, _, token), ok in zip(part.runs, oks, strict=True):
             if not ok and token:  # deleted or superseded meanwhile: leave no orphan
                 self.store.blobs.delete(f"scenario/{sid}/{token}")
             out[sid] = "finished" if ok else "discarded"
-        self.runs.clear()
+        part.runs.clear()
         return out
 
 
@@ -180,7 +247,7 @@ def run_chunk(scenario_ids: list[str]) -> dict:
                     run.outcome = "staged"
             outcomes[sid] = run.outcome
             if group.due():
-                outcomes.update(group.commit())
+                outcomes.update(group.commit_behind())
         outcomes.update(group.commit())
     except JobTimeoutException:
         outcomes.update(group.commit())  # what ran is kept
@@ -192,8 +259,9 @@ def run_chunk(scenario_ids: list[str]) -> dict:
         log.info("chunk %s: out of its budget of %s s after %d of %d scenarios", job.id, job.timeout,
                  current, len(scenario_ids))
     except BaseException:
-        group.writer.abort()
+        group.close(abort=True)
         raise
+    group.close()
     counts: dict[str, int] = {}
     for o in outcomes.values():
         counts[o] = counts.get(o, 0) + 1

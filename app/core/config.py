@@ -100,7 +100,10 @@ class Settings(BaseSettings):
         "with an event, ids and times for every job start, finish, failure and retry)")
     # chunked batches (issue 24): a batch's new scenarios run as RQ jobs of several scenarios each
     chunk_target_s: float = Field(
-        default=5.0, ge=0, description="a batch's scenarios are run in RQ jobs (chunks) of about this much estimated "
+        # 30: each job costs its work horse about 85 ms of CPU (the fork, RQ, the first run's copy-on-write
+        # faults), and the estimates are generous (a 20 s sweep scenario: 0.28 s estimated, 0.03 s run), so
+        # 5 s chunks ran half a second each and spent 15 % of it on the job (docs/service.md)
+        default=30.0, ge=0, description="a batch's scenarios are run in RQ jobs (chunks) of about this much estimated "
         "run time each, s (0: one job per scenario); a chunk's time-out is computed from the sum of its scenarios' "
         "estimates")
     chunk_max_scenarios: int = Field(default=200, ge=1, description="most scenarios in one chunk")
