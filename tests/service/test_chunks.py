@@ -4,6 +4,9 @@ only the scenarios it had not finished, saying why."""
 
 from __future__ import annotations
 
+import os
+import signal
+
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
@@ -13,7 +16,7 @@ from app.core.config import Settings
 from app.main import create_app
 from app.storage import NewTask
 
-from .utils import FAST, Workers, short_scenario, wait_until
+from .utils import FAST, Workers, horses, short_scenario, wait_until
 
 
 def _task(i: int, estimate_s: float) -> NewTask:
@@ -101,6 +104,40 @@ def test_a_worker_killed_mid_chunk_finishes_every_scenario_once(redis: Redis, re
             assert store.blobs.children(f"scenario/{i}") == [after[i]["blobs"]]
             r = client.get(f"/scenarios/{i}/timeseries", params={"model": "nonlinear", "limit": 3})
             assert r.status_code == 200, r.text
+
+
+@pytest.mark.slow  # a worker, its work horse killed mid-chunk and RQ's retry: about 15 s
+def test_the_work_horse_alone_killed_mid_chunk_reruns_only_its_unfinished_scenarios(redis: Redis, redis_url: str,
+                                                                                    tmp_path, monkeypatch):
+    monkeypatch.setattr(chunking, "MIN_CHUNKS", 1)
+    settings = Settings(redis_url=redis_url, blob_url=str(tmp_path / "blobs"), chunk_target_s=1000.0,
+                        **{**FAST, "orphan_grace_s": 0.0})
+    scenarios = [{**short_scenario(speed_kmh=100 + i), "duration_s": 60, "models": ["nonlinear"]} for i in range(12)]
+    workers = Workers(settings)
+    with TestClient(create_app(settings)) as client:
+        ids = _batch(client, scenarios)
+        try:
+            (w,) = workers.start(1)
+            wait_until(lambda: 2 <= sum(r["status"] == "finished" for r in _records(redis, ids)) < len(ids) - 2,
+                       60, 0.02, what="the chunk to be under way")
+            (horse,) = horses(w.pid)
+            os.kill(horse, signal.SIGKILL)  # the horse only: its worker lives on and RQ retries the chunk
+            before = {i: r for i, r in zip(ids, _records(redis, ids), strict=True) if r["status"] == "finished"}
+            wait_until(lambda: all(r["status"] == "finished" for r in _records(redis, ids)), 90, 0.2,
+                       what="every scenario to finish")
+            assert w.poll() is None  # the same worker ran the retry
+        finally:
+            workers.stop_all()
+        after = dict(zip(ids, _records(redis, ids), strict=True))
+        for i, rec in before.items():  # finished before the kill: not run again
+            assert (after[i]["finished_at"], after[i]["blobs"]) == (rec["finished_at"], rec["blobs"])
+        assert all(r["attempts"] == "1" and r["job_id"] == after[ids[0]]["job_id"] for r in after.values())
+        assert len(_rq_jobs(redis)) == 1  # the chunk's own job, run again: no job of its own for any scenario
+        assert redis.hget(f"rq:job:{after[ids[0]]['job_id']}", "retries_left") == str(settings.job_retries - 1).encode()
+        store = client.app.state.tasks.store
+        store.sweep_blobs(0.0)  # the killed run's staged files go; one folder per scenario stays, its record's
+        for i in ids:
+            assert store.blobs.children(f"scenario/{i}") == [after[i]["blobs"]]
 
 
 @pytest.mark.slow  # a worker and a chunk that runs out of its budget: about 10 s
