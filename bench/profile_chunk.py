@@ -82,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--n", type=int, default=40, help="scenarios in the chunk")
     p.add_argument("--top", type=int, default=0, help="also print cProfile's top functions by own CPU")
+    p.add_argument("--sync-commit", action="store_true",
+                   help="commit each group in the run loop, not in the horse's commit thread (for an A/B)")
     args = p.parse_args(argv)
 
     from redis import Redis
@@ -90,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     from rq.serializers import JSONSerializer
 
     import worker.chunks as chunks
+
+    if args.sync_commit:
+        chunks._Group.commit_behind = chunks._Group.commit  # type: ignore[method-assign]
     from app.core.config import Settings, get_settings
     from app.storage import NewTask, Storage
     from bench.bench_service import sweep_scenario

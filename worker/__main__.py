@@ -12,6 +12,7 @@ runs (the job's ``last_heartbeat``) and every ``worker_ttl - 15`` s while idle.
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import math
 import random
@@ -112,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     from raildyn_core.simulation.memory import keep_freed_memory
 
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/simulation/memory.py)
-    import worker.chunks
-    import worker.jobs  # noqa: F401  (RQ imports a job's function in each horse: 4-7 ms a job when not loaded here)
+    for module in ("worker.jobs", "worker.chunks"):  # RQ imports a job's function in each horse: 4 ms a job
+        importlib.import_module(module)
     if not args.no_warmup:
         warm_up()
     preload_blob_store(settings.blob_url)
