@@ -41,6 +41,7 @@ PARTS = [
     ("GroupWriter.commit (CPU)", "app.blob_group:GroupWriter", "commit"),
     ("_Group.wait (for the commit thread)", "worker.chunks:_Group", "wait"),
     ("Storage.claim (Redis)", "app.storage:Storage", "claim"),
+    ("Storage.claim_many (Redis)", "app.storage:Storage", "claim_many"),
     ("Storage.mark_finished (Redis)", "app.storage:Storage", "mark_finished"),
     ("Storage.mark_finished_many (Redis)", "app.storage:Storage", "mark_finished_many"),
     ("split_psd_of", "worker.chunks", "split_psd_of"),

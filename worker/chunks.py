@@ -46,6 +46,8 @@ log = logging.getLogger(__name__)
 
 GROUP_S = 0.5  # most time a finished run waits for its group's commit, s
 GROUP_MAX = 64  # most runs in one group
+CLAIM_AHEAD = 4  # scenarios claimed in one round trip while runs are short
+CLAIM_AHEAD_BELOW_S = 0.1  # a run this short (from one claim to the next) is short, s
 
 
 class _Run(TaskRun):
@@ -56,12 +58,12 @@ class _Run(TaskRun):
     chunk, not once per scenario (a 20 s sweep scenario runs in 30 ms; each round trip on a loaded machine
     costs milliseconds of waiting for Redis and then for a core)."""
 
-    def __init__(self, kind: str, task_id: str, group: _Group) -> None:
+    def __init__(self, kind: str, task_id: str, group: _Group, claimed: tuple[str, str | None]) -> None:
         super().__init__(kind, task_id, group.store)
-        self.group = group
+        self.group, self.claimed = group, claimed
 
     def __enter__(self) -> _Run:
-        self.outcome, self.request = self.store.claim(self.kind, self.task_id, self.job.id)
+        self.outcome, self.request = self.claimed  # claimed by run_chunk (_Claims)
         if self.request is not None:
             self._t0 = time.monotonic()
             self.group.started += 1
@@ -216,6 +218,27 @@ class _Group:
         return out
 
 
+class _Claims:
+    """The chunk's claims, made ahead in one round trip for ``CLAIM_AHEAD`` scenarios while the runs are short
+    (under ``CLAIM_AHEAD_BELOW_S``: then a scenario shows started at most a few tenths of a second before it
+    runs), one at a time otherwise, as a single job claims its own."""
+
+    def __init__(self, store: Storage, job_id: str, ids: list[str]) -> None:
+        self.store, self.job_id, self.ids = store, job_id, ids
+        self.ahead: dict[str, tuple[str, str | None]] = {}
+        self.short = False  # whether the last run was short
+        self._t = 0.0
+
+    def take(self, i: int) -> tuple[str, str | None]:
+        now = time.monotonic()
+        self.short, self._t = now - self._t < CLAIM_AHEAD_BELOW_S, now
+        sid = self.ids[i]
+        if sid not in self.ahead:
+            batch = self.ids[i:i + (CLAIM_AHEAD if self.short else 1)]
+            self.ahead.update(zip(batch, self.store.claim_many("scenario", batch, self.job_id), strict=True))
+        return self.ahead.pop(sid)
+
+
 def _budget_reason(job: Job, n: int, started: bool) -> str:
     what = "ran out while it ran" if started else "ran out before it started"
     return (f"exceeded the job time-out of {job.timeout} s of its chunk of {n} scenarios (the sum of their "
@@ -234,11 +257,12 @@ def run_chunk(scenario_ids: list[str]) -> dict:
     store = Storage(job.connection, settings.key_prefix)
     group = _Group(store, job, settings.blob_retry_s)
     outcomes: dict[str, str] = {}
+    claims = _Claims(store, job.id, scenario_ids)
     current = -1
     try:
         for i, sid in enumerate(scenario_ids):
             current = i
-            with _Run("scenario", sid, group) as run:
+            with _Run("scenario", sid, group, claims.take(i)) as run:
                 if run.request is not None:
                     scenario = Scenario.model_validate_json(run.request)
                     sim = simulate(with_stored_track(store, scenario), progress=run.progress)

@@ -255,6 +255,18 @@ class Storage(ResultsAndBatches, Maintenance, Owners):
         state = r[0].decode()
         return state, (r[1].decode() if state == "ok" else None)
 
+    def claim_many(self, kind: str, task_ids: Sequence[str], job_id: str) -> list[tuple[str, str | None]]:
+        """``claim`` of several records for one job, in one round trip."""
+        pipe = self.redis.pipeline(transaction=False)
+        now = repr(time.time())
+        for task_id in task_ids:
+            self._claim(keys=[self.key(kind, task_id)], args=[job_id, now], client=pipe)
+        out: list[tuple[str, str | None]] = []
+        for r in pipe.execute():
+            state = r[0].decode()
+            out.append((state, r[1].decode() if state == "ok" else None))
+        return out
+
     def beat(self, kind: str, task_id: str, job_id: str, progress: float | None = None) -> bool:
         """Heartbeat (and progress, a fraction 0-1) of a running job; False if it no longer owns the record."""
         p = "" if progress is None else repr(min(max(float(progress), 0.0), 1.0))
