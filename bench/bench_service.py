@@ -48,6 +48,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from app.core.config import Settings  # noqa: E402
 from app.deployment import DeploymentBlobs  # noqa: E402
+from bench.proc_cpu import redis_cpu_s, tree_cpu_s  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
 
 TRIVIAL = "/bench/trivial"
@@ -195,32 +196,6 @@ def bench_poll(settings: Settings, http: httpx.Client, port: int, api_workers: i
             print(f"  {clients:3d} clients, {name:7s}: {len(lat)} requests, p50 {1000 * percentile(lat, 50):.1f} ms, "
                   f"p99 {1000 * percentile(lat, 99):.1f} ms, {rates[name]:.0f} req/s")
         print(f"  {clients:3d} clients: status / trivial throughput {rates['status'] / rates['trivial']:.2f}")
-
-
-def tree_cpu_s(pid: int) -> float:
-    """CPU seconds (user + system) of a process, of its children it has waited for and of its live
-    descendants, from /proc (0 for a process that is gone)."""
-    tick = os.sysconf("SC_CLK_TCK")
-    total = 0.0
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    total += sum(int(x) for x in fields[11:15]) / tick  # utime, stime, cutime, cstime
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            if ppid == pid:
-                total += tree_cpu_s(int(d.name))
-    return total
-
-
-def redis_cpu_s(redis: Redis) -> float:
-    info = redis.info("cpu")
-    return float(info["used_cpu_sys"]) + float(info["used_cpu_user"])
 
 
 def sweep_scenario(i: int) -> dict:
