@@ -104,6 +104,11 @@ class Settings(BaseSettings):
         "run time each, s (0: one job per scenario); a chunk's time-out is computed from the sum of its scenarios' "
         "estimates")
     chunk_max_scenarios: int = Field(default=200, ge=1, description="most scenarios in one chunk")
+    # no request thread computes (issue 22, item 5): app.deferred
+    sync_wait_s: float = Field(
+        default=10.0, ge=0, le=300, description="a synchronous analysis missing from the cache is computed by a "
+        "queued job; the request waits this long for it, s, then answers 503 with Retry-After (the same request "
+        "answers 200 once the job is done)")
 
     @property
     def api_key_list(self) -> list[str]:

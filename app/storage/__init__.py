@@ -2,7 +2,7 @@
 
 A *task* is one unit of work run by a worker: a scenario (``kind="scenario"``) or an applicability-domain
 analysis (``kind="domain"``). Its id is the fingerprint of its normalised request, so identical requests
-share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), none with an expiry::
+share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), none with an expiry but two::
 
     P:{kind}:{id}             hash   the record (see ``Record``)
     P:{kind}:{id}:result      string result document, JSON, without the bulk PSD arrays
@@ -16,6 +16,8 @@ share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), 
     P:owner:{owner}:index:{kind}  zset  "kind:id" of the objects of a kind the owner holds, by claim time
     P:owner:{owner}:reserved  zset   "kind:id" of the owner's unfinished tasks (``app.quota``), by reservation
     P:cache:{name}:{key}      string cached direct-call analyses (deterministic, small)
+    P:deferred:{name}:pending:{key}  string  the job id filling that entry (``app.deferred``; expires)
+    P:deferred:{name}:failed:{key}   string  why it could not be filled, a problem document (expires)
 
 Blob store keys (``app.storage.blobs``; one folder per finished run, ``{token}`` unique to the job run that wrote
 it and named in the record's ``blobs`` field)::

@@ -1,18 +1,22 @@
-"""Linear-model analyses. Modes (milliseconds) and the critical speed (about a second, cached per
-vehicle) are direct calls; the applicability domain (minutes) is a job like a scenario."""
+"""Linear-model analyses. Modes on the paper's cone (milliseconds) are direct calls; modes on profiles
+and the critical speed are answered from a cache a queued job fills (``app.deferred``); the
+applicability domain (minutes) is a job like a scenario."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Query, Request, Response
+from starlette.concurrency import run_in_threadpool
 
-from app import examples
+from app import deferred, examples
+from app.analyses import modes_answer
 from app.api.common import accept, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
+from app.core.config import Settings
+from app.deferred import Deferred, deferred_responses
 from app.models import (
     CriticalSpeedPublic,
     CriticalSpeedRequest,
@@ -22,7 +26,7 @@ from app.models import (
     TaskAccepted,
     timestamp,
 )
-from app.problems import FieldError, ProblemError, responses
+from app.problems import ProblemError, responses
 from app.storage import NewTask, Storage, TaskStatus
 from app.tasks import domain_plan
 from raildyn_core.analysis import DomainRequest
@@ -33,63 +37,59 @@ router = APIRouter(prefix="/analysis", tags=["analysis"])
 KIND = "domain"
 
 
-def _call(field: str, fn: Callable[..., dict], *args: Any) -> dict:
-    """Run a core analysis; a ValueError (inputs the linear model cannot use) is a 422 on ``field``."""
-    try:
-        return fn(*args)
-    except ValueError as e:
-        raise ProblemError(422, f"{field}: {e}", [FieldError(field=field, message=str(e),
-                                                             type="value_error")]) from None
-
-
-def _modes(speed_kmh: float, vehicle: dict[str, float], geometry: Any = "paper") -> ModesPublic:
-    from raildyn_core.analysis import modes
-
-    # with the default vehicle only the speed can be at fault
-    field = "vehicle" if vehicle else "contact_geometry" if geometry != "paper" else "speed_kmh"
-    return ModesPublic.model_validate({"speed_kmh": speed_kmh,
-                                       **_call(field, modes, speed_kmh, vehicle or None, geometry)})
+async def _deferred(store: Storage, settings: Settings, spec: Deferred, key: str, body: Any) -> dict[str, Any]:
+    return await deferred.answer(store, settings, spec, key, body.model_dump_json())
 
 
 @router.get("/modes", response_model=ModesPublic, responses=responses(422))
 def modes_default(
     speed_kmh: Annotated[float, Query(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="speed, km/h")] = 200.0,
 ) -> ModesPublic:
-    """Natural frequencies and damping ratios of the default vehicle's linear model at a speed."""
-    return _modes(speed_kmh, {})
+    """Natural frequencies and damping ratios of the default vehicle's linear model at a speed (the paper's
+    cone: a few milliseconds, computed at once)."""
+    return ModesPublic.model_validate(modes_answer(speed_kmh, {}))
 
 
-@router.post("/modes", response_model=ModesPublic, responses=responses(422))
-def modes(body: Annotated[ModesRequest, Body(openapi_examples=examples.MODES)]) -> ModesPublic:
-    """Natural frequencies and damping ratios of the linear model, with vehicle overrides."""
-    return _modes(body.speed_kmh, body.vehicle, body.contact_geometry)
+@router.post("/modes", response_model=ModesPublic, responses=deferred_responses(422))
+async def modes(body: Annotated[ModesRequest, Body(openapi_examples=examples.MODES)], store: StoreDep,
+                settings: SettingsDep) -> ModesPublic:
+    """Natural frequencies and damping ratios of the linear model, with vehicle overrides. On the paper's
+    cone (a few milliseconds) computed at once; on a profile contact geometry (a contact table, about
+    0.15 s of CPU) by a queued job, cached per request: a miss waits up to RAILDYN_SYNC_WAIT_S, then
+    answers 503 with Retry-After."""
+    if body.contact_geometry == "paper":
+        return ModesPublic.model_validate(await run_in_threadpool(modes_answer, body.speed_kmh, body.vehicle))
+    key = fingerprint(body.model_dump(mode="json"))
+    return ModesPublic.model_validate(await _deferred(store, settings, deferred.MODES, key, body))
 
 
-def _critical_speed(store: Storage, vehicle: dict[str, float], geometry: Any = "paper") -> CriticalSpeedPublic:
-    from raildyn_core.analysis import critical_speed
-
+def _critical_speed_key(vehicle: dict[str, float], geometry: Any = "paper") -> str:
     # the paper's key as before (entries cached earlier stay valid); a profile pair's key adds it
-    key = fingerprint(vehicle) if geometry == "paper" else fingerprint(
+    return fingerprint(vehicle) if geometry == "paper" else fingerprint(
         {"vehicle": vehicle, "contact_geometry": geometry.model_dump(mode="json")})
-    found = store.cached("critical-speed", key)
-    if found is None:
-        field = "vehicle" if vehicle else "contact_geometry"
-        found = _call(field, lambda: critical_speed(vehicle or None, contact_geometry=geometry))
-        store.put_cached("critical-speed", key, found)
-    return CriticalSpeedPublic.model_validate(found)
 
 
-@router.get("/critical-speed", response_model=CriticalSpeedPublic, responses=responses(503))
-def critical_speed_default(store: StoreDep) -> CriticalSpeedPublic:
-    """Critical (hunting) speed of the default vehicle's linear model."""
-    return _critical_speed(store, {})
+_CRITICAL_NOTE = (" Cached per vehicle and geometry; a miss is computed by a queued job (0.03 s of CPU on the "
+                  "paper's cone, 0.15 s on profiles) and waits up to RAILDYN_SYNC_WAIT_S, then answers 503 "
+                  "with Retry-After.")
 
 
-@router.post("/critical-speed", response_model=CriticalSpeedPublic, responses=responses(422, 503))
-def critical_speed(body: Annotated[CriticalSpeedRequest, Body(openapi_examples=examples.CRITICAL_SPEED)],
-                   store: StoreDep) -> CriticalSpeedPublic:
-    """Critical (hunting) speed of the linear model, with vehicle overrides and the contact geometry."""
-    return _critical_speed(store, body.vehicle, body.contact_geometry)
+@router.get("/critical-speed", response_model=CriticalSpeedPublic, responses=deferred_responses(),
+            description="Critical (hunting) speed of the default vehicle's linear model." + _CRITICAL_NOTE)
+async def critical_speed_default(store: StoreDep, settings: SettingsDep) -> CriticalSpeedPublic:
+    body = CriticalSpeedRequest(vehicle={}, contact_geometry="paper")
+    return CriticalSpeedPublic.model_validate(
+        await _deferred(store, settings, deferred.CRITICAL_SPEED, _critical_speed_key({}), body))
+
+
+@router.post("/critical-speed", response_model=CriticalSpeedPublic, responses=deferred_responses(422),
+             description="Critical (hunting) speed of the linear model, with vehicle overrides and the contact "
+                         "geometry." + _CRITICAL_NOTE)
+async def critical_speed(body: Annotated[CriticalSpeedRequest, Body(openapi_examples=examples.CRITICAL_SPEED)],
+                         store: StoreDep, settings: SettingsDep) -> CriticalSpeedPublic:
+    key = _critical_speed_key(body.vehicle, body.contact_geometry)
+    return CriticalSpeedPublic.model_validate(
+        await _deferred(store, settings, deferred.CRITICAL_SPEED, key, body))
 
 
 @router.post("/domain", status_code=202, response_model=TaskAccepted, responses=responses(422, 503))

@@ -1,5 +1,5 @@
-"""Random tracks as engineers treat them: the linear model's exact stationary response (synchronous, a
-fraction of a second) and the statistics of a batch's ensembles of seeds."""
+"""Random tracks as engineers treat them: the linear model's exact stationary response (answered from a
+cache a queued job fills, ``app.deferred``) and the statistics of a batch's ensembles of seeds."""
 
 from __future__ import annotations
 
@@ -7,11 +7,13 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body
 
-from app.api.deps import StoreDep, TasksDep
-from app.problems import FieldError, ProblemError, numerical_failure, responses
+from app import deferred
+from app.api.deps import SettingsDep, StoreDep, TasksDep
+from app.deferred import deferred_responses
+from app.problems import responses
 from raildyn_core.analysis.results import StochasticResult
 from raildyn_core.analysis.stochastic import StochasticRequest
-from raildyn_core.errors import SimulationError
+from raildyn_core.schema.scenario import fingerprint
 
 router = APIRouter(tags=["random tracks"])
 
@@ -24,23 +26,20 @@ class StochasticPublic(StochasticResult):
     """Expected (ensemble) values of the linear model's stationary response (raildyn_core.analysis.results)."""
 
 
-@router.post("/analysis/stochastic", response_model=StochasticPublic, responses=responses(413, 422))
-def stochastic(body: Annotated[StochasticRequest, Body(openapi_examples={"QN1 at 160 km/h": {"value": _EXAMPLE}})]
-               ) -> dict[str, Any]:
+_EXAMPLES = {"QN1 at 160 km/h": {"value": _EXAMPLE}}
+
+
+@router.post("/analysis/stochastic", response_model=StochasticPublic, responses=deferred_responses(413, 422))
+async def stochastic(body: Annotated[StochasticRequest, Body(openapi_examples=_EXAMPLES)],
+                     store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
     """Exact stationary response of the linear model to a random-track scenario, from the ORE B176 PSD over
     the track's wavelength band: RMS accelerations, creepages and displacements, acceleration PSDs, ride
     comfort, and the verdict: the linear model is valid when P(no creepage exceedance and no flange contact)
-    >= `confidence` (default 0.95). Answers at once (no job)."""
-    from raildyn_core.analysis.stochastic import stochastic as spectral
-
-    try:
-        return spectral(body)
-    except (ValueError, SimulationError) as e:
-        if isinstance(e, SimulationError) and numerical_failure(e):
-            raise  # a 500 (problems.simulation_problem): the inputs were valid
-        field = "track.type" if "random track" in str(e) else "speed_kmh"
-        raise ProblemError(422, f"{field}: {e}", [FieldError(field=field, message=str(e),
-                                                             type="value_error")]) from None
+    >= `confidence` (default 0.95). Cached per request; a miss is computed by a queued job (about 0.06 s of
+    CPU, 0.2-0.3 s on a loaded machine) and waits up to RAILDYN_SYNC_WAIT_S, then answers 503 with
+    Retry-After. `wall_time_s` is the job's."""
+    key = fingerprint(body.model_dump(mode="json"))
+    return await deferred.answer(store, settings, deferred.STOCHASTIC, key, body.model_dump_json())
 
 
 @router.get("/batches/{batch_id}/ensemble", responses=responses(404, 503))

@@ -1,0 +1,29 @@
+"""RQ job of the synchronous analyses (``app.deferred``): compute one on a cache miss and fill the cache
+the waiting requests poll. It keeps no task record: the cache entry, or its stored failure, is the outcome."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from rq import get_current_job
+
+from app.core.config import get_settings
+from app.deferred import fill
+from app.logging_json import job_event
+from app.storage import Storage
+
+log = logging.getLogger(__name__)
+
+
+def run_analysis(name: str, key: str, request: str) -> dict:
+    """Compute the analysis ``name`` of the request JSON into its cache entry ``key``."""
+    job = get_current_job()
+    if job is None:
+        raise RuntimeError("run_analysis runs inside an RQ job")
+    t0 = time.monotonic()
+    outcome = fill(Storage(job.connection, get_settings().key_prefix), name, key, request)
+    duration = time.monotonic() - t0
+    job_event(log, f"analysis_{outcome}", name, key, job.id, msg=f"{name} {key}: {outcome} in {duration:.2f} s",
+              duration_s=round(duration, 4))
+    return {"analysis": name, "key": key, "outcome": outcome}
