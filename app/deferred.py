@@ -2,7 +2,7 @@
 item 5; docs/service.md, "Synchronous analyses").
 
 A miss claims the fill (``SET NX`` of a pending key, so identical concurrent requests share one job),
-enqueues ``worker.analyses.run_analysis`` on the first-priority queue (``RAILDYN_QUEUE``) under a job id
+enqueues ``worker.analyses.run_analysis`` on the queue workers serve first (``RAILDYN_SYNC_QUEUE``) under a job id
 made of the cache key, then polls the cache with short ``asyncio.sleep``s for up to ``RAILDYN_SYNC_WAIT_S``:
 no thread of the API's pool is held while waiting and none computes. Filled in time: the route's answer
 (200, the same document the direct call gives). Not in time: a 503 with ``Retry-After``, and the next
@@ -117,7 +117,7 @@ def enqueue_once(store: Storage, settings: Settings, name: str, key: str, reques
         # the job died without storing anything (work horse killed): queue it again
         store.redis.set(pending, jid, ex=CLAIM_S)
     try:
-        make_queue(store.redis, settings.queue).enqueue(
+        make_queue(store.redis, settings.sync_queue).enqueue(
             FUNCTION, name, key, request, job_id=jid, job_timeout=JOB_TIMEOUT_S, result_ttl=60,
             failure_ttl=CLAIM_S, description=f"{name} {key}")
     except BaseException:

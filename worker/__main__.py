@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m worker", description=__doc__.split("\n\n")[0])
     p.add_argument("--burst", action="store_true", help="exit when the queues are empty")
     p.add_argument("--url", default=settings.redis_url, help="Redis URL (default: RAILDYN_REDIS_URL)")
-    p.add_argument("--queues", nargs="+", default=[settings.queue, settings.batch_queue],
+    p.add_argument("--queues", nargs="+", default=settings.queues,
                    help="queues to serve, in priority order")
     p.add_argument("--name", default=None, help="worker name (default: RQ's random one)")
     p.add_argument("--log-level", default="INFO")
@@ -114,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     keep_freed_memory()  # before forking: every work horse inherits it (raildyn_core/simulation/memory.py)
     if not args.no_warmup:
         warm_up()
+        from worker.analyses import warm_up as warm_up_analyses
+
+        warm_up_analyses()
     preload_blob_store(settings.blob_url)
 
     # SIGTERM/SIGINT while waiting for Redis end the process; inside work() RQ installs its own handlers

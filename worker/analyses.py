@@ -16,6 +16,23 @@ from app.storage import Storage
 log = logging.getLogger(__name__)
 
 
+def warm_up() -> None:
+    """Import this job's modules and run the analyses once (answers thrown away) in the worker before it
+    forks: every work horse then inherits the imports (0.8 s of CPU a horse otherwise), the profile
+    kernels and the default S1002/60E1 contact table, and matplotlib for the tornado chart."""
+    t0 = time.perf_counter()
+    from raildyn_core.analysis import modes
+    from raildyn_core.analysis.conicity import ConicityRequest, conicity
+    from raildyn_core.analysis.stochastic import StochasticRequest, stochastic
+    from raildyn_core.report import figures_analysis  # noqa: F401
+    from raildyn_core.schema.contact_geometry import ContactGeometry
+
+    modes(150.0, None, ContactGeometry())
+    conicity(ConicityRequest())
+    stochastic(StochasticRequest.model_validate({"speed_kmh": 160, "track": {"type": "random", "quality": "QN1"}}))
+    log.info("analyses warmed up in %.1f s", time.perf_counter() - t0)
+
+
 def run_analysis(name: str, key: str, request: str) -> dict:
     """Compute the analysis ``name`` of the request JSON into its cache entry ``key``."""
     job = get_current_job()

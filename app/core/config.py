@@ -19,6 +19,9 @@ class Settings(BaseSettings):
     redis_url: str = Field(default="redis://localhost:6379/0", description="Redis holding jobs and results")
     key_prefix: str = Field(default="raildyn", description="prefix of the service's own Redis keys")
     queue: str = Field(default="raildyn", description="RQ queue of single scenarios and analyses")
+    sync_queue: str = Field(default="raildyn-sync",
+                            description="RQ queue of the synchronous analyses' cache misses (app.deferred), served "
+                                        "before the first queue: a waiting request is never behind queued scenarios")
     batch_queue: str = Field(default="raildyn-batch",
                              description="RQ queue of batch scenarios, served after the first queue")
     max_batch_size: int = Field(default=5000, ge=1, description="most scenarios in one batch (413 beyond)")
@@ -109,6 +112,11 @@ class Settings(BaseSettings):
         default=10.0, ge=0, le=300, description="a synchronous analysis missing from the cache is computed by a "
         "queued job; the request waits this long for it, s, then answers 503 with Retry-After (the same request "
         "answers 200 once the job is done)")
+
+    @property
+    def queues(self) -> list[str]:
+        """Every queue the service fills, in the order a worker serves them."""
+        return [self.sync_queue, self.queue, self.batch_queue]
 
     @property
     def api_key_list(self) -> list[str]:

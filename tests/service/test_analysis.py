@@ -1,5 +1,5 @@
-"""The vehicle and the linear-model analyses: direct calls (vehicle, modes, critical speed) and the
-applicability domain as a job."""
+"""The vehicle and the linear-model analyses: direct calls (vehicle, modes), the critical speed from a
+cache a job fills, and the applicability domain as a job."""
 
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ def test_modes_include_the_carbody_modes(client):
     assert client.get("/analysis/modes", params={"speed_kmh": 0}).status_code == 422
 
 
-def test_critical_speed_is_cached_per_vehicle(client, redis: Redis):
+def test_critical_speed_is_cached_per_vehicle(client, redis: Redis, workers):
+    workers.start(1)  # a miss is computed by a queued job (app.deferred)
     first = client.get("/analysis/critical-speed").json()
     assert 100 < first["critical_speed_kmh"] < 600
     assert redis.keys("raildyn:cache:critical-speed:*")

@@ -1,7 +1,8 @@
 """POST /analysis/conicity: the contract's keys, and a bad profile table as a 422 naming its field."""
 
 
-def test_http_route_answers_and_refuses_with_a_422_naming_the_field(client):
+def test_http_route_answers_and_refuses_with_a_422_naming_the_field(client, workers):
+    workers.start(1)  # a miss is computed by a queued job (app.deferred)
     r = client.post("/analysis/conicity", json={"amplitudes_mm": [3], "rail_inclination": 0.05})
     assert r.status_code == 200, r.text
     assert set(r.json()) >= {"amplitude_mm", "equivalent_conicity", "delta_r_mm"}
@@ -10,7 +11,8 @@ def test_http_route_answers_and_refuses_with_a_422_naming_the_field(client):
     assert "rail_profile" in r.text and "too few points" in r.text
 
 
-def test_profiles_that_never_meet_are_a_422_not_a_server_error(client):
+def test_profiles_that_never_meet_are_a_422_not_a_server_error(client, workers):
+    workers.start(1)  # the core refuses the pair in the job; the route serves its 422
     # each table is valid on its own; the wheel lies 500 mm outboard of its measuring circle's place
     y = [500 + 0.5 * i for i in range(120)]
     r = client.post("/analysis/conicity", json={"wheel_profile": {"y_mm": y, "z_mm": [0.0] * 120}})

@@ -34,7 +34,7 @@ def impatient(settings: Settings) -> Iterator[TestClient]:
 
 
 def _queued(redis: Redis, settings: Settings) -> list[str]:
-    return Queue(settings.queue, connection=redis).job_ids
+    return Queue(settings.sync_queue, connection=redis).job_ids
 
 
 def test_a_miss_without_a_worker_is_a_503_in_time_and_the_same_request_answers_200_after_the_job(

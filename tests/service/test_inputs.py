@@ -72,7 +72,8 @@ def test_domain_wavelengths_beyond_range_are_422(client):
     assert fields(p) == ["track.wavelengths_m.1"] and f"{MIN_WAVELENGTH_M:g}" in p["detail"], p
 
 
-def test_linear_run_above_the_critical_speed_is_refused_at_submission(client, redis):
+def test_linear_run_above_the_critical_speed_is_refused_at_submission(client, redis, workers):
+    workers.start(1)  # the critical speed on a miss is a queued job's (app.deferred)
     vcr = client.get("/analysis/critical-speed").json()["critical_speed_kmh"]
     above = min(400.0, vcr + 20)
     for models in (["linear"], ["linear", "nonlinear"]):

@@ -7,7 +7,8 @@ from .test_errors import problem
 from .utils import short_scenario
 
 
-def test_modes_and_critical_speed_on_s1002_60e1_say_their_amplitude(client):
+def test_modes_and_critical_speed_on_s1002_60e1_say_their_amplitude(client, workers):
+    workers.start(1)  # both are queued jobs on a profile pair (app.deferred)
     r = client.post("/analysis/critical-speed", json={"contact_geometry": {"linearisation_amplitude_mm": 2.0}})
     assert r.status_code == 200, r.text
     doc = r.json()
@@ -20,7 +21,8 @@ def test_modes_and_critical_speed_on_s1002_60e1_say_their_amplitude(client):
     assert r.json()["linearisation"]["linearisation_amplitude_mm"] == 3.0
 
 
-def test_overrides_with_a_profile_geometry_are_a_422_naming_them(client):
+def test_overrides_with_a_profile_geometry_are_a_422_naming_them(client, workers):
+    workers.start(1)  # the core refuses the override in the job; the route serves its 422
     p = problem(client.post("/analysis/critical-speed",
                             json={"vehicle": {"gamma_e": 0.2}, "contact_geometry": {}}), 422)
     assert "gamma_e" in p["detail"]

@@ -17,7 +17,7 @@ from app.core.config import Settings
 from app.main import create_app
 
 from .conftest import TEST_REDIS_URL
-from .utils import FAST, ROOT
+from .utils import FAST, ROOT, Workers
 
 # the fast loop (-m "not slow") leaves these out: schemathesis over every operation: about 80 s
 pytestmark = pytest.mark.slow
@@ -31,10 +31,13 @@ def test_openapi_json_is_up_to_date():
 
 
 # collected at import, so it cannot take fixtures: the app points at the test Redis itself and the
-# module fixture below flushes it around the run. API keys are set, as in a deployment, so that the
-# authentication checks (ignored_auth, missing_required_header) test the real thing.
+# module fixture below flushes it around the run and starts the worker that computes the analyses'
+# cache misses (app.deferred), waited for as long as schemathesis' own limit, so that none is a 503.
+# API keys are set, as in a deployment, so that the authentication checks (ignored_auth,
+# missing_required_header) test the real thing.
 KEY = "schemathesis-key"
-APP = create_app(Settings(redis_url=TEST_REDIS_URL, api_keys=KEY, **FAST))
+APP_SETTINGS = Settings(redis_url=TEST_REDIS_URL, api_keys=KEY, sync_wait_s=60, **FAST)
+APP = create_app(APP_SETTINGS)
 
 #: The suite's bound on work (the full run is scripts/schemathesis, which keeps every phase): the coverage
 #: phase sends every boundary the schema defines, about 210 schema-valid vehicles each to the two sensitivity
@@ -52,7 +55,10 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=Schemathesi
 def _flushed(redis_url: str) -> Iterator[None]:
     conn = Redis.from_url(redis_url)
     conn.flushdb()
+    workers = Workers(APP_SETTINGS)
+    workers.start(1, "--queues", APP_SETTINGS.sync_queue)  # the analyses only: scenarios stay queued, as before
     yield
+    workers.stop_all()
     conn.flushdb()
     conn.close()
 
@@ -69,4 +75,5 @@ EXCLUDED = [positive_data_acceptance]
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
 def test_no_server_errors_and_responses_match_the_schema(case):
-    case.call_and_validate(headers={"Authorization": f"Bearer {KEY}"}, excluded_checks=EXCLUDED)
+    # the read time-out of scripts/schemathesis: a cache miss waits for the worker's job (app.deferred)
+    case.call_and_validate(headers={"Authorization": f"Bearer {KEY}"}, excluded_checks=EXCLUDED, timeout=60)

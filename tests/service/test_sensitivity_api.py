@@ -1,4 +1,4 @@
-"""Sensitivities over HTTP (synchronous, cached) and the figure of a finished domain analysis."""
+"""Sensitivities over HTTP (synchronous, from a cache a job fills) and the figure of a finished domain analysis."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ from .utils import poll_status
 
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
-def test_sensitivity_is_served_ranked_and_cached(client, redis: Redis):
+def test_sensitivity_is_served_ranked_and_cached(client, redis: Redis, workers):
+    workers.start(1)  # a miss is computed by a queued job (app.deferred)
     r = client.get("/analysis/sensitivity", params={"speed_kmh": 160})
     assert r.status_code == 200, r.text
     body = r.json()
@@ -35,7 +36,8 @@ def test_sensitivity_refuses_bad_input_naming_the_field(client):
 
 
 @pytest.mark.slow  # about 2 s
-def test_tornado_figure(client):
+def test_tornado_figure(client, workers):
+    workers.start(1)
     r = client.get("/analysis/sensitivity/tornado.png")
     assert r.status_code == 200 and r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
     r = client.post("/analysis/sensitivity/tornado.svg", json={"vehicle": {"k_yb": 3.0e6}})

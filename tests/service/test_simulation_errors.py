@@ -8,21 +8,29 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
+from app.deferred import fill
 from app.main import create_app
+from raildyn_core.analysis.stochastic import StochasticRequest
 from raildyn_core.errors import NonFiniteError
+from raildyn_core.schema.scenario import fingerprint
 
 from .utils import Workers, poll_status
 
 BASE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length_m": 4500}}
 
 
-def test_a_numerical_failure_is_a_500_problem_not_a_422(client, monkeypatch):
+def test_a_numerical_failure_is_a_500_problem_not_a_422(client, monkeypatch, settings):
     import raildyn_core.analysis.stochastic as spectral
 
     def fails(_scenario):
         raise NonFiniteError("the spectral integral is not finite", t_s=None)
 
+    # the job's work (what worker.analyses runs) done here, where the core can be made to fail
     monkeypatch.setattr(spectral, "stochastic", fails)
+    request = StochasticRequest.model_validate(BASE)
+    store = client.app.state.tasks.store
+    key = fingerprint(request.model_dump(mode="json"))
+    assert fill(store, "stochastic", key, request.model_dump_json()) == "failed"
     r = client.post("/analysis/stochastic", json=BASE)
     assert r.status_code == 500, r.text
     body = r.json()
@@ -30,7 +38,8 @@ def test_a_numerical_failure_is_a_500_problem_not_a_422(client, monkeypatch):
     assert body["status"] == 500 and "non_finite" in body["detail"] and "spectral integral" in body["detail"]
 
 
-def test_a_speed_above_the_critical_speed_stays_a_422_naming_the_field(client):
+def test_a_speed_above_the_critical_speed_stays_a_422_naming_the_field(client, workers):
+    workers.start(1)  # the core refuses the speed in the job; the route serves its 422
     r = client.post("/analysis/stochastic", json={**BASE, "speed_kmh": 300})
     assert r.status_code == 422 and "unstable" in r.text
     assert r.json()["errors"][0]["field"] == "speed_kmh"

@@ -5,7 +5,8 @@ from __future__ import annotations
 ISSUE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length_m": 4500, "scaling": "spectrum"}}
 
 
-def test_issue_case_is_invalid_and_confidence_is_a_validated_request_field(client):
+def test_issue_case_is_invalid_and_confidence_is_a_validated_request_field(client, workers):
+    workers.start(1)  # a miss is computed by a queued job (app.deferred)
     r = client.post("/analysis/stochastic", json=ISSUE)
     assert r.status_code == 200, r.text
     v, flange = r.json()["validity"], r.json()["flange"]

@@ -62,7 +62,7 @@ def health(request: Request, settings: SettingsDep):
     """Liveness of the API and reachability of Redis, with the number of live workers and waiting jobs.
     Never needs an API key; answers within about a second even when Redis hangs."""
     redis: Redis = request.app.state.health_redis
-    names = [settings.queue, settings.batch_queue]
+    names = settings.queues
     try:
         redis.ping()
         workers = live_workers(redis, names, silence_limit_s(settings))

@@ -41,7 +41,7 @@ def metrics(request: Request) -> Response:
     settings: Settings = request.app.state.settings
     check_metrics_key(request, settings)
     limit = silence_limit_s(settings)
-    queues = [settings.queue, settings.batch_queue]
+    queues = settings.queues
     collector = RedisCollector(request.app.state.health_redis, settings.key_prefix, queues,
                                lambda r: live_workers(r, queues, limit))
     return Response(exposition([collector], request.app.state.http_metrics), media_type=CONTENT_TYPE_LATEST)
