@@ -42,23 +42,29 @@ JOB_TIMEOUT_S = 300  # a cold sensitivity (compiling the kernels) took 7 s wall 
 REFUSED_TTL_S = CLAIM_S
 FAILED_TTL_S = 30
 POLL_FIRST_S, POLL_MAX_S = 0.01, 0.1
+#: answers first cached here (PSDs, profile tables' results, figures: up to ~100 kB each, one per distinct
+#: request) expire, so that Redis does not grow with every request ever made
+DAY_S = 86_400
 
 
 @dataclass(frozen=True)
 class Deferred:
-    """One analysis answered this way: its cache name (``app.analyses.COMPUTE``) and the Retry-After of
-    its 503, s (about its run on a loaded worker)."""
+    """One analysis answered this way: its cache name (``app.analyses.COMPUTE``), the Retry-After of its
+    503, s (about its run on a loaded worker), and how long its answer is kept, s (None: for good)."""
 
     name: str
     retry_after_s: int
+    ttl_s: int | None = DAY_S
 
 
 MODES = Deferred("modes", 1)
-CRITICAL_SPEED = Deferred("critical-speed", 2)
-SENSITIVITY = Deferred("sensitivity", 3)
+# cached for good before (small, one per vehicle): kept so
+CRITICAL_SPEED = Deferred("critical-speed", 2, None)
+SENSITIVITY = Deferred("sensitivity", 3, None)
 TORNADO = {"png": Deferred("tornado-png", 4), "svg": Deferred("tornado-svg", 4)}
 STOCHASTIC = Deferred("stochastic", 1)
 CONICITY = Deferred("conicity", 1)
+SPECS = {d.name: d for d in (MODES, CRITICAL_SPEED, SENSITIVITY, *TORNADO.values(), STOCHASTIC, CONICITY)}
 
 
 def deferred_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
@@ -176,7 +182,7 @@ def fill(store: Storage, name: str, key: str, request: str) -> str:
         _store_failure(store, name, key, 500, f"the {name} analysis failed: {type(e).__name__}: {e}", None)
         return "failed"
     with store.redis.pipeline() as pipe:
-        pipe.set(entry, json.dumps(found))  # what store.put_cached writes
+        pipe.set(entry, json.dumps(found), ex=SPECS[name].ttl_s)  # what store.put_cached writes
         pipe.delete(failed, pending)
         pipe.execute()
     return "computed"

@@ -2,7 +2,8 @@
 
 A *task* is one unit of work run by a worker: a scenario (``kind="scenario"``) or an applicability-domain
 analysis (``kind="domain"``). Its id is the fingerprint of its normalised request, so identical requests
-share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), none with an expiry but two::
+share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), none with an expiry but the
+deferred analyses' (``app.deferred``)::
 
     P:{kind}:{id}             hash   the record (see ``Record``)
     P:{kind}:{id}:result      string result document, JSON, without the bulk PSD arrays
@@ -15,7 +16,7 @@ share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), 
     P:{kind}:{id}:owners      set    owner names that submitted the object (``kind`` also ``batch``)
     P:owner:{owner}:index:{kind}  zset  "kind:id" of the objects of a kind the owner holds, by claim time
     P:owner:{owner}:reserved  zset   "kind:id" of the owner's unfinished tasks (``app.quota``), by reservation
-    P:cache:{name}:{key}      string cached direct-call analyses (deterministic, small)
+    P:cache:{name}:{key}      string cached synchronous analyses (deterministic, small; some expire)
     P:deferred:{name}:pending:{key}  string  the job id filling that entry (``app.deferred``; expires)
     P:deferred:{name}:failed:{key}   string  why it could not be filled, a problem document (expires)
 

@@ -101,3 +101,9 @@ def test_with_a_worker_a_miss_answers_200_the_direct_answer(client, workers: Wor
     direct.pop("wall_time_s")
     assert r.json() == SensitivityPublic.model_validate(direct).model_dump(mode="json")
     assert redis.keys("raildyn:deferred:*") == []  # the claim went with the job
+    (entry,) = redis.keys("raildyn:cache:sensitivity:*")
+    assert redis.ttl(entry) == -1  # kept for good, as before; a stochastic answer for a day
+    r = client.post("/analysis/stochastic", json={"speed_kmh": 150, "track": {"type": "random", "quality": "QN1"}})
+    assert r.status_code == 200, r.text
+    (entry,) = redis.keys("raildyn:cache:stochastic:*")
+    assert 0 < redis.ttl(entry) <= 86_400
