@@ -45,17 +45,23 @@ _WRONG_BRANCH = frozenset({"literal_error", "string_type", "int_type", "float_ty
 
 def _meant_branches(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Drop the errors of the union branches the input was not meant for: ``{"contact_geometry": {...}}`` with
-    a bad gauge failed both as the literal "paper" (wrong type) and as a geometry (the reason); only the
-    reason is said. Kept when every branch failed on type (then each says what it takes)."""
-    def prefix(loc: tuple[Any, ...]) -> tuple[Any, ...] | None:
-        return loc[:-1] if loc and isinstance(loc[-1], str) and _BRANCH.match(loc[-1]) else None
-
-    def past_type(e: dict[str, Any], i: int) -> bool:  # the branch at loc[i] took the input's type
-        return i < len(e["loc"]) - 1 or e.get("type") not in _WRONG_BRANCH
-
-    deeper = {tuple(e.get("loc", ()))[:i] for e in errors for i, x in enumerate(e.get("loc", ()))
-              if isinstance(x, str) and _BRANCH.match(x) and past_type(e, i)}
-    return [e for e in errors if not (e.get("type") in _WRONG_BRANCH and prefix(tuple(e.get("loc", ()))) in deeper)]
+    a bad gauge failed both as the literal "paper" (wrong type) and as a geometry (the reason); a point table
+    failed as a CSV profile only by its shape (``csv`` missing, ``y_mm`` extra). A branch that failed on
+    type or shape alone goes when a sibling failed on something else; when all did, each says what it takes."""
+    branches: dict[tuple[Any, ...], dict[str, bool]] = {}  # prefix -> branch label -> failed on shape only
+    levels = []  # per error: the (prefix, label) of every union branch on its path (unions nest)
+    for e in errors:
+        loc = tuple(e.get("loc", ()))
+        mine = [(loc[:i], x) for i, x in enumerate(loc) if isinstance(x, str) and _BRANCH.match(x)]
+        for prefix, label in mine:
+            i = len(prefix)
+            shape = (len(loc) == i + 1 and e.get("type") in _WRONG_BRANCH) or (
+                len(loc) == i + 2 and e.get("type") in ("missing", "extra_forbidden"))
+            labels = branches.setdefault(prefix, {})
+            labels[label] = labels.get(label, True) and shape
+        levels.append(mine)
+    return [e for e, mine in zip(errors, levels, strict=True)
+            if not any(branches[p][b] and not all(branches[p].values()) for p, b in mine)]
 
 
 class FieldError(BaseModel):

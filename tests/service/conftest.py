@@ -49,7 +49,10 @@ def redis(redis_url: str) -> Iterator[Redis]:
 @pytest.fixture
 def settings(redis: Redis, redis_url: str, tmp_path) -> Settings:
     # each test its own blob directory, shared by its API and workers like the compose volume
-    return Settings(redis_url=redis_url, max_batch_size=100, blob_url=str(tmp_path / "blobs"), **FAST)
+    # a synchronous analysis' miss waits for its job up to sync_wait_s: a loaded CI machine took longer than
+    # the default 10 s for a profile pair's sensitivities (the 503 itself is test_deferred's)
+    return Settings(redis_url=redis_url, max_batch_size=100, blob_url=str(tmp_path / "blobs"), sync_wait_s=60,
+                    **FAST)
 
 
 @pytest.fixture

@@ -49,7 +49,8 @@ INVALID_SCENARIOS = [
     ("geometry flanges without room", {**short_scenario(), "contact_geometry": {
         "track_gauge_mm": 1400, "flange_back_spacing_mm": 1390}}, "contact_geometry", "flanges need room"),
     ("geometry profile too short", {**short_scenario(), "contact_geometry": {
-        "wheel_profile": {"y_mm": [3, 1, 2], "z_mm": [0, 0, 0]}}}, "contact_geometry.wheel_profile", "too few points"),
+        "wheel_profile": {"y_mm": [3, 1, 2], "z_mm": [0, 0, 0]}}}, "contact_geometry.wheel_profile.y_mm",
+     "at least 10"),
     ("geometry neither", {**short_scenario(), "contact_geometry": "papr"}, "contact_geometry", "paper"),
 ]
 
@@ -64,8 +65,8 @@ def test_invalid_scenario_is_422_naming_the_field(client, case, body, field, rea
     assert field in p["detail"]
     # no location carries a union branch's label, and a geometry object is not told it should be "paper"
     assert not any("literal[" in f or "function-after" in f for f in fields), p
-    if isinstance(body.get("contact_geometry"), dict):
-        assert all(e["type"] != "literal_error" for e in p["errors"]), p
+    if isinstance(body.get("contact_geometry"), dict):  # nor is a point table told it is no name, nor no CSV
+        assert all(e["type"] not in ("literal_error", "missing") for e in p["errors"]), p
 
 
 def test_malformed_json_is_400_with_the_position(client):

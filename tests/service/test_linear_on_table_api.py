@@ -31,7 +31,8 @@ def test_overrides_with_a_profile_geometry_are_a_422_naming_them(client, workers
     assert "rho_r" in p["detail"] and "contact_geometry" in p["detail"]
 
 
-def test_sensitivity_on_s1002_60e1_adds_the_geometry_and_refuses_replaced_overrides(client):
+def test_sensitivity_on_s1002_60e1_adds_the_geometry_and_refuses_replaced_overrides(client, workers):
+    workers.start(1)  # a miss is computed by a queued job (app.deferred)
     r = client.post("/analysis/sensitivity", json={"contact_geometry": {}})
     assert r.status_code == 200, r.text
     doc = r.json()
