@@ -45,7 +45,10 @@ APP = create_app(APP_SETTINGS)
 #: take the coverage phase's invalid cases (cheap: refused before any analysis) and 12 generated cases
 #: beside them; the same boundary vehicles go through the linear model in the suite by POST /vehicle,
 #: /analysis/modes and /analysis/critical-speed, whose coverage phase stays whole.
-SUITE_CONFIG = {"operations": [{
+#: A negative case may be a body over RAILDYN_MAX_BODY_BYTES (20001 points in each of four profile tables:
+#: 19.7 MB), refused with 413 before it is read: a rejection too (schemathesis.toml says the same).
+REJECTED = ["400", "401", "403", "404", "405", "406", "409", "413", "415", "422", "428", "429", "5xx"]
+SUITE_CONFIG = {"checks": {"negative_data_rejection": {"expected-statuses": REJECTED}}, "operations": [{
     "include-name": ["POST /analysis/sensitivity", "POST /analysis/sensitivity/tornado.{fmt}"],
     "phases": {"coverage": {"generation": {"mode": "negative"}}}}]}
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP, config=SchemathesisConfig.from_dict(SUITE_CONFIG))
