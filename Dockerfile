@@ -20,6 +20,7 @@ RUN python -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['p
     && pip install --no-cache-dir -r /tmp/requirements.txt \
     && rm /tmp/requirements.txt
 COPY raildyn_core ./raildyn_core
+COPY service ./service
 COPY app ./app
 COPY worker ./worker
 # the package itself, without touching the dependencies installed above

@@ -18,10 +18,10 @@ import math
 from functools import lru_cache
 from typing import TYPE_CHECKING
 
-from app.core.config import Settings
-from app.problems import unprocessable
 from raildyn_core.errors import InputError
 from raildyn_core.schema.scenario import Scenario
+from service.config import Settings
+from service.problems import unprocessable
 
 if TYPE_CHECKING:  # the core's simulation modules load numba: only when a check runs
     from raildyn_core.simulation.simulate import WorkEstimate

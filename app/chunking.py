@@ -18,8 +18,8 @@ import uuid
 from collections.abc import Sequence
 from dataclasses import replace
 
-from app.core.config import Settings
-from app.storage import NewTask
+from service.config import Settings
+from service.storage import NewTask
 
 CHUNK_PREFIX = "chunk-"
 #: A batch is cut into at least this many chunks (when it has as many scenarios), so that the workers

@@ -17,14 +17,15 @@ import raildyn_core
 from app import docs, openapi, pages, problems
 from app.api.main import api_router
 from app.api.routes.health import health_client
-from app.core.config import Settings, get_settings
-from app.deployment import DeploymentBlobs
 from app.limits import BodyLimit
-from app.logging_json import configure_logging
-from app.metrics import HttpMetrics, JobMetrics, MeteredBlobStore, request_histogram
-from app.redis_url import check_redis
-from app.storage import Storage
+from app.metrics import HttpMetrics, request_histogram
 from app.tasks import TaskQueue
+from service.config import Settings, get_settings
+from service.deployment import DeploymentBlobs
+from service.logging_json import configure_logging
+from service.metrics import JobMetrics, MeteredBlobStore
+from service.redis_url import check_redis
+from service.storage import Storage
 
 log = logging.getLogger(__name__)
 

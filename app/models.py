@@ -12,7 +12,6 @@ from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -25,7 +24,6 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from app.limits import BATCH_LIMIT
-from app.storage import FailureKind, Record, TaskStatus
 from app.table import COLUMNS
 from raildyn_core.analysis import DomainRequest
 from raildyn_core.analysis.ensemble import EnsembleSpec
@@ -40,8 +38,9 @@ from raildyn_core.analysis.results import (  # noqa: F401  (re-exported: the API
     Participation,
     StochasticValidity,
 )
-from raildyn_core.schema.contact_geometry import ContactGeometry
-from raildyn_core.schema.scenario import LIMIT_EXCEEDED, MAX_SPEED_KMH, MIN_SPEED_KMH, Request, Result, Safety, Scenario
+from raildyn_core.schema.scenario import LIMIT_EXCEEDED, Request, Result, Safety, Scenario
+from service.analysis_requests import SpeedKmh, VehicleOverrides
+from service.storage import FailureKind, Record, TaskStatus
 
 
 def timestamp(t: float | None) -> datetime | None:
@@ -165,7 +164,6 @@ class PsdPublic(BaseModel):
 # ---------------------------------------------------------------- batches
 
 
-SpeedKmh = Annotated[float, Field(ge=MIN_SPEED_KMH, le=MAX_SPEED_KMH, description="speed, km/h")]
 AmplitudeMm = Annotated[float, Field(ge=0, le=100, description="amplitude zeta_0, mm")]
 
 
@@ -304,17 +302,6 @@ class BatchPublic(BaseModel):
 
 # ---------------------------------------------------------------- vehicle and analyses
 
-def _valid_overrides(v: dict[str, float]) -> dict[str, float]:
-    from raildyn_core.vehicle import validate_overrides
-
-    validate_overrides(v)
-    return v
-
-
-VehicleOverrides = Annotated[dict[str, float], AfterValidator(_valid_overrides), Field(
-    default_factory=dict, description="parameter overrides by the paper's symbols, SI units")]
-
-
 class VehicleRequest(Request):
     vehicle: VehicleOverrides
 
@@ -327,23 +314,6 @@ class Parameter(BaseModel):
 class VehicleReport(BaseModel):
     parameters: dict[str, Parameter] = Field(description="every parameter by symbol, with its SI unit")
     derived: dict[str, float] = Field(description="derived contact quantities; units in the names")
-
-
-GeometryField = Annotated[Literal["paper"] | ContactGeometry, Field(
-    default="paper", description='"paper" (the paper\'s constant cone) or a wheel and rail profile pair '
-    '(docs/contact-geometry.md): both models then run on its contact table, the linear one linearised '
-    'at linearisation_amplitude_mm; vehicle overrides of what the geometry gives are refused')]
-
-
-class ModesRequest(Request):
-    speed_kmh: SpeedKmh
-    vehicle: VehicleOverrides
-    contact_geometry: GeometryField
-
-
-class CriticalSpeedRequest(Request):
-    vehicle: VehicleOverrides
-    contact_geometry: GeometryField
 
 
 # the analyses' results are the core's (raildyn_core.analysis.results); the API's names for the top-level ones

@@ -22,13 +22,13 @@ from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescap
 
 from app.api.deps import PROTECTED
 from app.quota import current_owner
-from app.storage import Storage, TaskStatus
 from app.tasks import TaskQueue
 from raildyn_core.post.timeseries import MODEL_NAMES
 from raildyn_core.report.figure_names import COMPARE_FIGURE, FIGURE_NAMES
 from raildyn_core.report.rows import num
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.verdict import verdict_of
+from service.storage import Storage, TaskStatus
 
 #: Objects of each kind shown by default: the newest ones the key submitted.
 RECENT = 20

@@ -20,13 +20,13 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.storage.blobs import BlobError, BlobUnavailable
-from raildyn_core.errors import InputError, SimulationError
+from raildyn_core.errors import SimulationError
 
 # the core's error type for a size limit of the service, answered with 413
 from raildyn_core.schema.scenario import LIMIT_EXCEEDED
-from raildyn_core.status import RunStatus
 from raildyn_core.track import TRACK_TAGS
+from service.problems import FieldError, ProblemError, simulation_problem
+from service.storage.blobs import BlobError, BlobUnavailable
 
 log = logging.getLogger(__name__)
 
@@ -64,12 +64,6 @@ def _meant_branches(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
             if not any(branches[p][b] and not all(branches[p].values()) for p, b in mine)]
 
 
-class FieldError(BaseModel):
-    field: str = Field(description="dotted path of the field in the request, e.g. track.amplitude_mm")
-    message: str = Field(description="why the value is refused")
-    type: str = Field(description="machine-readable error type")
-
-
 class Problem(BaseModel):
     """An RFC 9457 problem detail."""
 
@@ -81,42 +75,12 @@ class Problem(BaseModel):
     errors: list[FieldError] | None = Field(default=None, description="per-field reasons (422, 413)")
 
 
-class ProblemError(Exception):
-    """Raise from a route to answer a problem: ``raise ProblemError(409, "not finished yet")``."""
-
-    def __init__(self, status: int, detail: str, errors: list[FieldError] | None = None,
-                 headers: dict[str, str] | None = None) -> None:
-        super().__init__(detail)
-        self.status, self.detail, self.errors, self.headers = status, detail, errors, headers
-
-
-def unprocessable(field: str, message: str, type_: str = "value_error") -> ProblemError:
-    """A 422 naming one field: ``raise unprocessable("step_s", "below ...")``."""
-    return ProblemError(422, f"{field}: {message}", [FieldError(field=field, message=message, type=type_)])
-
-
 def problem_response(request: Request, status: int, detail: str, errors: list[FieldError] | None = None,
                      headers: dict[str, str] | None = None, title: str | None = None) -> JSONResponse:
     body = Problem(title=title or HTTPStatus(status).phrase, status=status, detail=detail,
                    instance=request.url.path, errors=errors)
     return JSONResponse(body.model_dump(exclude_none=True), status_code=status, media_type=PROBLEM_JSON,
                         headers=headers)
-
-
-def numerical_failure(exc: SimulationError) -> bool:
-    """A run whose inputs were valid failed numerically (divergence, non-finite state, wheel lift):
-    not the caller's error. ``InputError`` kinds, and the unclassified ``SimulationError(message)`` that
-    raise sites not yet given a kind still use, stay the caller's (422), as they were."""
-    return not isinstance(exc, InputError) and exc.status != RunStatus.FAILED
-
-
-def simulation_problem(exc: SimulationError) -> tuple[int, str]:
-    """(HTTP status, detail) of a core error a synchronous route let through: 500 for a numerical
-    failure (a job stores it as a failed result instead), 422 for a request the model cannot serve."""
-    at = f" (t = {exc.t_s:.3f} s)" if exc.t_s is not None and f"{exc.t_s:.3f}" not in exc.message else ""
-    if numerical_failure(exc):
-        return 500, f"the model failed numerically, {exc.status.name.lower()}{at}: {exc.message}"
-    return 422, exc.message + at
 
 
 def responses(*codes: int) -> dict[int | str, dict[str, Any]]:

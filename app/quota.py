@@ -29,8 +29,8 @@ from typing import cast
 
 from redis import Redis
 
-from app.problems import ProblemError
-from app.storage import scripts as lua
+from service.problems import ProblemError
+from service.storage import scripts as lua
 
 #: Owner of the request being served; None outside a request (workers, scripts): no cap, no owner.
 current_owner: ContextVar[str | None] = ContextVar("raildyn_owner", default=None)

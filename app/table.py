@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from app.storage.records import FailureKind
-from app.storage.series import csv_header
 from raildyn_core.post.timeseries import POINTS
 from raildyn_core.verdict import verdict_of
+from service.storage.records import FailureKind
+from service.storage.series import csv_header
 
 MODELS = ("linear", "nonlinear")
 

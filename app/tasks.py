@@ -1,6 +1,6 @@
 """Job life cycle shared by the API and the workers: enqueue on RQ, reconcile records with their jobs.
 
-RQ runs the jobs; the records in ``app.storage`` are the truth about a task. Three things can separate
+RQ runs the jobs; the records in ``service.storage`` are the truth about a task. Three things can separate
 them, and ``TaskQueue.reconcile`` repairs each so an accepted task always ends finished or failed:
 
 - the RQ job is gone (Redis lost it, or the API stopped between storing and enqueueing): a new job is
@@ -22,7 +22,6 @@ import time
 from collections import defaultdict
 from typing import TYPE_CHECKING
 
-from redis import Redis
 from rq import Queue, Retry
 from rq.command import send_stop_job_command
 from rq.exceptions import InvalidJobOperation, NoSuchJobError
@@ -31,11 +30,12 @@ from rq.serializers import JSONSerializer
 from rq.utils import utcparse
 
 from app import chunking
-from app.core.config import Settings
-from app.logging_json import job_event
-from app.metrics import JobMetrics
 from app.quota import Quota, current_owner
-from app.storage import NewTask, Record, Storage, job_id_for
+from service.config import Settings
+from service.logging_json import job_event
+from service.metrics import JobMetrics
+from service.queue import CHUNK_FUNCTION, JOB_FUNCTIONS, make_queue
+from service.storage import NewTask, Record, Storage, job_id_for
 
 if TYPE_CHECKING:
     from raildyn_core.analysis import DomainRequest
@@ -43,13 +43,6 @@ if TYPE_CHECKING:
     from raildyn_core.simulation.simulate import WorkEstimate
 
 log = logging.getLogger(__name__)
-
-#: Job function of each task kind, by import path (what RQ stores; never pickled).
-JOB_FUNCTIONS = {"scenario": "worker.jobs.run_scenario", "domain": "worker.jobs.run_domain"}
-CHUNK_FUNCTION = "worker.chunks.run_chunk"
-
-def make_queue(redis: Redis, name: str) -> Queue:
-    return Queue(name, connection=redis, serializer=JSONSerializer)
 
 
 def scenario_timeout_s(scenario: Scenario, settings: Settings) -> int:
@@ -78,8 +71,9 @@ def domain_plan(request: DomainRequest, settings: Settings) -> tuple[int, int]:
     from pydantic import ValidationError
 
     from app.admission import check_planned, check_timeout
-    from app.problems import FieldError, ProblemError, field_errors, unprocessable
+    from app.problems import field_errors
     from raildyn_core.analysis.domain import estimate_wall_time_s, planned_work
+    from service.problems import FieldError, ProblemError, unprocessable
 
     try:
         work = planned_work(request, strict=True)
@@ -129,7 +123,7 @@ def batch_scenario_tasks(scenarios: list[Scenario], queue: str, settings: Settin
     is refused (422 on ``source``) beyond ``max_planned_steps`` or ``max_batch_stored_samples``, its distinct
     scenarios counted once."""
     from app.admission import check_planned, stored_samples
-    from app.problems import FieldError, ProblemError
+    from service.problems import FieldError, ProblemError
 
     out = []
     steps = samples = 0

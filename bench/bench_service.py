@@ -44,11 +44,10 @@ from redis import Redis
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 
-from app.core.config import Settings  # noqa: E402
-from app.deployment import DeploymentBlobs  # noqa: E402
 from bench.proc_cpu import redis_cpu_s, tree_cpu_s  # noqa: E402
+from service.config import Settings  # noqa: E402
+from service.deployment import DeploymentBlobs  # noqa: E402
 from tests.service.utils import LiveServer, Workers, wait_until  # noqa: E402
 
 TRIVIAL = "/bench/trivial"
@@ -332,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
 
     server = None
     if args.redis_url is None:
-        from redis_server import RedisServer
+        from tests.redis_server import RedisServer
 
         server = RedisServer()
         server.start()

@@ -24,10 +24,10 @@ from pathlib import Path
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+sys.path.insert(0, str(ROOT))
 
-from redis_server import RedisServer, free_port  # noqa: E402  (the tests' own server helpers)
-from s3_server import S3Server  # noqa: E402
+from tests.redis_server import RedisServer, free_port  # noqa: E402  (the tests' own server helpers)
+from tests.s3_server import S3Server  # noqa: E402
 
 
 def scenario(i: int, duration_s: float) -> dict:

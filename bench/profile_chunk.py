@@ -26,7 +26,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 
 #: (label, owner, attribute) of the parts timed: each wrapped to add its CPU (process time) to its total
 PARTS = [
@@ -35,15 +34,15 @@ PARTS = [
     ("Scenario.model_validate_json", "raildyn_core.schema.scenario:Scenario", "model_validate_json"),
     ("TimeSeries.to_npz_bytes", "raildyn_core.post.timeseries:TimeSeries", "to_npz_bytes"),
     ("Result.model_dump_json", "raildyn_core.schema.scenario:Result", "model_dump_json"),
-    ("Storage.run_files (PSD split)", "app.storage:Storage", "run_files"),
-    ("GroupWriter.stage (write .tmp)", "app.blob_group:GroupWriter", "stage"),
-    ("JobMetrics.blob_bytes (Redis)", "app.metrics:JobMetrics", "blob_bytes"),
-    ("GroupWriter.commit (CPU)", "app.blob_group:GroupWriter", "commit"),
+    ("Storage.run_files (PSD split)", "service.storage:Storage", "run_files"),
+    ("GroupWriter.stage (write .tmp)", "service.blob_group:GroupWriter", "stage"),
+    ("JobMetrics.blob_bytes (Redis)", "service.metrics:JobMetrics", "blob_bytes"),
+    ("GroupWriter.commit (CPU)", "service.blob_group:GroupWriter", "commit"),
     ("_Group.wait (for the commit thread)", "worker.chunks:_Group", "wait"),
-    ("Storage.claim (Redis)", "app.storage:Storage", "claim"),
-    ("Storage.claim_many (Redis)", "app.storage:Storage", "claim_many"),
-    ("Storage.mark_finished (Redis)", "app.storage:Storage", "mark_finished"),
-    ("Storage.mark_finished_many (Redis)", "app.storage:Storage", "mark_finished_many"),
+    ("Storage.claim (Redis)", "service.storage:Storage", "claim"),
+    ("Storage.claim_many (Redis)", "service.storage:Storage", "claim_many"),
+    ("Storage.mark_finished (Redis)", "service.storage:Storage", "mark_finished"),
+    ("Storage.mark_finished_many (Redis)", "service.storage:Storage", "mark_finished_many"),
     ("split_psd_of", "worker.chunks", "split_psd_of"),
 ]
 
@@ -88,21 +87,21 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     from redis import Redis
-    from redis_server import RedisServer
     from rq.job import Job
     from rq.serializers import JSONSerializer
 
     import worker.chunks as chunks
+    from tests.redis_server import RedisServer
 
     if args.sync_commit:
         chunks._Group.commit_behind = chunks._Group.commit  # type: ignore[method-assign]
-    from app.core.config import Settings, get_settings
-    from app.storage import NewTask, Storage
     from bench.bench_service import sweep_scenario
     from raildyn_core import warmup
     from raildyn_core.schema.scenario import Scenario
     from raildyn_core.simulation.memory import keep_freed_memory
     from raildyn_core.simulation.simulate import simulate
+    from service.config import Settings, get_settings
+    from service.storage import NewTask, Storage
 
     keep_freed_memory()  # as the worker does before forking its horses
     warmup()
@@ -135,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         jobs_mod.get_current_job = lambda: current["job"]  # type: ignore[assignment]
         chunks.run_chunk(ids[:1])  # warm: one scenario of the vehicle, as in the sweep bench
 
-        import app.blob_group as bg
+        import service.blob_group as bg
 
         flush_wall = [0.0]
         real_flush = bg._flush_fs

@@ -1,4 +1,4 @@
-"""What a cache miss of a synchronous analysis costs the API process (issue 22, item 5; app.deferred):
+"""What a cache miss of a synchronous analysis costs the API process (issue 22, item 5; service.deferred):
 its CPU time (utime + stime of the uvicorn process, all threads, 10 ms ticks) and the wall time of the
 request, with one idle worker beside it. Each analysis is asked twice with inputs no cache holds: the
 first miss of a fresh API process (it loads the core's kernels, when it computes), then a warm miss.
@@ -22,9 +22,9 @@ from pathlib import Path
 import httpx
 
 HERE = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(HERE / "tests"))
+sys.path.insert(0, str(HERE))
 
-from redis_server import RedisServer, free_port  # noqa: E402
+from tests.redis_server import RedisServer, free_port  # noqa: E402
 
 #: (label, method, path, first miss's body, warm miss's body)
 CASES = [

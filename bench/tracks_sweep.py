@@ -24,14 +24,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
 
 from fastapi.testclient import TestClient  # noqa: E402
 from redis import Redis  # noqa: E402
-from redis_server import RedisServer  # noqa: E402
 
-from app.core.config import Settings  # noqa: E402
 from app.main import create_app  # noqa: E402
+from service.config import Settings  # noqa: E402
+from tests.redis_server import RedisServer  # noqa: E402
 
 
 def recording(km: float, step_m: float = 0.25, seed: int = 1) -> str:
@@ -91,7 +90,7 @@ def main() -> None:
             print(f"largest scenario record {big.decode()}: {r.memory_usage(big, samples=0)} bytes, "
                   f"request field {len(r.hget(big, 'request') or b'')} bytes")
             if a.run:
-                from service.utils import Workers, poll_status
+                from tests.service.utils import Workers, poll_status
 
                 workers = Workers(settings)
                 t0 = time.perf_counter()

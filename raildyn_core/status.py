@@ -22,7 +22,7 @@ NON_FINITE = 11
 
 class RunStatus(IntEnum):
     """scipy-style status of a run: 0 success, positive a failure of the kind named (the service's task
-    life cycle is another enum, ``app.storage.TaskStatus``; its failure kinds derive from this one)."""
+    life cycle is another enum, ``service.storage.TaskStatus``; its failure kinds derive from this one)."""
 
     OK = OK
     WHEEL_LIFT = WHEEL_LIFT

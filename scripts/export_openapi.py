@@ -18,8 +18,8 @@ OUT = ROOT / "openapi" / "openapi.json"
 def render() -> str:
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    from app.core.config import get_settings
     from app.main import create_app
+    from service.config import get_settings
 
     # the keys-set document (every protected operation declares the bearer scheme), whatever this
     # shell's RAILDYN_API_KEYS: the served document drops security when no keys are set (app/openapi.py)

@@ -11,7 +11,8 @@ import sys
 import time
 
 import httpx
-from redis_server import free_port
+
+from tests.redis_server import free_port
 
 #: Credentials moto accepts (any); the service reads them as any S3 client does, from the environment.
 CREDENTIALS = {"AWS_ACCESS_KEY_ID": "raildyn-test", "AWS_SECRET_ACCESS_KEY": "raildyn-test-secret",

@@ -10,9 +10,9 @@ import json
 import numpy as np
 import pytest
 from scipy.io import loadmat
-from synthetic import synthetic_series
 
 from raildyn_core.report import export
+from tests.synthetic import synthetic_series
 
 SERIES = {"linear": synthetic_series(1.0, duration_s=3.0), "nonlinear": synthetic_series(1.1, duration_s=3.0)}
 

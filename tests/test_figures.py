@@ -5,10 +5,10 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from synthetic import synthetic_series
 
 from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.report import figures, figures_analysis, figures_base, figures_modal
+from tests.synthetic import synthetic_series
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

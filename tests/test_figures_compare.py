@@ -8,12 +8,12 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from synthetic import synthetic_series
 
 from raildyn_core.post import safety
 from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.report import figures, figures_analysis, figures_compare, figures_modal
 from raildyn_core.report.figures_base import new_figure, scale_to_data
+from tests.synthetic import synthetic_series
 
 LIMIT = 0.0015
 

@@ -184,11 +184,17 @@ def test_the_check_leaves_out_type_checking_imports(tmp_path):
     assert cycles(import_graph(root, "pkg")) == []
 
 
-def _layers() -> dict[str, set[str]]:
-    """docs/architecture.md's table: package -> the packages it may import."""
+CORE_TABLE, SERVICE_TABLE = "## raildyn_core, package by package", "## service, app and worker"
+
+
+def _layers(section: str = CORE_TABLE) -> dict[str, set[str]]:
+    """The table of docs/architecture.md under the heading ``section``: package -> what it may import."""
     doc = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+    lines = doc.read_text().splitlines()
+    start = lines.index(section) + 1
+    end = next((i for i in range(start, len(lines)) if lines[i].startswith("## ")), len(lines))
     rows: dict[str, set[str]] = {}
-    for line in doc.read_text().splitlines():
+    for line in lines[start:end]:
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 2 and cells[0].startswith("`") and cells[0].endswith("`"):
             rows[cells[0].strip("`")] = {c.strip() for c in cells[1].split(",") if c.strip()}
@@ -238,7 +244,7 @@ def test_the_documented_library_paths_are_the_moved_objects():
 
 
 # the web layer and its dependencies: the core runs, and is installed, without any of them
-WEB = ("app", "worker", "fastapi", "starlette", "redis", "rq", "httpx", "uvicorn")
+WEB = ("service", "app", "worker", "fastapi", "starlette", "redis", "rq", "httpx", "uvicorn")
 
 _IMPORT_ALL = """
 import importlib, json, sys
@@ -303,3 +309,67 @@ def test_the_web_layer_check_sees_a_deferred_import(tmp_path):
     root = _package(tmp_path, {"__init__.py": "", "cli.py": "def main():\n    from app.client import main\n",
                                "t.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import redis\n"})
     assert external_imports(root, "pkg") == {"pkg": set(), "pkg.cli": {"app"}, "pkg.t": {"typing"}}
+
+
+# ---------------------------------------------------------------- service, app and worker
+
+ROOT = Path(__file__).resolve().parents[1]
+SERVICE_SIDE = ("service", "app", "worker")
+
+
+def _third_party(names: set[str]) -> set[str]:
+    import sys
+
+    return names - set(sys.stdlib_module_names) - {"__future__"}
+
+
+def side_imports(root: Path, package: str) -> set[str]:
+    """The top-level names a package imports besides itself and the standard library, deferred imports
+    included (``external_imports``)."""
+    return _third_party(set().union(*external_imports(root, package).values())) - {package}
+
+
+def _side_forbidden(found: dict[str, set[str]], layers: dict[str, set[str]]) -> dict[str, list[str]]:
+    return {p: sorted(names - layers.get(p, set())) for p, names in found.items() if names - layers.get(p, set())}
+
+
+def test_service_app_and_worker_import_only_what_docs_architecture_allows():
+    layers = _layers(SERVICE_TABLE)
+    assert set(layers) == set(SERVICE_SIDE)
+    # the rules themselves: the shared package knows no web code and no side; neither side the other
+    assert not layers["service"] & {"app", "worker", "fastapi", "starlette"}
+    assert "app" not in layers["worker"] and "worker" not in layers["app"]
+    found = {p: side_imports(ROOT / p, p) for p in SERVICE_SIDE}
+    assert "service" in found["app"] and "service" in found["worker"]  # the walk sees the edges it checks
+    extra = _side_forbidden(found, layers)
+    assert not extra, f"imports that docs/architecture.md does not allow: {extra}"
+
+
+def test_the_side_check_sees_a_forbidden_edge(tmp_path):
+    layers = _layers(SERVICE_TABLE)
+    root = _package(tmp_path, {"__init__.py": "", "jobs.py": "import os\nfrom .x import y\n",
+                               "late.py": "def f():\n    from app.problems import ProblemError\n"})
+    found = {"service": side_imports(root, "pkg")}
+    assert _side_forbidden(found, layers) == {"service": ["app"]}
+
+
+def test_no_import_cycle_in_service_app_or_worker():
+    for p in SERVICE_SIDE:
+        graph = import_graph(ROOT / p, p)
+        assert len(graph) >= 5, p
+        assert not cycles(graph), f"import cycles in {p}: {cycles(graph)}"
+
+
+def test_importing_service_and_worker_loads_no_web_code():
+    import json
+    import subprocess
+    import sys
+
+    # what a worker process loads: no FastAPI, no Starlette, nothing of the API
+    for package, banned in (("service", ["app", "worker", "fastapi", "starlette"]),
+                            ("worker", ["app", "fastapi", "starlette"])):
+        modules = sorted(m for m in import_graph(ROOT / package, package) if not m.endswith(".__main__"))
+        out = subprocess.run([sys.executable, "-c", _IMPORT_ALL, json.dumps([banned, modules])], capture_output=True,
+                             text=True, timeout=300, cwd=ROOT)
+        assert out.returncode == 0, out.stderr
+        assert json.loads(out.stdout) == [], f"importing {package}'s modules loaded {out.stdout.strip()}"

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import browser, needs_browser
-from synthetic import synthetic_series
 
 from raildyn_core.post.comfort import comfort
 from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.report import figures, figures_analysis
 from raildyn_core.report.batch import batch_report_html, write_report
+from tests.browser import browser, needs_browser
+from tests.synthetic import synthetic_series
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"

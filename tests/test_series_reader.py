@@ -1,4 +1,4 @@
-"""``app.storage.series``: a stored series read in parts gives exactly the rows of the whole, in every form it is
+"""``service.storage.series``: a stored series read in parts gives exactly the rows of the whole, in every form it is
 stored (mapped local file, read through a file object, Fortran-order member, compressed archive), and a
 damaged archive is refused before anything is served."""
 
@@ -11,11 +11,11 @@ import json
 import numpy as np
 import pytest
 
-from app.storage import series
-from app.storage.blobs import BlobCorrupt
-from app.storage.series import NpzSeries, page
 from app.table import columns_csv
 from raildyn_core.post.timeseries import TRANSIENT, TimeSeries
+from service.storage import series
+from service.storage.blobs import BlobCorrupt
+from service.storage.series import NpzSeries, page
 
 N = 2_347  # not a multiple of any chunk size below
 

@@ -30,11 +30,11 @@ from redis.retry import Retry
 from rq import Worker
 from rq.serializers import JSONSerializer
 
-from app.core.config import Settings, get_settings
-from app.deployment import DeploymentConflict, open_deployment_store
-from app.logging_json import configure_logging
-from app.redis_url import config_error, redact
-from app.tasks import make_queue
+from service.config import Settings, get_settings
+from service.deployment import DeploymentConflict, open_deployment_store
+from service.logging_json import configure_logging
+from service.queue import make_queue
+from service.redis_url import config_error, redact
 
 log = logging.getLogger("worker")
 
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(delay)
                 continue
             backoff.reset()
-            try:  # refuse to serve on a blob store another deployment claims (app.deployment)
+            try:  # refuse to serve on a blob store another deployment claims (service.deployment)
                 open_deployment_store(conn, settings.key_prefix, settings.blob_url)
             except DeploymentConflict as e:
                 log.error("%s", e)

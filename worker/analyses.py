@@ -1,4 +1,4 @@
-"""RQ job of the synchronous analyses (``app.deferred``): compute one on a cache miss and fill the cache
+"""RQ job of the synchronous analyses (``service.deferred``): compute one on a cache miss and fill the cache
 the waiting requests poll. It keeps no task record: the cache entry, or its stored failure, is the outcome."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import time
 
 from rq import get_current_job
 
-from app.core.config import get_settings
-from app.deferred import fill
-from app.logging_json import job_event
-from app.storage import Storage
+from service.config import get_settings
+from service.deferred import fill
+from service.logging_json import job_event
+from service.storage import Storage
 
 log = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ after its work horse died: RQ's retry) is skipped, and one that was running is r
 finished twice. A chunk whose whole worker is lost is noticed per scenario by the API's sweep, which
 gives each unfinished one a job of its own.
 
-Storage, group-committed (``app.blob_group``): a finished run's blob files are staged without a flush,
+Storage, group-committed (``service.blob_group``): a finished run's blob files are staged without a flush,
 and every ``GROUP_S`` (or ``GROUP_MAX`` runs, and at the end of the chunk) the staged files are made
 durable together (syncfs, renames, syncfs); only then are those runs' records marked finished, one
 Redis script each, all in one round trip with the group's metrics. So a status poll sees a scenario
@@ -30,13 +30,13 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.blob_group import GroupWriter
-from app.core.config import get_settings
-from app.logging_json import job_event
-from app.metrics import JobMetrics
-from app.storage import FailureKind, Storage, new_blob_token
-from app.storage.blobs import BlobUnavailable, retry
-from app.storage.records import split_psd_of
+from service.blob_group import GroupWriter
+from service.config import get_settings
+from service.logging_json import job_event
+from service.metrics import JobMetrics
+from service.storage import FailureKind, Storage, new_blob_token
+from service.storage.blobs import BlobUnavailable, retry
+from service.storage.records import split_psd_of
 from worker.jobs import TaskRun, failure_reason, with_stored_track
 
 if TYPE_CHECKING:
@@ -105,7 +105,7 @@ class _Group:
 
     def __init__(self, store: Storage, job: Job, budget_s: float) -> None:
         self.store, self.job, self.budget_s = store, job, budget_s
-        self.metrics = JobMetrics(job.connection, store.prefix)  # /metrics' counters (app.metrics)
+        self.metrics = JobMetrics(job.connection, store.prefix)  # /metrics' counters (service.metrics)
         self.part = _Part(GroupWriter(store.blobs))
         self.since = 0.0
         self.last_progress = float("-inf")  # the chunk's last progress write (_Run.progress)

@@ -1,5 +1,5 @@
 """RQ job functions. Each takes a task id (plain data), reads its request from the task record, runs the
-core and stores the outcome in the service's own keys (``app.storage``); the return value is only a
+core and stores the outcome in the service's own keys (``service.storage``); the return value is only a
 short JSON-serialisable summary for RQ.
 
 A simulation that fails (``SimulationError``, a time-out, any exception) is stored as ``failed`` with a
@@ -33,12 +33,12 @@ from rq import get_current_job
 from rq.job import Job
 from rq.timeouts import JobTimeoutException
 
-from app.core.config import get_settings
-from app.deployment import DeploymentBlobs
-from app.logging_json import job_event
-from app.metrics import JobMetrics, MeteredBlobStore
-from app.storage import FailureKind, Storage
-from app.storage.blobs import BlobUnavailable, retry
+from service.config import get_settings
+from service.deployment import DeploymentBlobs
+from service.logging_json import job_event
+from service.metrics import JobMetrics, MeteredBlobStore
+from service.storage import FailureKind, Storage
+from service.storage.blobs import BlobUnavailable, retry
 
 if TYPE_CHECKING:
     from raildyn_core.schema.scenario import Scenario
@@ -61,7 +61,7 @@ class TaskRun:
         if job is None:
             raise RuntimeError("TaskRun runs inside an RQ job")
         self.job: Job = job
-        # the counters every API process serves at /metrics (app.metrics), kept in Redis
+        # the counters every API process serves at /metrics (service.metrics), kept in Redis
         self.metrics = JobMetrics(self.job.connection, self.settings.key_prefix)
         self.blob_bytes = 0
         # a chunk passes its store (group-committed writes, counted where they are staged)
@@ -210,13 +210,13 @@ class StoredTrackGone(LookupError):
 
 
 def with_stored_track(store: Storage, scenario: Scenario) -> Scenario:
-    """The scenario with its stored track's samples put in (``app.storage.tracks``); itself otherwise."""
+    """The scenario with its stored track's samples put in (``service.storage.tracks``); itself otherwise."""
     from raildyn_core.schema.scenario import MeasuredTrack, Scenario
 
     t = scenario.track
     if not isinstance(t, MeasuredTrack) or t.track_id is None:
         return scenario
-    from app.storage.tracks import stored_track
+    from service.storage.tracks import stored_track
 
     samples = stored_track(store, t.track_id)
     if samples is None:

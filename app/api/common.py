@@ -7,9 +7,9 @@ from typing import Any
 from fastapi import Request, Response
 
 from app.models import TaskAccepted
-from app.problems import ProblemError
-from app.storage import NewTask, Record, Storage, TaskStatus
 from app.tasks import TaskQueue
+from service.problems import ProblemError
+from service.storage import NewTask, Record, Storage, TaskStatus
 
 #: the formats of the figure routes and their media types
 FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}

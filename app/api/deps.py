@@ -13,11 +13,11 @@ from fastapi.dependencies.utils import get_flat_params
 from fastapi.params import Depends as DependsParam
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from app.core.config import Settings
-from app.problems import FieldError, ProblemError
 from app.quota import current_owner
-from app.storage import Storage
 from app.tasks import TaskQueue
+from service.config import Settings
+from service.problems import FieldError, ProblemError
+from service.storage import Storage
 
 
 def get_settings(request: Request) -> Settings:

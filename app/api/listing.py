@@ -1,5 +1,5 @@
 """Listing of the caller's own objects (``GET /scenarios``, ``GET /batches``, ``GET /analysis/domain``):
-ids from the owner's index (``app.storage.owners``), oldest first, one page at a time."""
+ids from the owner's index (``service.storage.owners``), oldest first, one page at a time."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from fastapi import Query
 from pydantic import BaseModel, Field
 
 from app.quota import current_owner
-from app.storage import Storage
+from service.storage import Storage
 
 #: Ids in one page of a listing by default, and the most one page may have.
 DEFAULT_LIMIT = 100

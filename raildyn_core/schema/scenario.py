@@ -172,7 +172,7 @@ class Scenario(Request):
     @model_validator(mode="after")
     def _sample_budget(self) -> Scenario:
         if not self.track.resolved or not self.records_samples:
-            return self  # checked again when admission puts the stored samples in (app.storage.tracks)
+            return self  # checked again when admission puts the stored samples in (service.storage.tracks)
         if self.evaluation_start_s is not None and self.evaluation_start_s >= self.resolved_duration_s():
             raise ValueError("evaluation_start_s must be before the end of the run")
         n = self.resolved_duration_s() * self.sample_rate_hz

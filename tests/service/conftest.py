@@ -11,10 +11,10 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
-from redis_server import RedisServer
 
-from app.core.config import Settings
 from app.main import create_app
+from service.config import Settings
+from tests.redis_server import RedisServer
 
 from .utils import FAST, LiveServer, Workers
 

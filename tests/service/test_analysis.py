@@ -41,7 +41,7 @@ def test_modes_include_the_carbody_modes(client):
 
 
 def test_critical_speed_is_cached_per_vehicle(client, redis: Redis, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     first = client.get("/analysis/critical-speed").json()
     assert 100 < first["critical_speed_kmh"] < 600
     assert redis.keys("raildyn:cache:critical-speed:*")

@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 
-from app.core.config import Settings
 from app.main import create_app
+from service.config import Settings
 
 from .test_errors import problem
 from .utils import poll_status, short_scenario

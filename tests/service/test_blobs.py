@@ -13,8 +13,8 @@ import time
 import pytest
 from redis import Redis
 
-from app.storage import NewTask, Storage, job_id_for, new_blob_token
-from app.storage.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
+from service.storage import NewTask, Storage, job_id_for, new_blob_token
+from service.storage.blobs import FsspecBlobStore, LocalBlobStore, open_blob_store
 
 from .utils import ROOT, wait_until
 
@@ -63,7 +63,7 @@ def test_url_selects_the_store(tmp_path):
 
 WRITER = """
 import sys
-from app.storage.blobs import LocalBlobStore
+from service.storage.blobs import LocalBlobStore
 store = LocalBlobStore(sys.argv[1])
 i = 0
 print("ready", flush=True)
@@ -205,7 +205,7 @@ def test_put_figure_after_delete_leaves_nothing(redis: Redis, tmp_path):
 
 
 def test_doc_cache_never_keeps_a_document_read_before_an_eviction():
-    from app.storage import DocCache
+    from service.storage import DocCache
 
     cache = DocCache(max_bytes=10)
     cache.put("scenario:a", b"x", cache.token())

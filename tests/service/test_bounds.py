@@ -18,7 +18,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.core.config import Settings
+from service.config import Settings
 
 from .utils import FAST, LiveServer, short_scenario
 
@@ -171,7 +171,7 @@ def test_no_job_time_out_exceeds_the_maximum(redis_url: str, tmp_path):
     from fastapi.testclient import TestClient
 
     from app.main import create_app
-    from app.storage import Storage
+    from service.storage import Storage
 
     domain = {"speeds_kmh": [100, 200], "track": {"type": "harmonic", "frequencies_hz": [0.46, 0.78, 1.21]}}
     s = Settings(redis_url=redis_url, blob_url=str(tmp_path / "b"), **FAST)

@@ -10,11 +10,11 @@ from fastapi.testclient import TestClient
 from redis import Redis
 
 from app import chunking
-from app.core.config import Settings
 from app.main import create_app
-from app.storage.records import split_psd, split_psd_of
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
+from service.config import Settings
+from service.storage.records import split_psd, split_psd_of
 
 from .test_metrics import _blob_bytes_on_disk, scrape, value
 from .utils import FAST, Workers, short_scenario, wait_until

@@ -12,9 +12,9 @@ from fastapi.testclient import TestClient
 from redis import Redis
 
 from app import chunking
-from app.core.config import Settings
 from app.main import create_app
-from app.storage import NewTask
+from service.config import Settings
+from service.storage import NewTask
 
 from .utils import FAST, Workers, horses, short_scenario, wait_until
 

@@ -2,7 +2,7 @@
 
 
 def test_http_route_answers_and_refuses_with_a_422_naming_the_field(client, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     r = client.post("/analysis/conicity", json={"amplitudes_mm": [3], "rail_inclination": 0.05})
     assert r.status_code == 200, r.text
     assert set(r.json()) >= {"amplitude_mm", "equivalent_conicity", "delta_r_mm"}

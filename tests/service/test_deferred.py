@@ -1,4 +1,4 @@
-"""No request thread computes on a cache miss (issue 22, item 5; app.deferred): a queued job fills the
+"""No request thread computes on a cache miss (issue 22, item 5; service.deferred): a queued job fills the
 cache while the request waits up to RAILDYN_SYNC_WAIT_S; past that a 503 with Retry-After, and the same
 request answers 200, the core's own answer, once the job is done. Real redis-server, real workers."""
 
@@ -15,9 +15,9 @@ from redis import Redis
 from rq import Queue
 
 from app.api.routes.sensitivity import SensitivityPublic
-from app.core.config import Settings
 from app.main import create_app
 from app.models import CriticalSpeedPublic
+from service.config import Settings
 
 from .test_errors import problem
 from .utils import LiveServer, Workers, wait_until

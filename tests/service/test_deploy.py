@@ -23,9 +23,9 @@ import pytest
 import yaml
 from redis import Redis
 from redis.exceptions import AuthenticationError
-from redis_server import free_port
 
-from app.core.config import Settings
+from service.config import Settings
+from tests.redis_server import free_port
 
 from .utils import ROOT
 

@@ -1,5 +1,5 @@
 """Two deployments on one blob store: each keeps its blobs in its own namespace, and neither's orphan sweep
-touches the other's (issue 24 item 5; ``app.deployment``)."""
+touches the other's (issue 24 item 5; ``service.deployment``)."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
-from redis_server import RedisServer
 
-from app.core.config import Settings
-from app.deployment import DeploymentBlobs, DeploymentConflict, deployment_identity, open_deployment_store
 from app.main import create_app
-from app.storage import Storage
+from service.config import Settings
+from service.deployment import DeploymentBlobs, DeploymentConflict, deployment_identity, open_deployment_store
+from service.storage import Storage
+from tests.redis_server import RedisServer
 
 from .utils import FAST, Workers, poll_status, short_scenario
 

@@ -7,9 +7,9 @@ from urllib.parse import urlsplit
 
 import httpx
 import pytest
-from browser import browser, needs_browser
 
 from app.docs import ASSETS, ASSETS_URL
+from tests.browser import browser, needs_browser
 
 # the fast loop (-m "not slow") leaves these out: headless Chromium: about 20 s
 pytestmark = pytest.mark.slow

@@ -73,7 +73,7 @@ def test_ensemble_request_errors_name_the_field(client):
 
 
 def test_stochastic_endpoint_answers_synchronously_and_scales_with_the_level(client, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     low = client.post("/analysis/stochastic", json={**BASE, "track": {**BASE["track"], "quality": "QN1"}})
     high = client.post("/analysis/stochastic", json={**BASE, "track": {**BASE["track"], "quality": "QN2"}})
     assert low.status_code == high.status_code == 200, low.text

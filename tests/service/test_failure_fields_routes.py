@@ -7,7 +7,7 @@ import io
 
 import pytest
 
-from app.storage import FailureKind
+from service.storage import FailureKind
 
 from .utils import poll_status, short_scenario
 

@@ -10,11 +10,11 @@ import pytest
 from rq.timeouts import JobTimeoutException
 
 from app.models import ScenarioPublic
-from app.storage import FailureKind, NewTask, Storage
-from app.storage.blobs import BlobUnavailable
 from raildyn_core.errors import SimulationError, error_for
 from raildyn_core.simulation.integrate import failure
 from raildyn_core.status import RunStatus
+from service.storage import FailureKind, NewTask, Storage
+from service.storage.blobs import BlobUnavailable
 from worker.jobs import failure_kind
 
 # every failure status has a kind of its own name; OK is no failure: an error carrying it is unclassified
@@ -48,7 +48,7 @@ def test_a_time_out_and_any_other_exception():
     assert failure_kind(JobTimeoutException("late")) == (FailureKind.TIMEOUT, None)
     assert failure_kind(ZeroDivisionError("bug")) == (FailureKind.INTERNAL, None)
     assert failure_kind(ValueError("bug")) == (FailureKind.INTERNAL, None)
-    # an OSError only counts as the store's once the blob store's retry gave up on it (app.storage.blobs.retry)
+    # an OSError only counts as the store's once the blob store's retry gave up on it (service.storage.blobs.retry)
     assert failure_kind(PermissionError(13, "denied")) == (FailureKind.INTERNAL, None)
     assert failure_kind(BlobUnavailable("scenario/x", "full disk")) == (FailureKind.STORAGE, None)
 

@@ -26,7 +26,7 @@ def test_harmonic_track_beyond_physical_range_is_422(client, redis, track, field
     assert fields(p) == [field], p
     p = problem(client.post("/batches", json={"scenarios": [short_scenario(), body]}), 422)
     assert fields(p) == [f"scenarios.1.{field}"], p
-    assert redis.keys("raildyn:*") == [b"raildyn:deployment"]  # nothing stored (the identity: app.deployment)
+    assert redis.keys("raildyn:*") == [b"raildyn:deployment"]  # nothing stored (the identity: service.deployment)
 
 
 def test_harmonic_track_at_its_limits_is_served_with_finite_numbers(client):
@@ -73,7 +73,7 @@ def test_domain_wavelengths_beyond_range_are_422(client):
 
 
 def test_linear_run_above_the_critical_speed_is_refused_at_submission(client, redis, workers):
-    workers.start(1)  # the critical speed on a miss is a queued job's (app.deferred)
+    workers.start(1)  # the critical speed on a miss is a queued job's (service.deferred)
     vcr = client.get("/analysis/critical-speed").json()["critical_speed_kmh"]
     above = min(400.0, vcr + 20)
     for models in (["linear"], ["linear", "nonlinear"]):

@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.logging_json import JsonFormatter, job_event
+from service.logging_json import JsonFormatter, job_event
 
 from .utils import ROOT, Workers, free_port, long_scenario, service_env, short_scenario, wait_until
 

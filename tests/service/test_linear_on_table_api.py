@@ -8,7 +8,7 @@ from .utils import poll_status, short_scenario
 
 
 def test_modes_and_critical_speed_on_s1002_60e1_say_their_amplitude(client, workers):
-    workers.start(1)  # both are queued jobs on a profile pair (app.deferred)
+    workers.start(1)  # both are queued jobs on a profile pair (service.deferred)
     r = client.post("/analysis/critical-speed", json={"contact_geometry": {"linearisation_amplitude_mm": 2.0}})
     assert r.status_code == 200, r.text
     doc = r.json()
@@ -32,7 +32,7 @@ def test_overrides_with_a_profile_geometry_are_a_422_naming_them(client, workers
 
 
 def test_sensitivity_on_s1002_60e1_adds_the_geometry_and_refuses_replaced_overrides(client, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     r = client.post("/analysis/sensitivity", json={"contact_geometry": {}})
     assert r.status_code == 200, r.text
     doc = r.json()

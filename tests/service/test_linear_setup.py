@@ -54,10 +54,10 @@ def test_a_linear_run_above_the_profiles_critical_speed_is_refused_quoting_that_
     # S1002/60E1 at 1:40 hunts below the paper cone (about 208 against 254 km/h): between the two, the refusal
     # must give the critical speed of the geometry the scenario runs on
     from app.admission import check_scenario
-    from app.core.config import Settings
-    from app.problems import ProblemError
     from raildyn_core.analysis import critical_speed
     from raildyn_core.schema.contact_geometry import ContactGeometry
+    from service.config import Settings
+    from service.problems import ProblemError
 
     profile = critical_speed(None, contact_geometry=ContactGeometry())["critical_speed_kmh"]
     paper = critical_speed(None)["critical_speed_kmh"]

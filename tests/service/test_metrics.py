@@ -13,9 +13,10 @@ import pytest
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
 
-from app.core.config import Settings
 from app.main import create_app
-from app.metrics import DURATION_BUCKETS, RATE_SLOT_S, RATE_SLOTS, JobMetrics, RedisCollector, exposition
+from app.metrics import RedisCollector, exposition
+from service.config import Settings
+from service.metrics import DURATION_BUCKETS, RATE_SLOT_S, RATE_SLOTS, JobMetrics
 
 from .utils import ROOT, poll_status, service_env, short_scenario, wait_until
 
@@ -83,7 +84,7 @@ def _histogram():
 
 
 def test_an_unreachable_redis_is_a_zero_up_gauge_not_an_error(settings):
-    from redis_server import free_port
+    from tests.redis_server import free_port
 
     down = settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0"})
     with TestClient(create_app(down)) as c:
@@ -93,7 +94,7 @@ def test_an_unreachable_redis_is_a_zero_up_gauge_not_an_error(settings):
 
 
 def _blob_bytes_on_disk(root: str) -> int:
-    # the runs' files, not the deployment's own label (app.deployment writes it once, not through a run)
+    # the runs' files, not the deployment's own label (service.deployment writes it once, not through a run)
     return sum(p.stat().st_size for p in Path(root).rglob("*")
                if p.is_file() and ".tmp" not in p.parts and p.name != "deployment.json")
 

@@ -13,8 +13,8 @@ from redis import Redis
 from schemathesis.config import SchemathesisConfig
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
-from app.core.config import Settings
 from app.main import create_app
+from service.config import Settings
 
 from .conftest import TEST_REDIS_URL
 from .utils import FAST, ROOT, Workers
@@ -32,7 +32,7 @@ def test_openapi_json_is_up_to_date():
 
 # collected at import, so it cannot take fixtures: the app points at the test Redis itself and the
 # module fixture below flushes it around the run and starts the worker that computes the analyses'
-# cache misses (app.deferred), waited for as long as schemathesis' own limit, so that none is a 503.
+# cache misses (service.deferred), waited for as long as schemathesis' own limit, so that none is a 503.
 # API keys are set, as in a deployment, so that the authentication checks (ignored_auth,
 # missing_required_header) test the real thing.
 KEY = "schemathesis-key"
@@ -75,5 +75,5 @@ EXCLUDED = [positive_data_acceptance]
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
 def test_no_server_errors_and_responses_match_the_schema(case):
-    # the read time-out of scripts/schemathesis: a cache miss waits for the worker's job (app.deferred)
+    # the read time-out of scripts/schemathesis: a cache miss waits for the worker's job (service.deferred)
     case.call_and_validate(headers={"Authorization": f"Bearer {KEY}"}, excluded_checks=EXCLUDED, timeout=60)

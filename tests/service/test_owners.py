@@ -19,9 +19,9 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.core.config import Settings
 from app.main import create_app
 from app.quota import Quota
+from service.config import Settings
 
 from .conftest import KEY_A, KEY_B
 from .test_errors import problem

@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
-from redis_server import RedisServer, free_port
 
-from app.core.config import Settings
 from app.main import create_app
-from app.redis_url import RedisConfigError, redact
+from service.config import Settings
+from service.redis_url import RedisConfigError, redact
+from tests.redis_server import RedisServer, free_port
 
 from .utils import FAST, ROOT, Workers, poll_status, service_env, short_scenario, wait_until
 

@@ -12,12 +12,12 @@ from collections.abc import Iterator
 import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
-from redis_server import RedisServer
 from rq.job import Job
 
-from app.core.config import Settings
 from app.main import create_app
-from app.tasks import make_queue
+from service.config import Settings
+from service.queue import make_queue
+from tests.redis_server import RedisServer
 
 from .utils import (
     FAST,

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import httpx
 import pytest
-from browser import browser, needs_browser
 from fastapi.testclient import TestClient
 
-from app.core.config import Settings
+from service.config import Settings
+from tests.browser import browser, needs_browser
 
 from .conftest import KEY_A, KEY_B
 from .test_owners import As

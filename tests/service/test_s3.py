@@ -1,7 +1,7 @@
 """The blob store over the S3 protocol, end to end: moto's standalone S3 server on a free port (this
 module's own), the API and real workers with ``RAILDYN_BLOB_URL=s3://bucket/prefix`` and the standard
 ``AWS_ENDPOINT_URL`` / ``AWS_ACCESS_KEY_ID`` / ``AWS_SECRET_ACCESS_KEY``. A scenario and a batch finish,
-their time series, figures and report come back from the bucket, the objects are where ``app.storage``
+their time series, figures and report come back from the bucket, the objects are where ``service.storage``
 says, DELETE and the orphan sweep remove them; the server paused (SIGSTOP) mid-batch fails nothing."""
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
-from s3_server import S3Server
 
-from app.core.config import Settings
 from app.main import create_app
+from service.config import Settings
+from tests.s3_server import S3Server
 
 from .utils import FAST, Workers, poll_status, short_scenario, wait_until
 
@@ -48,10 +48,10 @@ def s3_settings(s3: S3Server, redis, redis_url: str) -> Settings:
 
 
 def _prefix(settings: Settings) -> str:
-    """The deployment's folder in the bucket: the URL's prefix, then its namespace (app.deployment)."""
+    """The deployment's folder in the bucket: the URL's prefix, then its namespace (service.deployment)."""
     from redis import Redis
 
-    from app.deployment import deployment_identity
+    from service.deployment import deployment_identity
 
     namespace = deployment_identity(Redis.from_url(settings.redis_url), settings.key_prefix)["namespace"]
     return settings.blob_url.split("/", 3)[3] + "/" + (namespace + "/" if namespace else "")

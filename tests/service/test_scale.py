@@ -13,10 +13,10 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.core.config import Settings
-from app.deployment import open_deployment_store
 from app.main import create_app
-from app.storage import Storage, job_id_for
+from service.config import Settings
+from service.deployment import open_deployment_store
+from service.storage import Storage, job_id_for
 
 from .utils import ROOT, poll_status, service_env, short_scenario, wait_until
 
@@ -126,7 +126,7 @@ def test_time_series_and_figures_survive_an_api_and_worker_restart_and_delete_le
 KILLED_WRITER = """
 import sys
 from redis import Redis
-from app.storage import Storage
+from service.storage import Storage
 store = Storage(Redis.from_url(sys.argv[1]))
 print("writing", flush=True)
 store.finish("scenario", sys.argv[2], sys.argv[3], '{"models": {}}', {"linear": b"x" * 400_000_000})

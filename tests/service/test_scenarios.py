@@ -9,8 +9,8 @@ import pytest
 from redis import Redis
 from rq.job import Job
 
-from app.core.config import Settings
-from app.tasks import make_queue
+from service.config import Settings
+from service.queue import make_queue
 
 from .utils import poll_status, short_scenario, wait_until
 

@@ -10,7 +10,7 @@ from .utils import poll_status
 
 @pytest.mark.slow  # over 0.9 s: out of the -m 'not slow' loop, in every full run
 def test_sensitivity_is_served_ranked_and_cached(client, redis: Redis, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     r = client.get("/analysis/sensitivity", params={"speed_kmh": 160})
     assert r.status_code == 200, r.text
     body = r.json()

@@ -8,11 +8,11 @@ import re
 import pytest
 from fastapi.testclient import TestClient
 
-from app.deferred import fill
 from app.main import create_app
 from raildyn_core.analysis.stochastic import StochasticRequest
 from raildyn_core.errors import NonFiniteError
 from raildyn_core.schema.scenario import fingerprint
+from service.deferred import fill
 
 from .utils import Workers, poll_status
 

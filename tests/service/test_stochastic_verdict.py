@@ -6,7 +6,7 @@ ISSUE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "length
 
 
 def test_issue_case_is_invalid_and_confidence_is_a_validated_request_field(client, workers):
-    workers.start(1)  # a miss is computed by a queued job (app.deferred)
+    workers.start(1)  # a miss is computed by a queued job (service.deferred)
     r = client.post("/analysis/stochastic", json=ISSUE)
     assert r.status_code == 200, r.text
     v, flange = r.json()["validity"], r.json()["flange"]

@@ -18,10 +18,10 @@ import pytest
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from app.core.config import Settings
-from app.deployment import open_deployment_store
 from app.main import create_app
-from app.storage.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, retry
+from service.config import Settings
+from service.deployment import open_deployment_store
+from service.storage.blobs import FAULT_FILE_ENV, BlobUnavailable, LocalBlobStore, retry
 
 from .utils import poll_status, short_scenario, wait_until
 
@@ -233,7 +233,7 @@ def test_a_store_whose_reads_fail_is_a_503_problem_with_retry_after(client: Test
 
 
 def test_rerun_queues_failures_and_lost_data_only_once_and_lost_jobs_count_from_it(redis: Redis) -> None:
-    from app.storage import FailureKind, NewTask, Storage
+    from service.storage import FailureKind, NewTask, Storage
 
     store = Storage(redis)
     ids = {name: c * 32 for name, c in zip(("failed", "finished", "lost", "queued"), "abcd", strict=True)}

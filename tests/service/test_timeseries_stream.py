@@ -14,7 +14,7 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from app.core.config import Settings
+from service.config import Settings
 
 from .utils import LiveServer, poll_status, short_scenario
 

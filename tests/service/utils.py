@@ -15,7 +15,7 @@ import httpx
 from redis import Redis
 from rq import Worker
 
-from app.core.config import Settings
+from service.config import Settings
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,5 +1,5 @@
 """Linear-model analyses. Modes on the paper's cone (milliseconds) are direct calls; modes on profiles
-and the critical speed are answered from a cache a queued job fills (``app.deferred``); the
+and the critical speed are answered from a cache a queued job fills (``service.deferred``); the
 applicability domain (minutes) is a job like a scenario."""
 
 from __future__ import annotations
@@ -11,26 +11,26 @@ from fastapi import APIRouter, Body, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from app import deferred, examples
-from app.analyses import modes_answer
 from app.api.common import accept, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
-from app.core.config import Settings
 from app.deferred import Deferred, deferred_responses
 from app.models import (
     CriticalSpeedPublic,
-    CriticalSpeedRequest,
     DomainPublic,
     ModesPublic,
-    ModesRequest,
     TaskAccepted,
     timestamp,
 )
-from app.problems import ProblemError, responses
-from app.storage import NewTask, Storage, TaskStatus
+from app.problems import responses
 from app.tasks import domain_plan
 from raildyn_core.analysis import DomainRequest
 from raildyn_core.schema.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH, fingerprint
+from service.analyses import modes_answer
+from service.analysis_requests import CriticalSpeedRequest, ModesRequest
+from service.config import Settings
+from service.problems import ProblemError
+from service.storage import NewTask, Storage, TaskStatus
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 

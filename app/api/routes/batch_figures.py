@@ -11,7 +11,8 @@ from fastapi import APIRouter, Path, Response
 from app.api.deps import StoreDep
 from app.api.routes.batches import _entries, _load
 from app.api.routes.scenarios import FIGURE_MEDIA
-from app.problems import ProblemError, responses
+from app.problems import responses
+from service.problems import ProblemError
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 

@@ -22,12 +22,13 @@ from app.api.common import location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, timestamp
-from app.problems import ProblemError, responses
+from app.problems import responses
 from app.quota import current_owner
-from app.storage import Batch, Storage, TaskStatus
-from app.storage import tracks as storage_tracks
 from app.tasks import TaskQueue, batch_scenario_tasks
 from raildyn_core.schema.scenario import fingerprint
+from service.problems import ProblemError
+from service.storage import Batch, Storage, TaskStatus
+from service.storage import tracks as storage_tracks
 
 router = APIRouter(prefix="/batches", tags=["batches"])
 
@@ -73,7 +74,7 @@ def list_batches(store: StoreDep, offset: OffsetQuery = 0, limit: LimitQuery = l
 
 
 def _load(store: Storage, batch_id: str) -> Batch:
-    """The batch; 404 when unknown or another key's (``app.storage.owners``)."""
+    """The batch; 404 when unknown or another key's (``service.storage.owners``)."""
     batch = store.get_batch(batch_id) if store.owns(current_owner.get(), "batch", batch_id) else None
     if batch is None:
         raise ProblemError(404, f"no batch with id {batch_id!r}")

@@ -1,5 +1,5 @@
 """EN 15302 equivalent conicity of a wheel/rail profile pair (a table and an integral), answered from a
-cache a queued job fills (``app.deferred``); the request and answer built by the core
+cache a queued job fills (``service.deferred``); the request and answer built by the core
 (``raildyn_core.analysis.conicity``)."""
 
 from __future__ import annotations

@@ -15,9 +15,10 @@ from fastapi import APIRouter, Response
 from app.api.common import FIGURE_MEDIA, figure_response
 from app.api.deps import StoreDep, TasksDep
 from app.api.routes.scenarios import _series, load_finished
-from app.problems import ProblemError, responses
-from app.storage import Record, Storage
+from app.problems import responses
 from raildyn_core.schema.scenario import Result, Scenario
+from service.problems import ProblemError
+from service.storage import Record, Storage
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 

@@ -21,9 +21,9 @@ from rq.worker_registration import WORKERS_BY_QUEUE_KEY
 
 import raildyn_core
 from app.api.deps import SettingsDep
-from app.core.config import Settings
 from app.models import HealthPublic
-from app.tasks import make_queue
+from service.config import Settings
+from service.queue import make_queue
 
 router = APIRouter(tags=["health"])
 

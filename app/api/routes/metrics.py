@@ -1,4 +1,4 @@
-"""``GET /metrics``: Prometheus text format (``app.metrics``), for an operator's scraper.
+"""``GET /metrics``: Prometheus text format (``service.metrics``), for an operator's scraper.
 
 Protected like the API once keys are set: any key of ``RAILDYN_API_KEYS`` or the scraper's own
 ``RAILDYN_METRICS_KEY`` (so the scraper carries no user's key, whose quota and data it would share).
@@ -14,9 +14,9 @@ from fastapi.responses import Response
 from prometheus_client import CONTENT_TYPE_LATEST
 
 from app.api.routes.health import live_workers, silence_limit_s
-from app.core.config import Settings
 from app.metrics import RedisCollector, exposition
-from app.problems import ProblemError
+from service.config import Settings
+from service.problems import ProblemError
 
 router = APIRouter(tags=["health"])
 

@@ -14,16 +14,17 @@ from app.api.common import FIGURE_MEDIA, accept, figure_response, finished_resul
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
-from app.problems import ProblemError, responses
+from app.problems import responses
 from app.quota import current_owner
-from app.storage import Record, Storage
-from app.storage import tracks as storage_tracks
-from app.storage.series import NpzSeries, page
 from app.table import POINTS
 from app.tasks import TaskQueue, scenario_task
 from raildyn_core.post.timeseries import TimeSeries
 from raildyn_core.report.figure_names import FIGURE_NAMES
 from raildyn_core.schema.scenario import Result, Scenario
+from service.problems import ProblemError
+from service.storage import Record, Storage
+from service.storage import tracks as storage_tracks
+from service.storage.series import NpzSeries, page
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 

@@ -1,5 +1,5 @@
 """Sensitivities of the linear model and their tornado figure, answered from a cache per vehicle, speed
-and seed that a queued job fills on a miss (``app.deferred``: about 0.2 s of CPU warm, 3 s cold)."""
+and seed that a queued job fills on a miss (``service.deferred``: about 0.2 s of CPU warm, 3 s cold)."""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ from fastapi import APIRouter, Body, Query, Response
 from pydantic import ConfigDict
 
 from app import deferred
-from app.analyses import DEFAULT_SPEED_KMH, SensitivityRequest, sensitivity_key
 from app.api.common import FIGURE_MEDIA, figure_response
 from app.api.deps import SettingsDep, StoreDep
-from app.core.config import Settings
 from app.deferred import deferred_responses
-from app.storage import Storage
 from raildyn_core.analysis.results import SensitivityResult
 from raildyn_core.schema.scenario import MAX_SPEED_KMH, MIN_SPEED_KMH
+from service.analyses import DEFAULT_SPEED_KMH, SensitivityRequest, sensitivity_key
+from service.config import Settings
+from service.storage import Storage
 
 router = APIRouter(prefix="/analysis", tags=["analysis"])
 

@@ -1,5 +1,5 @@
 """Random tracks as engineers treat them: the linear model's exact stationary response (answered from a
-cache a queued job fills, ``app.deferred``) and the statistics of a batch's ensembles of seeds."""
+cache a queued job fills, ``service.deferred``) and the statistics of a batch's ensembles of seeds."""
 
 from __future__ import annotations
 

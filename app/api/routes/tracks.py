@@ -1,5 +1,5 @@
 """Stored track recordings: ``POST /tracks`` (CSV text with its column mapping), listing, GET, DELETE.
-Parsing and cleaning: ``raildyn_core.track.recording``; storage and admission: ``app.storage.tracks``."""
+Parsing and cleaning: ``raildyn_core.track.recording``; storage and admission: ``service.storage.tracks``."""
 
 from __future__ import annotations
 
@@ -10,9 +10,8 @@ from pydantic import ConfigDict, field_validator, model_validator
 
 from app.api.deps import StoreDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery
-from app.problems import FieldError, ProblemError, responses
+from app.problems import responses
 from app.quota import current_owner
-from app.storage import tracks as storage_tracks
 from raildyn_core.track import recording
 from raildyn_core.track.recording import (
     RecordingColumns,
@@ -22,6 +21,8 @@ from raildyn_core.track.recording import (
     import_recording,
     verdict_at,
 )
+from service.problems import FieldError, ProblemError
+from service.storage import tracks as storage_tracks
 
 router = APIRouter(prefix="/tracks", tags=["tracks"])
 #: The file upload has a path of its own: /tracks/file would also match /tracks/{track_id} (GET, DELETE),

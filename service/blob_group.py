@@ -23,7 +23,7 @@ import os
 import uuid
 from pathlib import Path
 
-from app.storage.blobs import TMP_DIR, BlobStore, LocalBlobStore, _check_key, _injected_fault
+from service.storage.blobs import TMP_DIR, BlobStore, LocalBlobStore, _check_key, _injected_fault
 
 _libc = ctypes.CDLL(None, use_errno=True)
 _syncfs = getattr(_libc, "syncfs", None)
@@ -48,7 +48,7 @@ class GroupWriter:
     """Stage blobs of several runs, then ``commit`` them together (see the module docstring)."""
 
     def __init__(self, store: BlobStore) -> None:
-        resolve = getattr(store, "resolve", None)  # app.deployment.DeploymentBlobs: the namespaced store
+        resolve = getattr(store, "resolve", None)  # service.deployment.DeploymentBlobs: the namespaced store
         self.store = resolve() if resolve is not None else store
         self.local = self.store if isinstance(self.store, LocalBlobStore) else None
         self.staged: list[tuple[Path, Path]] = []

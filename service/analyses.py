@@ -1,10 +1,10 @@
 """The synchronous analyses' computations, as plain functions of the request JSON: what a route of
 ``app.api.routes`` answers and what the worker (``worker.analyses``) computes on a cache miss
-(``app.deferred``). A request the core refuses is a ``ProblemError`` (422 naming the field), the same
+(``service.deferred``). A request the core refuses is a ``ProblemError`` (422 naming the field), the same
 in the route and in the job, so a job's refusal is served as the route's own.
 
 Each function returns the JSON document the route serves (``COMPUTE``); its cache key is the route's
-(``app.deferred.Deferred``).
+(``service.deferred.Deferred``).
 """
 
 from __future__ import annotations
@@ -15,12 +15,12 @@ from typing import Any
 
 from pydantic import Field
 
-from app.models import CriticalSpeedRequest, GeometryField, ModesRequest, SpeedKmh, VehicleOverrides
-from app.problems import FieldError, ProblemError, numerical_failure, unprocessable
-from app.storage import Storage
 from raildyn_core.errors import SimulationError
 from raildyn_core.request_base import JsonInt
 from raildyn_core.schema.scenario import Request, fingerprint
+from service.analysis_requests import CriticalSpeedRequest, GeometryField, ModesRequest, SpeedKmh, VehicleOverrides
+from service.problems import FieldError, ProblemError, numerical_failure, unprocessable
+from service.storage import Storage
 
 #: request JSON and the store (the tornado chart reads and fills the sensitivity's entry) -> the answer
 Compute = Callable[[str, Storage], dict[str, Any]]
@@ -137,7 +137,7 @@ def _conicity(request: str, store: Storage) -> dict[str, Any]:
         raise unprocessable(field if why else "wheel_profile", why or str(e)) from None
 
 
-#: The computation of each deferred analysis, by its cache name (``app.deferred``).
+#: The computation of each deferred analysis, by its cache name (``service.deferred``).
 COMPUTE: dict[str, Compute] = {
     "modes": _modes, "critical-speed": _critical_speed, "sensitivity": _sensitivity,
     "tornado-png": _tornado("png"), "tornado-svg": _tornado("svg"), "stochastic": _stochastic,

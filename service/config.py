@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from app.storage.blobs import default_blob_url
+from service.storage.blobs import default_blob_url
 
 
 class Settings(BaseSettings):
@@ -20,7 +20,7 @@ class Settings(BaseSettings):
     key_prefix: str = Field(default="raildyn", description="prefix of the service's own Redis keys")
     queue: str = Field(default="raildyn", description="RQ queue of single scenarios and analyses")
     sync_queue: str = Field(default="raildyn-sync",
-                            description="RQ queue of the synchronous analyses' cache misses (app.deferred), served "
+                            description="RQ queue of the synchronous analyses' cache misses (service.deferred), served "
                                         "before the first queue: a waiting request is never behind queued scenarios")
     batch_queue: str = Field(default="raildyn-batch",
                              description="RQ queue of batch scenarios, served after the first queue")
@@ -110,7 +110,7 @@ class Settings(BaseSettings):
         "run time each, s (0: one job per scenario); a chunk's time-out is computed from the sum of its scenarios' "
         "estimates")
     chunk_max_scenarios: int = Field(default=200, ge=1, description="most scenarios in one chunk")
-    # no request thread computes (issue 22, item 5): app.deferred
+    # no request thread computes (issue 22, item 5): service.deferred
     sync_wait_s: float = Field(
         default=10.0, ge=0, le=300, description="a synchronous analysis missing from the cache is computed by a "
         "queued job; the request waits this long for it, s, then answers 503 with Retry-After (the same request "

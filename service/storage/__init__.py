@@ -3,7 +3,7 @@
 A *task* is one unit of work run by a worker: a scenario (``kind="scenario"``) or an applicability-domain
 analysis (``kind="domain"``). Its id is the fingerprint of its normalised request, so identical requests
 share one record and one result. Redis keys (``P`` is ``Settings.key_prefix``), none with an expiry but the
-deferred analyses' (``app.deferred``)::
+deferred analyses' (``service.deferred``)::
 
     P:{kind}:{id}             hash   the record (see ``Record``)
     P:{kind}:{id}:result      string result document, JSON, without the bulk PSD arrays
@@ -17,10 +17,10 @@ deferred analyses' (``app.deferred``)::
     P:owner:{owner}:index:{kind}  zset  "kind:id" of the objects of a kind the owner holds, by claim time
     P:owner:{owner}:reserved  zset   "kind:id" of the owner's unfinished tasks (``app.quota``), by reservation
     P:cache:{name}:{key}      string cached synchronous analyses (deterministic, small; some expire)
-    P:deferred:{name}:pending:{key}  string  the job id filling that entry (``app.deferred``; expires)
+    P:deferred:{name}:pending:{key}  string  the job id filling that entry (``service.deferred``; expires)
     P:deferred:{name}:failed:{key}   string  why it could not be filled, a problem document (expires)
 
-Blob store keys (``app.storage.blobs``; one folder per finished run, ``{token}`` unique to the job run that wrote
+Blob store keys (``service.storage.blobs``; one folder per finished run, ``{token}`` unique to the job run that wrote
 it and named in the record's ``blobs`` field)::
 
     {kind}/{id}/{token}/timeseries/{model}.npz   NumPy arrays (``TimeSeries.to_npz_bytes``)
@@ -53,13 +53,13 @@ from typing import TYPE_CHECKING, cast
 
 from redis import Redis
 
-from app.storage import scripts as lua
-from app.storage.blobs import BlobStore
-from app.storage.cache import DocCache
-from app.storage.data import ResultsAndBatches
-from app.storage.maintenance import Maintenance
-from app.storage.owners import Owners
-from app.storage.records import (
+from service.storage import scripts as lua
+from service.storage.blobs import BlobStore
+from service.storage.cache import DocCache
+from service.storage.data import ResultsAndBatches
+from service.storage.maintenance import Maintenance
+from service.storage.owners import Owners
+from service.storage.records import (
     LIGHT_FIELDS,
     TERMINAL,
     Batch,

@@ -5,19 +5,19 @@ from __future__ import annotations
 
 from redis import Redis
 
-from app.storage import scripts as lua
-from app.storage.blobs import BlobStore
+from service.storage import scripts as lua
+from service.storage.blobs import BlobStore
 
 
 class StorageBase:
     """The connection (``decode_responses=False``), the blob store (when not given, this deployment's
-    namespace of ``RAILDYN_BLOB_URL``'s: ``app.deployment``)
-    and the keys of ``app.storage``."""
+    namespace of ``RAILDYN_BLOB_URL``'s: ``service.deployment``)
+    and the keys of ``service.storage``."""
 
     def __init__(self, redis: Redis, prefix: str = "raildyn", blobs: BlobStore | None = None) -> None:
         if blobs is None:
-            from app.core.config import get_settings
-            from app.deployment import DeploymentBlobs
+            from service.config import get_settings
+            from service.deployment import DeploymentBlobs
 
             blobs = DeploymentBlobs(redis, prefix, get_settings().blob_url)
         self.redis = redis

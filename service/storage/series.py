@@ -25,8 +25,8 @@ from typing import IO
 
 import numpy as np
 
-from app.storage.blobs import BlobCorrupt
 from raildyn_core.post.timeseries import TimeSeries
+from service.storage.blobs import BlobCorrupt
 
 
 def csv_header(names: Sequence[str]) -> str:

@@ -8,7 +8,7 @@ namespace of its own, named by an identity kept in its Redis::
     P:deployment     string  JSON {"id", "namespace", "created_at"}, written once (SET NX) by the first
                              API or worker that opens the store
 
-    deployments/{id}/...                          the deployment's blobs (``app.storage``'s keys below it)
+    deployments/{id}/...                          the deployment's blobs (``service.storage``'s keys below it)
     deployments/{id}/deployment.json              who owns the folder: id, prefix, Redis host, creation
 
 A Redis whose records already named blob folders when it first met this code (an upgrade) keeps its
@@ -35,7 +35,7 @@ from urllib.parse import urlparse
 
 from redis import Redis
 
-from app.storage.blobs import BlobStore, LocalBlobStore, open_blob_store
+from service.storage.blobs import BlobStore, LocalBlobStore, open_blob_store
 
 NAMESPACE_DIR = "deployments"
 ROOT_CLAIM = ".deployment-root"

@@ -1,4 +1,4 @@
-"""The records the service keeps (see ``app.storage`` for the keys): task records and their life cycle,
+"""The records the service keeps (see ``service.storage`` for the keys): task records and their life cycle,
 batches, and the names of a run's blob folder."""
 
 from __future__ import annotations

@@ -27,12 +27,12 @@ from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
-from app.problems import ProblemError, unprocessable
-from app.storage.records import TERMINAL, NewTask
 from raildyn_core.schema.scenario import MeasuredTrack, Scenario, fingerprint
+from service.problems import ProblemError, unprocessable
+from service.storage.records import TERMINAL, NewTask
 
 if TYPE_CHECKING:
-    from app.storage import Storage
+    from service.storage import Storage
 
 KIND = "track"
 

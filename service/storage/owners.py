@@ -16,8 +16,8 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, cast
 
-from app.storage import scripts as lua
-from app.storage.base import StorageBase
+from service.storage import scripts as lua
+from service.storage.base import StorageBase
 
 if TYPE_CHECKING:
     from redis import Redis

@@ -7,8 +7,8 @@ import time
 from collections.abc import Iterator
 from typing import cast
 
-from app.storage.base import StorageBase
-from app.storage.records import token_age_s
+from service.storage.base import StorageBase
+from service.storage.records import token_age_s
 
 
 class Maintenance(StorageBase):

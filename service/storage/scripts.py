@@ -1,4 +1,4 @@
-"""The Lua scripts of ``app.storage``: each write a worker makes first checks that the record still exists
+"""The Lua scripts of ``service.storage``: each write a worker makes first checks that the record still exists
 and still names the writing job, so a deleted record is never recreated and a superseded job never
 overwrites its successor."""
 

@@ -1,6 +1,6 @@
 """``Storage``'s bulk side: results, the blobs of a run, batches and their reports, cached analyses.
 
-Faults of the blob store on the read side (``app.storage.blobs``): an ``OSError`` is ``BlobUnavailable`` (503);
+Faults of the blob store on the read side (``service.storage.blobs``): an ``OSError`` is ``BlobUnavailable`` (503);
 a blob a finished record names that is missing or unreadable is ``BlobMissing`` / ``BlobCorrupt`` (410), and
 the record is marked (``data_lost``, ``data_lost_at``) so its status says the data is gone and a
 resubmission runs it again (``rerun``). A cache write (figure, report) that fails is logged and
@@ -15,10 +15,10 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from app.storage.base import StorageBase
-from app.storage.blobs import BlobCorrupt, BlobError, BlobMissing, BlobUnavailable
-from app.storage.records import Batch, Record
-from app.storage.series import NpzSeries
+from service.storage.base import StorageBase
+from service.storage.blobs import BlobCorrupt, BlobError, BlobMissing, BlobUnavailable
+from service.storage.records import Batch, Record
+from service.storage.series import NpzSeries
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -113,7 +113,7 @@ class ResultsAndBatches(StorageBase):
     def rerun(self, members: list[tuple[str, str]]) -> dict[tuple[str, str], str]:
         """Queue again, under a new job, each (kind, id) whose record failed or lost its data: a
         resubmission runs it again. Returns the new job id of each one queued (what to enqueue)."""
-        from app.storage.records import job_id_for
+        from service.storage.records import job_id_for
 
         if not members:
             return {}
