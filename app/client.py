@@ -33,8 +33,6 @@ from typing import Any, TextIO
 
 import httpx
 
-from app import table
-
 DEFAULT_URL = "http://localhost:8000"
 BAR_WIDTH = 30
 
@@ -102,6 +100,8 @@ def _rows(http: httpx.Client, kind: str, accepted: dict, state: dict) -> list[di
         r = http.get(f"/batches/{accepted['id']}/results")
         r.raise_for_status()
         return r.json()
+    from app import table  # the batch table brings the storage models: not at `raildyn --help`
+
     return [table.row(0, state["id"], state["status"], state["scenario"], state.get("result"), state.get("error"),
                       failure_kind=state.get("failure_kind"))]
 
@@ -111,6 +111,8 @@ def _write(rows: list[dict], out: str | None) -> None:
         json.dump(rows, sys.stdout, indent=2)
         sys.stdout.write("\n")
     elif out.endswith(".csv"):
+        from app import table
+
         Path(out).write_text(table.to_csv(rows))
     else:
         Path(out).write_text(json.dumps(rows, indent=2) + "\n")
