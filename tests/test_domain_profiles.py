@@ -10,11 +10,11 @@ import math
 
 import pytest
 from pydantic import ValidationError
-from test_linear_on_table import _paper_equivalent_geometry
 
 from raildyn_core.analysis import DomainRequest, domain
 from raildyn_core.analysis.frequency_response import harmonic_response
 from raildyn_core.analysis.modes import linear_system, vehicle_on
+from tests.test_linear_on_table import _paper_equivalent_geometry
 
 HARMONIC = {"speeds_kmh": [100, 200], "track": {"type": "harmonic", "frequencies_hz": [0.46, 0.78, 1.21]}}
 

@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 import pytest
-from test_linear_on_table import _paper_equivalent_geometry
 
 from raildyn_core.contact.normal_load import AUX_N_1, AUX_N_2, N_AUX
 from raildyn_core.contact.table_kernel import hertz_constant
@@ -31,6 +30,7 @@ from raildyn_core.schema.contact_geometry import ContactGeometry
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import DEFAULT_VEHICLE
+from tests.test_linear_on_table import _paper_equivalent_geometry
 
 HARMONIC = {"speed_kmh": 200, "track": {"type": "harmonic", "amplitude_mm": 0.5, "wavelength_m": 71.22},
             "duration_s": 12.0}

@@ -8,7 +8,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.request_base import JsonInt
-from raildyn_core.schema.contact_geometry import ContactGeometry, conflicting_overrides
+from raildyn_core.schema.contact_geometry import ContactGeometry, refuse_replaced_overrides
 from raildyn_core.schema.scenario import (
     MAX_HARMONIC_FREQUENCY_HZ,
     MAX_SPEED_KMH,
@@ -121,12 +121,7 @@ class DomainRequest(Request):
     @model_validator(mode="after")
     def _geometry(self) -> DomainRequest:
         # the scenario's rule and message (Scenario._geometry): each run is such a scenario
-        bad = [] if isinstance(self.contact_geometry, str) else conflicting_overrides(self.vehicle)
-        if bad:
-            raise PydanticCustomError(
-                "geometry_override", "vehicle: {names} cannot be set with a profile contact_geometry, which "
-                "gives them (the contact table's conicity, contact angle, radii and flange); leave them out or "
-                'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
+        refuse_replaced_overrides(self.vehicle, self.contact_geometry)
         return self
 
     @model_validator(mode="after")

@@ -26,6 +26,16 @@ def conflicting_overrides(overrides: dict[str, float]) -> list[str]:
     return sorted(set(overrides) & set(REPLACED_BY_GEOMETRY))
 
 
+def refuse_replaced_overrides(vehicle: dict[str, float], geometry: object) -> None:
+    """The 422 of a request (scenario, domain) whose vehicle overrides what its profile geometry gives."""
+    bad = [] if isinstance(geometry, str) else conflicting_overrides(vehicle)
+    if bad:
+        raise PydanticCustomError(
+            "geometry_override", "vehicle: {names} cannot be set with a profile contact_geometry, which "
+            "gives them (the contact table's conicity, contact angle, radii and flange); leave them out or "
+            'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
+
+
 
 class PointTable(Request):
     """A profile as a point table in mm, y strictly increasing (conventions: docs/contact-geometry.md)."""

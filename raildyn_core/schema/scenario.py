@@ -17,7 +17,7 @@ from pydantic import BaseModel, Field, ValidationInfo, field_validator, model_va
 from pydantic_core import PydanticCustomError
 
 from raildyn_core.request_base import LIMIT_EXCEEDED, Request, limit_error
-from raildyn_core.schema.contact_geometry import ContactGeometry, conflicting_overrides
+from raildyn_core.schema.contact_geometry import ContactGeometry, refuse_replaced_overrides
 from raildyn_core.schema.result import (
     ComfortDiff,
     Compare,
@@ -155,14 +155,7 @@ class Scenario(Request):
 
     @model_validator(mode="after")
     def _geometry(self) -> Scenario:
-        if isinstance(self.contact_geometry, str):
-            return self
-        bad = conflicting_overrides(self.vehicle)
-        if bad:
-            raise PydanticCustomError(
-                "geometry_override", "vehicle: {names} cannot be set with a profile contact_geometry, which "
-                "gives them (the contact table's conicity, contact angle, radii and flange); leave them out or "
-                'use contact_geometry "paper"', {"names": ", ".join(bad), "field": "vehicle"})
+        refuse_replaced_overrides(self.vehicle, self.contact_geometry)
         return self
 
     #: a request that runs in time and records samples; the spectral analysis (StochasticRequest) does not,
