@@ -82,7 +82,6 @@ from raildyn_core.analysis.domain_schema import (
 )
 from raildyn_core.analysis.domain_search import largest_valid_amplitude
 from raildyn_core.analysis.modes import linear_system, linearisation_of
-from raildyn_core.models.params import SIGMA
 from raildyn_core.simulation.simulate import WorkEstimate, estimate_work
 
 
@@ -121,7 +120,7 @@ def domain(request: dict | DomainRequest, progress: Progress | None = None) -> d
         "rows": rows,
         "request": req.model_dump(mode="json"),
         "creepage_limit": req.creepage_limit,
-        "half_clearance_mm": float(0.5 * P[SIGMA] * 1e3),
+        "half_clearance_mm": float(0.5 * P.sigma * 1e3),
         "uic518": uic518_table(),
         "wall_time_s": time.perf_counter() - t0,
         "method": ("largest amplitude with max creepage < limit and |y_w - zeta| <= sigma/2 on the "

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from raildyn_core.errors import SimulationError
-from raildyn_core.models.params import A_C, H_B2, H_C, N_STATE
+from raildyn_core.models.params import N_STATE, Params
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.integrate import choose_step, foh_discretisation, linear_run
 from raildyn_core.simulation.linear_response import linear_step
@@ -46,13 +46,13 @@ from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM, alignment_li
 UIC518_BAND_M = (3.0, 25.0)
 
 
-def secondary_stroke_m(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+def secondary_stroke_m(P: Params, X: np.ndarray) -> np.ndarray:
     """Secondary lateral deflection of the front and rear bogie, shape (2, n), m, from states X (38, n)
     (real states, or complex phasors of a harmonic steady state: then the deflection's phasors)."""
     out = np.empty((2, X.shape[1]), dtype=np.result_type(X.dtype, np.float64))
     for i, s in enumerate((1.0, -1.0)):  # front bogie at +a_c (models.suspension)
         k = 3 + 3 * i
-        out[i] = X[0] + P[H_C] * X[1] + s * P[A_C] * X[2] - (X[k] - P[H_B2] * X[k + 1])
+        out[i] = X[0] + P.h_c * X[1] + s * P.a_c * X[2] - (X[k] - P.h_b2 * X[k + 1])
     return out
 
 

@@ -25,7 +25,6 @@ from raildyn_core.analysis.domain_search import largest_valid_amplitude, limited
 from raildyn_core.analysis.frequency_response import harmonic_response
 from raildyn_core.analysis.modes import linear_system, vehicle_on
 from raildyn_core.errors import SimulationError
-from raildyn_core.models.params import SIGMA
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.simulate import simulate
 from raildyn_core.vehicle import Vehicle
@@ -136,7 +135,7 @@ def _search_row(req: DomainRequest, speed_kmh: float, make_track: Callable[[floa
     """Common part of a harmonic or isolated row (``base``: its speed and case): linear estimate, search,
     verdict, and the quantities at the limit (``domain_context``)."""
     P, _, _ = linear_system(speed_kmh, request_vehicle(req))
-    half = 0.5 * P[SIGMA] * 1e3  # on a table: its flange contact onset (table_vehicle.on_geometry)
+    half = 0.5 * P.sigma * 1e3  # on a table: its flange contact onset (table_vehicle.on_geometry)
     est_c = req.creepage_limit / c1 if c1 > 0 else math.inf
     est_f = half / y1_mm if y1_mm > 0 else math.inf
     a_lin = min(est_c, est_f)

@@ -83,7 +83,7 @@ from raildyn_core.analysis.geometry_sensitivity import (
 from raildyn_core.analysis.modes import linearisation_of, resolve_vehicle, vehicle_on
 from raildyn_core.models.linear import acceleration_rows, state_space
 from raildyn_core.models.modal import REAL_TOL
-from raildyn_core.models.params import SPEED, pack
+from raildyn_core.models.params import pack
 from raildyn_core.models.phasor import output_phasors
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from raildyn_core.post.timeseries import POINTS
@@ -200,7 +200,7 @@ def spectral_comfort(vehicle: Vehicle, speed_kmh: float, K: float, level: str = 
     P = pack(vehicle, speed_kmh / 3.6)
     A, B = state_space(P)
     C, D = acceleration_rows(P, A, B)
-    V = P[SPEED]
+    V = P.V
     Om = _wavenumbers()
     om = V * Om
     z = np.exp(1j * om[:, None] * wheelset_positions(P)[None, :] / V)  # per metre of alignment

@@ -90,7 +90,7 @@ from raildyn_core.analysis.modes import linear_system, linearisation_of, vehicle
 from raildyn_core.errors import SimulationError
 from raildyn_core.models.linear import acceleration_rows
 from raildyn_core.models.modal import vehicle_modes
-from raildyn_core.models.params import SIGMA, SPEED, WHEELSET_LATERAL
+from raildyn_core.models.params import WHEELSET_LATERAL
 from raildyn_core.post.comfort import SPERLING_BAND_HZ, sperling_weighting_lateral, sperling_wz_of_mean_square, wd_gain
 from raildyn_core.post.timeseries import CONTACT_LABELS, POINTS
 from raildyn_core.schema.scenario import RandomTrack, Scenario
@@ -211,7 +211,7 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     assert isinstance(tr, RandomTrack)  # _spec refused any other
     v = vehicle_on(sc.vehicle or None, sc.contact_geometry)  # the paper's cone, or the linear model on a table
     P, A, B = linear_system(sc.speed_kmh, v)
-    V = P[SPEED]
+    V = P.V
     ms = vehicle_modes(P, A)
     eig = np.array([m["eigenvalue"] for m in ms])
     worst = eig[np.argmax(eig.real)]
@@ -291,7 +291,7 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     limit = float(sc.creepage_limit)
     creep_m0 = nx_var + ny_var
     n_cross = _rice(creep_m0, nx_d + ny_d, limit, duration_s)
-    clearance = 0.5 * P[SIGMA]
+    clearance = 0.5 * P.sigma
     n_flange = _rice(disp_var, disp_d, clearance, duration_s)
     verdict = stochastic_verdict(float(n_cross.sum()), float(n_flange.sum()), confidence)
     p_exceed = float(verdict["creepage_exceedance_probability"])

@@ -6,8 +6,8 @@ hashable (a cache key as it is) and immutable (``P._replace(mu=...)`` for a vari
 types numba compiles it measured as fast as the former float array and the structured record
 (``bench`` numbers in the commit that made it); a jitclass cannot be cached on disk.
 
-The index constants (``P[SIGMA]``) still index it, and a float array in ``NAMES`` order (the bytes of
-an old cache key) converts back with ``as_params``.
+Every reader uses the names; the index constants (``SIGMA``) remain for the float array in ``NAMES``
+order (the bytes of an old cache key), which converts back with ``as_params``.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from raildyn_core.contact.table_kernel import PAPER
-from raildyn_core.models.params import N_STATE, mass_diagonal
+from raildyn_core.models.params import N_STATE, Params, mass_diagonal
 from raildyn_core.simulation.integrate import failure, rk4_run
 
 #: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
@@ -70,7 +70,7 @@ def default_chunk(n_sub: int) -> int:
     return max(1, min(CHUNK_SAMPLES, CHUNK_STEPS // n_sub))
 
 
-def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: np.ndarray,
+def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: Params,
                excitation: Excitation | None = None, chunk: int | None = None,
                T: np.ndarray | None = None) -> Iterator[Chunk]:
     """Integrate ``n_out`` output samples (``n_sub`` RK4 steps of ``h`` each, ``h n_sub = dt_out``) of the

@@ -18,10 +18,8 @@ from raildyn_core.errors import InputError, SimulationError, UnstableModelError
 from raildyn_core.models import linear, phasor
 from raildyn_core.models.geometries import geometry_for, geometry_of
 from raildyn_core.models.params import (
-    A_B,
-    A_C,
     N_STATE,
-    SIGMA,
+    Params,
     pack,
 )
 from raildyn_core.post import safety
@@ -67,7 +65,7 @@ class Setup:
     """Everything both models need, built once per scenario."""
 
     scenario: Scenario
-    P: np.ndarray
+    P: Params
     A: np.ndarray
     B: np.ndarray
     irregularity: trackmod.Irregularity
@@ -117,13 +115,13 @@ def flange_angle_deg(T: np.ndarray | None) -> float | None:
 
 def excitation(setup: Setup, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return trackmod.wheelset_excitation(setup.irregularity, t, setup.scenario.speed_ms,
-                                        setup.P[A_C], setup.P[A_B], setup.s0)
+                                        setup.P.a_c, setup.P.a_b, setup.s0)
 
 
 def linear_inputs(setup: Setup) -> linear_response.Inputs:
     """The excitation as the linear march's input rows (linear_response.march's ``inputs``)."""
     V = setup.scenario.speed_ms
-    offsets = trackmod.wheelset_offsets(setup.P[A_C], setup.P[A_B])
+    offsets = trackmod.wheelset_offsets(setup.P.a_c, setup.P.a_b)
     irr, s0 = setup.irregularity, setup.s0
 
     def fill(t: np.ndarray, U: np.ndarray) -> None:
@@ -156,7 +154,7 @@ def harmonic_steady_state(setup: Setup) -> tuple[float, np.ndarray] | None:
     return omega, phasor.solve(setup.A, setup.B @ u_hat, omega)
 
 
-def check_linear_stability(A: np.ndarray, P: np.ndarray | None = None) -> None:
+def check_linear_stability(A: np.ndarray, P: Params | None = None) -> None:
     """A linear run above the critical speed only grows without bound: refuse it, naming the mode
     (its label from ``models.modal`` when the parameters ``P`` are given)."""
     ev, vec = np.linalg.eig(A)
@@ -252,7 +250,7 @@ def simulate(scenario: Scenario, progress: Progress | None = None) -> Simulation
             ts, h = RUNNERS[name](setup, sub)
             wall = time.perf_counter() - t0
             series[name] = ts
-            summary = model_summary(ts, start, setup.P[SIGMA], h, wall)
+            summary = model_summary(ts, start, setup.P.sigma, h, wall)
             comforts[name] = comfort(ts, start_s=start)
             summary.comfort = {p: PointComfort.model_validate(c) for p, c in comforts[name].items()}
             summary.psd = Psd.model_validate(psd(ts, start_s=start))
