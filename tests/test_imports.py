@@ -10,6 +10,7 @@ one to the package ``track`` (its ``__init__``).
 from __future__ import annotations
 
 import ast
+from collections.abc import Iterator
 from pathlib import Path
 
 import raildyn_core
@@ -41,24 +42,27 @@ def _is_type_checking(test: ast.expr) -> bool:
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
+def import_nodes(f: Path) -> Iterator[ast.Import | ast.ImportFrom]:
+    """Every import statement of a file, deferred ones in functions too, those under TYPE_CHECKING aside."""
+    pending: list[ast.AST] = [ast.parse(f.read_text(), filename=str(f))]
+    while pending:
+        node = pending.pop()
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            pending.extend(node.orelse)
+            continue
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            yield node
+        pending.extend(ast.iter_child_nodes(node))
+
+
 def import_graph(root: Path, package: str) -> dict[str, set[str]]:
     """Module -> the modules of the same package it imports (anywhere but under TYPE_CHECKING)."""
     files = {_module_name(root, package, f): f for f in root.rglob("*.py")}
     modules = set(files)
     graph: dict[str, set[str]] = {}
     for name, f in files.items():
-        deps: set[str] = set()
-        pending: list[ast.AST] = [ast.parse(f.read_text(), filename=str(f))]
-        while pending:
-            node = pending.pop()
-            if isinstance(node, ast.If) and _is_type_checking(node.test):
-                pending.extend(node.orelse)
-                continue
-            if isinstance(node, ast.Import | ast.ImportFrom):
-                deps.update(t for t in _targets(name, f.name == "__init__.py", node, modules)
-                            if t in modules and t != name)
-            pending.extend(ast.iter_child_nodes(node))
-        graph[name] = deps
+        graph[name] = {t for node in import_nodes(f) for t in _targets(name, f.name == "__init__.py", node, modules)
+                       if t in modules and t != name}
     return graph
 
 
@@ -284,17 +288,11 @@ def external_imports(root: Path, package: str) -> dict[str, set[str]]:
     out: dict[str, set[str]] = {}
     for f in root.rglob("*.py"):
         names: set[str] = set()
-        pending: list[ast.AST] = [ast.parse(f.read_text(), filename=str(f))]
-        while pending:
-            node = pending.pop()
-            if isinstance(node, ast.If) and _is_type_checking(node.test):
-                pending.extend(node.orelse)
-                continue
+        for node in import_nodes(f):
             if isinstance(node, ast.Import):
                 names.update(a.name.split(".")[0] for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            elif not node.level and node.module:
                 names.add(node.module.split(".")[0])
-            pending.extend(ast.iter_child_nodes(node))
         out[_module_name(root, package, f)] = names
     return out
 
