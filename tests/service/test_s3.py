@@ -118,12 +118,15 @@ def test_a_scenario_and_a_batch_through_s3_and_their_removal(s3, s3_settings):
 
 
 def test_the_store_paused_mid_batch_fails_nothing(s3, s3_settings):
+    # runs of about 0.5 s each (the non-linear model over 600 s of track): a batch of milliseconds-long runs
+    # could finish whole between the poll that saw two finished and the pause (it did, in CI)
     n = 8
     w = Workers(s3_settings)
     try:
         with TestClient(create_app(s3_settings)) as c:
             batch = c.post("/batches", json={"title": "paused", "scenarios": [
-                short_scenario(60 + 10 * i, models=["linear"], duration_s=4) for i in range(n)]}).json()
+                short_scenario(60 + 10 * i, models=["linear", "nonlinear"], duration_s=600, sample_rate_hz=10)
+                for i in range(n)]}).json()
             w.start(2)
             path = f"/batches/{batch['id']}?include_results=false"
             wait_until(lambda: c.get(path).json()["finished"] >= 2, 120, what="two scenarios finished")
@@ -139,6 +142,6 @@ def test_the_store_paused_mid_batch_fails_nothing(s3, s3_settings):
             # each run's data is whole in the bucket and comes back
             for sid in batch["scenario_ids"]:
                 r = c.get(f"/scenarios/{sid}/timeseries", params={"model": "linear"})
-                assert r.status_code == 200 and r.json()["total_samples"] == 401
+                assert r.status_code == 200 and r.json()["total_samples"] == 6001
     finally:
         w.stop_all()
