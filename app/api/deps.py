@@ -96,9 +96,11 @@ async def check_path_ids(request: Request) -> None:
                                     "ids are 32 lower-case hexadecimal characters")
 
 
-def known_query(request: Request) -> None:
+async def known_query(request: Request) -> None:
     """A query parameter the operation does not declare is a 422 naming it: ignored, a misspelt
-    ``speed_kmh`` would silently give the default speed's answer."""
+    ``speed_kmh`` would silently give the default speed's answer. Async for the reason of
+    ``check_path_ids``: as a plain def it sent every request to the thread pool, which halved the status
+    poll's throughput (bench/bench_service.py --only poll)."""
     route = request.scope.get("route")
     dependant = getattr(route, "dependant", None)
     if dependant is None or not request.query_params:
@@ -112,6 +114,16 @@ def known_query(request: Request) -> None:
                                        f"{known})", type="extra_forbidden") for name in unknown])
 
 
-#: Router dependencies of every endpoint but /health (``include_router(..., dependencies=PROTECTED)``):
-#: the key first, so a request without one is a 401 whatever else it holds.
-PROTECTED: list[DependsParam] = [Depends(require_key), Depends(check_path_ids), Depends(known_query)]
+async def protect(request: Request,
+                  credentials: Annotated[HTTPAuthorizationCredentials | None, Security(bearer)]) -> str:
+    """The three checks of every protected request in one dependency, the key first, so a request without
+    one is a 401 whatever else it holds. One: FastAPI's resolution of each dependency cost the status poll
+    about 20 us of CPU (bench/bench_service.py --only poll)."""
+    owner = await require_key(request, credentials)
+    await check_path_ids(request)
+    await known_query(request)
+    return owner
+
+
+#: Router dependencies of every endpoint but /health (``include_router(..., dependencies=PROTECTED)``).
+PROTECTED: list[DependsParam] = [Depends(protect)]
