@@ -23,14 +23,16 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
 
-from raildyn_core.contact.contact_table import ContactTable
 from raildyn_core.contact.en15302 import equivalent_conicity
 from raildyn_core.schema.contact_geometry import ContactGeometry, CsvProfile, PointTable, ProfileSpec
+
+if TYPE_CHECKING:  # the table's numba kernels: not at the request model's import (the API's start-up)
+    from raildyn_core.contact.contact_table import ContactTable
 
 
 def harmonic_conicity(y_mm, delta_r_mm, amplitudes_mm, centre_mm: float = 0.0) -> np.ndarray:

@@ -25,7 +25,6 @@ from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
-from scipy import stats as sps
 
 from raildyn_core.post.timeseries import POINTS
 from raildyn_core.request_base import JsonInt, integral
@@ -94,6 +93,8 @@ def summary(values: list[float] | np.ndarray) -> dict[str, Any]:
     if n == 1:
         return {"n": 1, "mean": mean, "sd": None, "ci95_mean": None, "p2_5_p97_5": None}
     sd = float(v.std(ddof=1))
+    from scipy import stats as sps  # here: scipy.stats is 0.2 s of the API's start-up
+
     half = float(sps.t.ppf(0.975, n - 1)) * sd / math.sqrt(n)
     lo, hi = np.percentile(v, [2.5, 97.5])
     return {"n": n, "mean": mean, "sd": sd, "ci95_mean": [mean - half, mean + half],

@@ -15,9 +15,9 @@ are needed.
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
-from scipy.special import ellipe, ellipkm1, elliprd
 
 _EPS = float(np.finfo(float).eps)
 
@@ -30,13 +30,20 @@ def _ratio(p: float | np.ndarray) -> float | np.ndarray:
     form leaves r - 1 about 3 correct digits, and brentq on it stopped at a spurious sign change
     (m ~ 1e-12 for r = 1 + 1e-6, where m = 1.3e-6).
     """
+    from scipy.special import elliprd  # here, not at import: scipy.special is 0.3 s of the API's start-up
+
     return elliprd(0.0, 1.0, p) / elliprd(0.0, p, 1.0)
 
 
 #: Start of the Newton iteration: ln r on a grid of u = ln p from 1e-15 (the range the former brentq
 #: bracket [1e-12, 1 - 1e-15] in m covered, r up to about 6e13) to 1 (r = 1).
 _U_GRID = np.concatenate([-np.logspace(np.log10(-math.log(1e-15)), -4, 30), [0.0]])
-_LNR_GRID = np.log(_ratio(np.exp(_U_GRID)))  # decreasing
+
+
+@cache
+def _lnr_grid() -> np.ndarray:
+    """ln r at ``_U_GRID`` (decreasing), made on first use."""
+    return np.log(_ratio(np.exp(_U_GRID)))
 
 
 def _solve_p(r: float) -> float:
@@ -49,6 +56,9 @@ def _solve_p(r: float) -> float:
     keeps K - E's cancellation (relative error ~ eps/m), which only slows Newton, not its root; the
     residual uses the exact form of :func:`_ratio`. A step leaving the bracket [lo, hi] bisects instead.
     """
+    from scipy.special import ellipe, ellipkm1, elliprd
+
+    _LNR_GRID = _lnr_grid()
     lnr = math.log(r)
     if not lnr <= _LNR_GRID[0]:
         raise ValueError(f"Hertz contact: curvature ratio {r:.6g} beyond the solver's range "
@@ -100,6 +110,8 @@ def semi_axes(N: float, A: float, B: float, E_mod: float, nu: float) -> tuple[fl
     if r - 1.0 < 1e-9:  # circular contact: a^3 = 3 N R / (4 E*), R = 1 / (2 A)
         c = (3.0 * N / (8.0 * A * E_star)) ** (1.0 / 3.0)
         return c, c
+    from scipy.special import elliprd
+
     p = _solve_p(r)
     # a_major^3 = 3 N (K - E) / (2 pi E* m A_major) with (K - E)/m = R_D(0, p, 1)/3
     major = (N * float(elliprd(0.0, p, 1.0)) / (2.0 * np.pi * E_star * small)) ** (1.0 / 3.0)

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from raildyn_core.models.linear import state_space
 from raildyn_core.models.modal import REAL_TOL
@@ -69,6 +68,8 @@ def first_crossing(v: Vehicle, v_min_kmh: float, v_max_kmh: float, *, scan_step_
         if g > 0:
             if prev is None:
                 return Crossing(None, None, real_instability, True)
+            from scipy.optimize import brentq  # here: scipy.optimize is 0.3 s of the API's start-up
+
             root = brentq(lambda x: max_real(v, x)[0], prev, float(s), xtol=xtol_kmh, rtol=1e-12)
             return Crossing(float(root), (prev, float(s)), real_instability, False)
         prev = float(s)

@@ -6,14 +6,16 @@ Here, not in ``analysis.conicity``, because the scenario uses it too (``Scenario
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from raildyn_core.contact.contact_table import ContactTable, Geometry, contact_table
 from raildyn_core.contact.profiles import MIN_POINTS, Profile, ProfileError, profile_from_spec
 from raildyn_core.request_base import Request
+
+if TYPE_CHECKING:  # at run time imported where used: table_data brings numba (0.2 s of the API's start-up)
+    from raildyn_core.contact.table_data import ContactTable, Geometry
 
 #: Vehicle parameters that a profile geometry replaces: sent with one, they are refused (422) naming them.
 #: sigma is the paper's flange clearance, which the profiles give; k_yr (the rail's lateral stiffness) is not
@@ -103,12 +105,16 @@ class ContactGeometry(Request):
                 get(self.right_rail_profile, "rail", "right_rail_profile"))
 
     def geometry(self) -> Geometry:
+        from raildyn_core.contact.table_data import Geometry
+
         return Geometry(track_gauge_mm=self.track_gauge_mm, rail_inclination=self.rail_inclination,
                         flange_back_spacing_mm=self.flange_back_spacing_mm,
                         left_wheel_diameter_mm=self.left_wheel_diameter_mm or self.wheel_diameter_mm,
                         right_wheel_diameter_mm=self.right_wheel_diameter_mm or self.wheel_diameter_mm)
 
     def table(self, *, roll: bool, y_max_mm: float = 12.0, dy_mm: float = 0.05) -> ContactTable:
+        from raildyn_core.contact.contact_table import contact_table  # its numba kernels: not at the schema's import
+
         w, r, wr, rr = self.profiles()
         return contact_table(w, r, self.geometry(), right_wheel=wr, right_rail=rr, y_max_mm=y_max_mm, dy_mm=dy_mm,
                              roll=roll)

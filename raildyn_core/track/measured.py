@@ -21,7 +21,6 @@ from pydantic_core import PydanticCustomError
 
 from raildyn_core.request_base import limit_error
 from raildyn_core.track.base import Irregularity
-from raildyn_core.track.hermite import quintic_fade
 from raildyn_core.track.spec import TrackSpec, register
 
 #: Largest measured-track sample count accepted.
@@ -85,6 +84,8 @@ class MeasuredIrregularity(Irregularity):
         si = s[inside]
         r0, r1, r2 = self._spline(si), self._d1(si), self._d2(si)
         if self.fade_in_m > 0.0:
+            from raildyn_core.track.hermite import quintic_fade  # numba with it: not at the schema's import
+
             f, df, d2f = quintic_fade(si - self.x_start, self.fade_in_m)
             r0, r1, r2 = f * r0, df * r0 + f * r1, d2f * r0 + 2.0 * df * r1 + f * r2
         zeta[inside], dzeta[inside], d2zeta[inside] = r0, r1, r2

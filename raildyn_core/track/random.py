@@ -55,14 +55,17 @@ from pydantic import Field, field_validator
 
 from raildyn_core.request_base import JsonInt
 from raildyn_core.track.base import Irregularity
-from raildyn_core.track.hermite import (
-    faded_hermite5_inputs_into,
-    faded_hermite5_into,
-    hermite5_table_into,
-    quintic_fade,
-)
 from raildyn_core.track.spec import TrackSpec, register
 from raildyn_core.track.spectrum import QUALITY_SPECTRUM_LEVEL, SCALINGS, ore_b176_alignment_integral, zeta_adm_mm
+
+
+def _hermite():
+    """The compiled interpolation (``track.hermite``), imported on first use: it brings numba, which the
+    scenario schema (this module's track type) must not cost the API's start-up."""
+    from raildyn_core.track import hermite
+
+    return hermite
+
 
 # ------------------------------------------------------------------ numerical choices
 
@@ -195,7 +198,7 @@ class RandomIrregularity(Irregularity):
         # the evaluation reads one row of quintic coefficients per interval (hermite.hermite5_table_into):
         # twice the nodes' memory, a quarter off every evaluation (the linear march's 240,000 per 300 s)
         self._table = np.empty((n_grid, 6))
-        hermite5_table_into(nodes, self._table)
+        _hermite().hermite5_table_into(nodes, self._table)
         self.grid_step_m = h
 
         if scaling == "spectrum":
@@ -213,13 +216,13 @@ class RandomIrregularity(Irregularity):
         """(k, f, f', f''): the indices of s within the fade and the fade there, zero for s <= 0 (eq. 63);
         beyond the fade f = 1, f' = f'' = 0: the sum itself."""
         k = np.flatnonzero(s <= self.fade_in_m)
-        f, df, d2f = quintic_fade(s[k], self.fade_in_m)
+        f, df, d2f = _hermite().quintic_fade(s[k], self.fade_in_m)
         f[s[k] <= 0.0] = 0.0
         return k, f, df, d2f
 
     def _evaluate_scaled(self, s: np.ndarray, scale: float) -> np.ndarray:
         out = np.empty((3, s.size))
-        faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, scale,
+        _hermite().faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, scale,
                              np.ascontiguousarray(s, dtype=np.float64).reshape(-1), out)
         return out
 
@@ -232,12 +235,12 @@ class RandomIrregularity(Irregularity):
         return g, dg, d2g
 
     def inputs_into(self, s_front: np.ndarray, offsets: np.ndarray, speed_ms: float, U: np.ndarray) -> None:
-        faded_hermite5_inputs_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
+        _hermite().faded_hermite5_inputs_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
                                    np.ascontiguousarray(s_front, dtype=np.float64),
                                    np.ascontiguousarray(offsets, dtype=np.float64), float(speed_ms), U)
 
     def _evaluate_into(self, s: np.ndarray, out: np.ndarray) -> None:
-        faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
+        _hermite().faded_hermite5_into(self._table, self.grid_step_m, self.fade_in_m, self.K,
                              np.ascontiguousarray(s, dtype=np.float64), out)
 
     def _peak_unscaled(self) -> float:

@@ -43,7 +43,6 @@ from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from scipy import signal
 
 from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM
 
@@ -171,6 +170,8 @@ def _bandpass(z: np.ndarray, step_m: float, band: tuple[float, float]) -> np.nda
     lo, hi = 1.0 / band[1], min(1.0 / band[0], 0.45 * fs)
     if hi <= lo or z.size < 16:
         return np.zeros_like(z)
+    from scipy import signal  # here, not at import: scipy.signal is 0.5 s of the API's start-up
+
     sos = signal.butter(2, [lo, hi], btype="band", fs=fs, output="sos")
     # padded by even reflection over three of the band's longest wavelengths: the default (odd, 15
     # samples) rang at the ends, a 7 mm sine gave a D1 peak of 10.9 mm and the wrong QN class
@@ -269,6 +270,8 @@ def import_recording(m: RecordingMapping) -> dict:
         raise RecordingError(f"{xu.size} samples at step {step:g} m: at least 4 are needed", field="step_m")
     zu = np.interp(xu, x, z)
     # spikes: against the running median of SPIKE_WINDOW samples
+    from scipy import signal
+
     med = signal.medfilt(zu, SPIKE_WINDOW)
     r = zu - med
     sigma = 1.4826 * float(np.median(np.abs(r)))
