@@ -26,4 +26,7 @@ def warmup() -> float:
     from raildyn_core.contact.en15302 import _nodes
 
     _nodes()  # made once here, not in each work horse that linearises on a profile
+    # what the core imports where used (so that importing the API stays light): here, once before a fork
+    import scipy.optimize  # noqa: F401  (critical speeds)
+    import scipy.stats  # noqa: F401  (ensembles' confidence intervals)
     return time.perf_counter() - t0

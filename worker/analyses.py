@@ -21,7 +21,8 @@ def warm_up() -> None:
     forks: every work horse then inherits the imports (0.8 s of CPU a horse otherwise), the profile
     kernels and the default S1002/60E1 contact table, and matplotlib for the tornado chart."""
     t0 = time.perf_counter()
-    from raildyn_core.analysis import modes
+    # the package loads its names on first use: these, which no call below loads, before the fork too
+    from raildyn_core.analysis import critical_speed, domain, frequency_response, modes, root_locus  # noqa: F401
     from raildyn_core.analysis.conicity import ConicityRequest, conicity
     from raildyn_core.analysis.stochastic import StochasticRequest, stochastic
     from raildyn_core.report import figures_analysis  # noqa: F401
