@@ -1,11 +1,12 @@
 """The kernel table of a contact table: what the non-linear model reads per wheel (``table_load``).
 
 From the table with roll (``ContactTable``, mm and rad) on its uniform grid, in metres: rolling radii,
-contact angles, the contact points' distances from the track centre, the roll and its slope. Between the
-two flange onsets (the displacements where the table's contact point jumps to a flange, contact angle
-45 deg: ``ContactTable.flange_contact_y_mm``) these are the table's; beyond an onset every row holds the
-values of the last row before it: the wheelset stays on its treads while the flange, an elastic
-contact of its own, takes the lateral load (the rigid table would have it climb the flange instead).
+contact angles and their cosines and sines, the contact points' distances from the track centre, the roll
+and its slope. Between the two flange onsets (the displacements where the table's contact point jumps to
+a flange, contact angle 45 deg: ``ContactTable.flange_contact_y_mm``) these are the table's; beyond an
+onset every row holds the values of the last row before it: the wheelset stays on its treads while the
+flange, an elastic contact of its own, takes the lateral load (the rigid table would have it climb the
+flange instead).
 
 The flange contact (``table_load.flange_contact``), in series with the rail's lateral stiffness k_yr
 (the paper's flange spring, a property of the track): normal force N = K delta^1.5 (Hertz) on the normal
@@ -28,6 +29,7 @@ from raildyn_core.contact import hertz
 from raildyn_core.contact.table_data import ContactTable
 from raildyn_core.contact.table_load import (
     ANG_1,
+    COS_1,
     H_APPROACH_1,
     H_COS_1,
     H_DY,
@@ -43,6 +45,7 @@ from raildyn_core.contact.table_load import (
     R_1,
     ROLL,
     ROLL_SLOPE,
+    SIN_1,
     TY_1,
 )
 
@@ -119,6 +122,8 @@ def _kernel(t: ContactTable, wheel_load: float, E_mod: float, nu: float) -> np.n
         raise ValueError("contact_geometry: the contact table has rows where the profiles do not meet "
                          "between the flanges; the non-linear model needs contact everywhere there")
     rows[ROLL_SLOPE] = np.gradient(rows[ROLL], y * 1e-3)
+    rows[COS_1:COS_1 + 2] = np.cos(rows[ANG_1:ANG_1 + 2])
+    rows[SIN_1:SIN_1 + 2] = np.sin(rows[ANG_1:ANG_1 + 2])
     rows[HEAD] = 0.0
     rows[HEAD, H_Y0], rows[HEAD, H_DY] = t.y0_mm * 1e-3, t.dy_mm * 1e-3
     for side, onset in ((0, left), (1, right)):

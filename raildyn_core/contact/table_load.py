@@ -47,7 +47,8 @@ R_1, R_2 = 0, 1  # rolling radius, m
 ANG_1, ANG_2 = 2, 3  # contact angle, track frame, rad (positive toward the flange of that wheel)
 TY_1, TY_2 = 4, 5  # contact point's distance from the track centre, m
 ROLL, ROLL_SLOPE = 6, 7  # wheelset roll phi (rad, raising wheel 1) and d phi / d d (rad/m)
-HEAD = 8  # scalars, by column:
+COS_1, COS_2, SIN_1, SIN_2 = 8, 9, 10, 11  # cos and sin of the contact angles at the rows (``rotated``)
+HEAD = 12  # scalars, by column:
 H_Y0, H_DY = 0, 1  # grid start and step, m
 H_ONSET_1, H_ONSET_2 = 2, 3  # d where the flange of wheel 1 (> 0) and wheel 2 (< 0) touches, m
 H_SIN_1, H_SIN_2 = 4, 5  # sin and cos of the flange contact angle
@@ -56,7 +57,7 @@ H_APPROACH_1, H_APPROACH_2 = 8, 9  # normal approach per metre of lateral interf
 H_HERTZ_1, H_HERTZ_2 = 10, 11  # Hertz constant K of N = K delta^1.5, N/m^1.5
 H_TY_1, H_TY_2 = 12, 13  # flange contact's distance from the track centre, m
 H_R_1, H_R_2 = 14, 15  # flange contact's rolling radius, m
-N_ROWS = 9
+N_ROWS = 13
 N_HEAD = 16
 
 
@@ -98,6 +99,21 @@ def flange_contact(d, T, k_rail):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
+def rotated(c0, s0, dg, g):
+    """(cos g, sin g) for g = g0 + dg, from c0, s0 = cos g0, sin g0 (a row of the table) and the angle's
+    change dg into its cell. Within a cell on a tread |dg| is ~1e-3 rad, and the angle sum with Taylor
+    polynomials of dg took 5.5 ns against 13.4 ns for the two library calls (measured in a loop); their
+    truncation error is below dg^11 / 11! < 3e-19 at |dg| <= 0.1, and the cells the contact jumps
+    across (larger dg) take the library calls."""
+    if abs(dg) <= 0.1:
+        d2 = dg * dg
+        sd = dg * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))))
+        return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+    return math.cos(g), math.sin(g)
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
 def table_point(d, T):
     """(index, fraction) of d on the table's grid, clamped to its ends."""
     h = T[HEAD]
@@ -122,8 +138,10 @@ def wheelset_forces_table(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp
     u = 1.0 - t
     r1 = T[R_1, j] * u + T[R_1, j + 1] * t
     r2 = T[R_2, j] * u + T[R_2, j + 1] * t
-    g1 = T[ANG_1, j] * u + T[ANG_1, j + 1] * t
-    g2 = T[ANG_2, j] * u + T[ANG_2, j + 1] * t
+    dg1 = (T[ANG_1, j + 1] - T[ANG_1, j]) * t
+    dg2 = (T[ANG_2, j + 1] - T[ANG_2, j]) * t
+    g1 = T[ANG_1, j] + dg1
+    g2 = T[ANG_2, j] + dg2
     e1 = T[TY_1, j] * u + T[TY_1, j + 1] * t - d  # levers from the wheelset centre (the rail's point stays)
     e2 = T[TY_2, j] * u + T[TY_2, j + 1] * t + d
     phi = T[ROLL, j] * u + T[ROLL, j + 1] * t
@@ -138,7 +156,8 @@ def wheelset_forces_table(d, dy, al, dal, om, dzeta, ddzeta, phib, dphib, f_susp
     ns2 = dal / V + roll_rate * (g2 + phi)
     y_sig, v_fl, m_fl = flange_contact(d, T, P.k_yr)
     c_fixed = load_transfer_moment(dal, phib, dphib, P) - m_fl
-    c1, s1, c2, s2 = math.cos(g1), math.sin(g1), math.cos(g2), math.sin(g2)
+    c1, s1 = rotated(T[COS_1, j], T[SIN_1, j], dg1, g1)
+    c2, s2 = rotated(T[COS_2, j], T[SIN_2, j], dg2, g2)
     N1 = out[AUX_N_1] if 0.0 < out[AUX_N_1] < 4.0 * Q else Q
     N2 = out[AUX_N_2] if 0.0 < out[AUX_N_2] < 4.0 * Q else Q
     Tx1 = Tx2 = Ty1 = Ty2 = Y = 0.0
