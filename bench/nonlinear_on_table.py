@@ -1,31 +1,99 @@
 """Speed of the non-linear model on S1002 / 60E1 beside the paper's cone (issue #23 item 6): a 120 s QN1
-run at 160 km/h, the integration's CPU time (process time, so that a loaded machine's waiting is not
-counted; the second of two runs, numba kernels loaded) and the real-time factor it gives.
+run at 160 km/h, by process CPU time (a loaded machine's waiting is not counted), the least of
+``REPEAT`` runs with the kernels loaded:
+
+- the integration alone (``run_nonlinear``) and the whole ``raildyn run`` path in process (validate the
+  scenario, set-up, track, integration, summaries, comfort, PSD, running safety, the JSON document), each
+  with its real-time factor; on the table also the whole run with the table built anew (its caches
+  cleared: what a fresh ``raildyn run`` process pays beyond loading the kernels);
+- the S1002 / 60E1 run once more at ``"step_s": 0.005``, the step the automatic choice refuses there
+  (docs/contact-geometry.md, "Speed": it is 0.65 of the linearisation's RK4 limit and 0.98 of the
+  smallest limit of the model's own Jacobian along this run), for the figure it would give;
+- the contact table's build: the first in a process (which loads the compiled search) and rebuilt.
 
     PYTHONPATH=. python bench/nonlinear_on_table.py
 """
 
 from __future__ import annotations
 
+import json
+import os
 import time
 
 from raildyn_core.schema.scenario import Scenario
-from raildyn_core.simulation.simulate import prepare, run_nonlinear
+from raildyn_core.simulation.simulate import prepare, run_nonlinear, simulate
 
 BASE = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
         "duration_s": 120.0}
+TABLE = {"contact_geometry": {}}
+REPEAT = 5
+
+
+def least_cpu(f, n: int = REPEAT) -> float:
+    best = float("inf")
+    for _ in range(n):
+        t0 = time.process_time()
+        f()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def whole_run(doc: dict) -> str:
+    """What ``raildyn run`` does after reading the file (bench/bench_core.py's ``raildyn_run``)."""
+    return json.dumps(simulate(Scenario.model_validate(doc)).result.model_dump(mode="json"))
+
+
+def clear_table_caches() -> None:
+    from raildyn_core.contact import contact_table, table_kernel
+    from raildyn_core.models import table_vehicle
+    from raildyn_core.simulation import simulate as sim
+
+    contact_table._CACHE.clear()
+    table_kernel._CACHE.clear()
+    table_vehicle._linearise.cache_clear()
+    sim._vehicle_on_geometry.cache_clear()
+    sim._linear_system.cache_clear()
+
+
+def table_build() -> tuple[float, float]:
+    """(first build in this process, least of REPEAT rebuilds), CPU s: the rigid table and the one with roll."""
+    from raildyn_core.contact import contact_table
+    from raildyn_core.schema.contact_geometry import ContactGeometry
+
+    g = ContactGeometry()
+
+    def build() -> None:
+        contact_table._CACHE.clear()
+        g.table(roll=False)
+        g.table(roll=True)
+    first = least_cpu(build, 1)
+    return first, least_cpu(build)
 
 
 def main() -> None:
-    for name, extra in (("paper cone", {}), ("S1002/60E1 1:40 G 1435", {"contact_geometry": {}})):
-        s = Scenario.model_validate({**BASE, **extra})
-        setup = prepare(s)
-        run_nonlinear(setup)  # loads the kernels
-        t0 = time.process_time()
-        _, h = run_nonlinear(setup)
-        cpu = time.process_time() - t0
-        print(f"{name:24s} step {h * 1e3:.2f} ms  integration {cpu:.3f} s CPU  "
-              f"{BASE['duration_s'] / cpu:6.0f}x real time")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    first, rebuilt = table_build()
+    print(f"S1002/60E1 table build (rigid + with roll): {rebuilt:.3f} s CPU, the first in a process "
+          f"{first:.3f} s (loading the compiled search)")
+    span = BASE["duration_s"]
+    for name, extra in (("paper cone", {}), ("S1002/60E1 1:40 G 1435", TABLE),
+                        ("S1002/60E1, step_s 5 ms", {**TABLE, "step_s": 0.005})):
+        doc = {**BASE, **extra}
+        setup = prepare(Scenario.model_validate(doc))
+        _, h = run_nonlinear(setup)  # loads the kernels
+        integration = least_cpu(lambda setup=setup: run_nonlinear(setup))
+        whole_run(doc)
+        whole = least_cpu(lambda doc=doc: whole_run(doc))
+        line = (f"{name:24s} step {h * 1e3:.2f} ms  integration {integration:.3f} s CPU {span / integration:5.0f}x"
+                f"  whole run {whole:.3f} s {span / whole:5.0f}x")
+        if extra == TABLE:
+            def cold(doc=doc) -> None:
+                clear_table_caches()
+                whole_run(doc)
+            built = least_cpu(cold)
+            line += f"  (table built anew {built:.3f} s {span / built:4.0f}x)"
+        print(line)
+    print(f"load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
