@@ -9,7 +9,8 @@ run at 160 km/h, by process CPU time (a loaded machine's waiting is not counted)
 - the S1002 / 60E1 run once more at ``"step_s": 0.005``, the step the automatic choice refuses there
   (docs/contact-geometry.md, "Speed": it is 0.65 of the linearisation's RK4 limit and 0.98 of the
   smallest limit of the model's own Jacobian along this run), for the figure it would give;
-- the contact table's build: the first in a process (which loads the compiled search) and rebuilt.
+- the contact table's build: rebuilt, and the first in a process (which also imports scipy.signal and
+  scipy.interpolate and loads the compiled search).
 
     PYTHONPATH=. python bench/nonlinear_on_table.py
 """
@@ -74,7 +75,8 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     first, rebuilt = table_build()
     print(f"S1002/60E1 table build (rigid + with roll): {rebuilt:.3f} s CPU, the first in a process "
-          f"{first:.3f} s (loading the compiled search)")
+          f"{first:.3f} s (with scipy.signal's import, which the run's EN 14363 filters make anyway, and "
+          "the compiled search's loading)")
     span = BASE["duration_s"]
     for name, extra in (("paper cone", {}), ("S1002/60E1 1:40 G 1435", TABLE),
                         ("S1002/60E1, step_s 5 ms", {**TABLE, "step_s": 0.005})):

@@ -62,8 +62,8 @@ def _local_step_limits(doc: dict, stride: int) -> tuple[float, np.ndarray]:
 def test_automatic_step_on_the_table_stays_inside_rk4s_region_of_the_models_own_jacobian():
     """What integrate.SAFETY is for: the step is chosen from the linearisation's eigenvalues, and the
     non-linear model's creep slopes rise above them. On S1002 / 60E1 at 160 km/h the fastest local mode
-    (the wheelsets' spin, yaw and lateral creep damping, with the contact at the flange root just off the
-    centre) needs up to 1.5 x the linearisation's rate: the smallest local limit at every 7th sample of
+    (a wheelset's spin, yaw and lateral creep damping, at the contact's jump 0.2 mm off the centre) needs
+    up to 1.5 x the linearisation's rate: the smallest local limit at every 7th sample of
     20 s is 5.5 ms here (5.1 ms on the run at 1.25 ms), so the automatic 2.5 ms is 0.46 of it, where
     5 ms would be 0.91 of it."""
     h, limits = _local_step_limits(_table_run(20.0), stride=7)
