@@ -7,7 +7,8 @@ milliseconds a speed, so a batch of 1000 speeds took seconds to accept.
 
 Here both are tabulated per vehicle (and contact geometry) on a grid of ``GRID_KMH``, each grid point
 solved exactly once with the core's own functions, lazily where scenarios fall, and kept for every later
-request of this process. A scenario's values are interpolated linearly between its two grid points, and
+request of this process (on a contact table ``h_max`` includes the limit along the table, about 10 ms
+a point more). A scenario's values are interpolated linearly between its two grid points, and
 the interpolation is used only where it cannot change the answer: ``alpha`` farther than
 ``ALPHA_MARGIN`` from zero, and ``h_max`` where ``H_MARGIN`` either side gives the same substep count.
 Everything else (a speed close to the critical speed, a step count on a boundary, a user ``step_s``,
@@ -37,7 +38,8 @@ from raildyn_core.models.params import as_params
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation import linear_response
 from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_step_limit
-from raildyn_core.simulation.simulate import WorkEstimate, _geometry_key, _linear_system
+from raildyn_core.simulation.simulate import WorkEstimate, _geometry_key, _linear_system, nonlinear_table
+from raildyn_core.simulation.table_step import table_step_limit
 
 GRID_KMH = 1.0
 ALPHA_MARGIN = 0.05  # 1/s: 4.5 x the largest interpolation error of alpha measured at this grid
@@ -49,11 +51,17 @@ VehicleKey = tuple[tuple[tuple[str, float], ...], str]
 
 @lru_cache(maxsize=4096)
 def exact(vehicle: tuple[tuple[str, float], ...], geometry: str, speed_kmh: float) -> tuple[float, float]:
-    """(alpha, h_max) solved at the speed, as ``linear_unstable`` and ``choose_step`` solve them."""
+    """(alpha, h_max) solved at the speed, as ``linear_unstable`` and ``choose_step`` solve them (on a
+    contact table h_max is also the limit along the table, ``simulation.table_step``)."""
     A, P = _linear_system(speed_kmh, vehicle, geometry)
     lam = np.linalg.eigvals(A)
     p = as_params(P)
-    return float(lam.real.max()), float(stable_step_limit(lam, (math.sqrt(p.k_yr / p.m_w),)))
+    flange = math.sqrt(p.k_yr / p.m_w)
+    h_max = stable_step_limit(lam, (flange,))
+    T = nonlinear_table(vehicle, geometry)
+    if T is not None and T.shape[1] > 0:
+        h_max = min(h_max, table_step_limit(p, T, flange))
+    return float(lam.real.max()), float(h_max)
 
 
 class _Table:
@@ -125,7 +133,8 @@ def admission_work(scenario: Scenario) -> tuple[WorkEstimate, bool]:
             if scenario.step_s is not None:  # the user's step is checked against the exact limit
                 A, P = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())),
                                       _geometry_key(scenario))
-                steps[name] = n_out * choose_step(A, P, dt_out, scenario.step_s)[1]
+                T = nonlinear_table(tuple(sorted(scenario.vehicle.items())), _geometry_key(scenario))
+                steps[name] = n_out * choose_step(A, P, dt_out, scenario.step_s, T=T)[1]
             else:
                 steps[name] = n_out * n_sub
         else:

@@ -3,7 +3,8 @@ exact discretisation (matrix exponential, first-order hold on the inputs) for th
 
 The step is chosen from the fastest eigenvalue of the linear model at the speed: the largest step
 for which |R(h lambda)| <= 1 holds for every eigenvalue and the flange contact frequency, where R is
-RK4's stability function, times ``SAFETY``. A user step beyond that limit is refused.
+RK4's stability function, times ``SAFETY``; on a contact table also of the model's Jacobian along the
+table (``table_step``). A user step beyond that limit is refused.
 """
 
 from __future__ import annotations
@@ -85,16 +86,22 @@ def _step_limit_of(eigenvalue_bytes: bytes, flange_rad_s: float) -> float:
 
 
 def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None,
-                eigenvalues: np.ndarray | None = None) -> tuple[float, int]:
+                eigenvalues: np.ndarray | None = None, T: np.ndarray | None = None) -> tuple[float, int]:
     """(h, substeps per output sample) for the RK4 integration of the non-linear model. ``eigenvalues``:
     those of A, if already known (a run has them from its linear system; a forked work horse starts
-    with empty caches, so it would solve the same eigenvalue problem twice)."""
+    with empty caches, so it would solve the same eigenvalue problem twice). ``T``: the run's contact
+    table (``contact.table_kernel``); on one the limit is also that of the model's Jacobian along the
+    table (``table_step``). None or empty: the paper's cone, where the linear model's limit holds."""
     P = as_params(P)
     flange = math.sqrt(P.k_yr / P.m_w)
     if eigenvalues is None:
         h_max = _step_limit(np.ascontiguousarray(A).tobytes(), flange)
     else:
         h_max = _step_limit_of(np.ascontiguousarray(eigenvalues, dtype=complex).tobytes(), flange)
+    if T is not None and T.shape[1] > 0:
+        from raildyn_core.simulation.table_step import table_step_limit  # it imports this module
+
+        h_max = min(h_max, table_step_limit(P, T, flange))
     if step_s is not None:
         if step_s > h_max:
             raise StepTooLargeError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "

@@ -201,7 +201,7 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     lin = linear_response.linear_system(setup.P, setup.dt_out)  # cached: built by prepare
-    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues)
+    h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues, setup.T)
     n = setup.n_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
@@ -301,9 +301,9 @@ def estimate_work(scenario: Scenario) -> WorkEstimate:
     steps = {}
     for name in ("linear", "nonlinear") if scenario.models == ["auto"] else scenario.models:  # auto: at most both
         if name == "nonlinear":
-            A, P = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())),
-                                  _geometry_key(scenario))
-            n_sub = choose_step(A, P, dt_out, scenario.step_s)[1]
+            vehicle, geometry = tuple(sorted(scenario.vehicle.items())), _geometry_key(scenario)
+            A, P = _linear_system(scenario.speed_kmh, vehicle, geometry)
+            n_sub = choose_step(A, P, dt_out, scenario.step_s, T=nonlinear_table(vehicle, geometry))[1]
         else:
             n_sub = linear_response.linear_step(dt_out)[1]
         steps[name] = n_out * n_sub
@@ -320,6 +320,14 @@ def _vehicle_on_geometry(vehicle: tuple[tuple[str, float], ...], geometry: str) 
     """The vehicle and its contact constants, the same at every speed (half of a linear set-up's cost)."""
     geom = geometry if geometry == "paper" else ContactGeometry.model_validate_json(geometry)
     return geometry_for(geom).linear(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
+
+
+def nonlinear_table(vehicle: tuple[tuple[str, float], ...], geometry: str) -> np.ndarray | None:
+    """The non-linear model's kernel table on a geometry (cached by the table's content); None on the cone."""
+    if geometry == "paper":
+        return None
+    v, c = _vehicle_on_geometry(vehicle, geometry)
+    return geometry_of(v).nonlinear(v, None)[1]
 
 
 @lru_cache(maxsize=1024)
