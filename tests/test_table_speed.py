@@ -7,6 +7,7 @@ step on S1002 / 60E1 must give the statistics of a run at half that step.
 import math
 
 import numpy as np
+import pytest
 
 from raildyn_core.contact.table_load import rotated
 
@@ -21,14 +22,14 @@ def test_angle_sum_is_the_cosine_and_sine_of_the_interpolated_angle():
     assert worst < 1e-15  # rounding of the node values and the sum: a few ulp
 
 
-def _table_run(duration_s: float, seed: int = 1, step_s: float | None = None) -> dict:
-    doc = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1", "seed": seed}, "models": ["nonlinear"],
+def _table_run(duration_s: float, seed: int = 1, step_s: float | None = None, speed_kmh: float = 160) -> dict:
+    doc = {"speed_kmh": speed_kmh, "track": {"type": "random", "quality": "QN1", "seed": seed}, "models": ["nonlinear"],
            "duration_s": duration_s, "contact_geometry": {}}
     return doc if step_s is None else {**doc, "step_s": step_s}
 
 
 def _local_step_limits(doc: dict, stride: int) -> tuple[float, np.ndarray]:
-    """(the run's automatic step, RK4's stability limit of the model's own Jacobian at every ``stride``-th
+    """(the run's step, RK4's stability limit of the model's own Jacobian at every ``stride``-th
     output sample of the run after 2 s), s: central differences of the compiled right-hand side."""
     from raildyn_core.models.nonlinear import rhs_numpy
     from raildyn_core.models.params import N_STATE, mass_diagonal
@@ -38,7 +39,7 @@ def _local_step_limits(doc: dict, stride: int) -> tuple[float, np.ndarray]:
     from raildyn_core.simulation.simulate import excitation, initial_state, prepare
 
     s = prepare(Scenario.model_validate(doc))
-    h, n_sub = choose_step(s.A, s.P, s.dt_out, None)
+    h, n_sub = choose_step(s.A, s.P, s.dt_out, doc.get("step_s"), T=s.T)
     minv = 1.0 / mass_diagonal(s.P)
     limits = []
     for c in rk4_chunks(initial_state(s), h, n_sub, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), T=s.T):
@@ -60,8 +61,9 @@ def _local_step_limits(doc: dict, stride: int) -> tuple[float, np.ndarray]:
 
 
 def test_automatic_step_on_the_table_stays_inside_rk4s_region_of_the_models_own_jacobian():
-    """What integrate.SAFETY is for: the step is chosen from the linearisation's eigenvalues, and the
-    non-linear model's creep slopes rise above them. On S1002 / 60E1 at 160 km/h the fastest local mode
+    """What integrate.SAFETY is for: the step is chosen from the Jacobian's eigenvalues at rest (at the
+    centre and along the table, ``simulation.table_step``), and in motion the creep slopes rise above
+    them. On S1002 / 60E1 at 160 km/h the fastest local mode
     (a wheelset's spin, yaw and lateral creep damping, at the contact's jump 0.2 mm off the centre) needs
     up to 1.5 x the linearisation's rate: the smallest local limit at every 7th sample of
     20 s is 5.5 ms here (5.1 ms on the run at 1.25 ms), so the automatic 2.5 ms is 0.46 of it, where
@@ -91,3 +93,107 @@ def test_table_run_statistics_agree_with_half_the_step():
     acc_half, creep_half, _ = points(_table_run(60.0, step_s=h / 2))
     assert np.abs(acc / acc_half - 1).max() < 0.03
     assert abs(creep / creep_half - 1) < 0.03
+
+
+@pytest.mark.parametrize("speed", [180, 220, 260, 280])
+def test_automatic_step_at_high_speed_stays_inside_the_models_own_jacobian(speed):
+    """From 174 km/h the linear model's limit alone allowed 5 ms on S1002 / 60E1, 0.9-1.0 of the smallest
+    limit of the model's own Jacobian along a run (its wheelsets' spin and yaw creep damping at the contact
+    jump and before the flange). With the limit along the table the step keeps SAFETY's margin of the
+    run's local limits: 2.5 ms against 5.0-6.1 ms (every 3rd sample of 8 s)."""
+    h, limits = _local_step_limits(_table_run(8.0, speed_kmh=speed), stride=3)
+    assert h <= 0.8 * limits.min()
+
+
+def test_the_limit_along_the_table_binds_above_the_linear_one():
+    """The contact jump 0.2 mm off the centre and the last cells before the flange make the model's
+    Jacobian in steady rolling faster than at the centre (the linear model): its RK4 limit is 0.8-0.9 of
+    the linear one from 120 to 280 km/h, and the wheelset's own block (``table_step.BLOCK``) gives the
+    whole model's limit at the binding cell (the fast mode is the wheelset's own)."""
+    from raildyn_core.contact.table_load import H_DY, H_ONSET_1, H_ONSET_2, H_Y0, HEAD
+    from raildyn_core.models.nonlinear import rhs_numpy
+    from raildyn_core.models.params import N_Q, N_STATE, mass_diagonal, wheelset_index
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.integrate import stable_step_limit
+    from raildyn_core.simulation.simulate import prepare
+    from raildyn_core.simulation.table_step import BLOCK, _blocks, table_step_limit
+
+    for speed in (120, 180, 280):
+        s = prepare(Scenario.model_validate(_table_run(1.0, speed_kmh=speed)))
+        P, T = s.P, s.T
+        flange = math.sqrt(P.k_yr / P.m_w)
+        linear = stable_step_limit(np.linalg.eigvals(s.A), (flange,))
+        along = table_step_limit(P, T, flange)
+        assert 0.7 * linear < along < 0.95 * linear, speed
+    # the binding cell at 280 km/h: the whole 38-state Jacobian there, by central differences
+    minv = 1.0 / mass_diagonal(P)
+    blocks = _blocks(P, T, minv, BLOCK)
+    worst = int(np.argmin([stable_step_limit(np.linalg.eigvals(b), (flange,)) for b in blocks]))
+    inside = [k for k in range(T.shape[1] - 1)
+              if T[HEAD, H_ONSET_2] < T[HEAD, H_Y0] + (k + 0.5) * T[HEAD, H_DY] < T[HEAD, H_ONSET_1]]
+    d = T[HEAD, H_Y0] + (inside[worst] + 0.5) * T[HEAD, H_DY]
+    x = np.zeros(N_STATE)
+    x[wheelset_index(0)] = d
+    r_mean = np.mean([np.interp(d, T[HEAD, H_Y0] + T[HEAD, H_DY] * np.arange(T.shape[1]), T[i]) for i in (0, 1)])
+    x[2 * N_Q] = -(r_mean - P.r_w) / P.r_w * P.V / P.r_w
+    J = np.empty((N_STATE, N_STATE))
+    z = np.zeros(4)
+    for col in range(N_STATE):
+        e = 1e-7 * max(1e-3, abs(x[col]))
+        xp, xm = x.copy(), x.copy()
+        xp[col] += e
+        xm[col] -= e
+        J[:, col] = (rhs_numpy(xp, z, z, z, P, minv, T)[0] - rhs_numpy(xm, z, z, z, P, minv, T)[0]) / (2 * e)
+    assert stable_step_limit(np.linalg.eigvals(J), (flange,)) == pytest.approx(along, rel=0.01)
+
+
+def test_the_cone_keeps_the_linear_models_step():
+    """The paper's cone has no table (its geometry is the centre's everywhere): its step is the linear one's."""
+    from raildyn_core.contact.table_kernel import PAPER
+    from raildyn_core.models.linear import state_space
+    from raildyn_core.models.params import pack
+    from raildyn_core.simulation.integrate import choose_step
+    from raildyn_core.vehicle import DEFAULT_VEHICLE
+
+    for v in (60, 160, 280):
+        P = pack(DEFAULT_VEHICLE, v / 3.6)
+        A = state_space(P)[0]
+        assert choose_step(A, P, 0.005, None, T=PAPER) == choose_step(A, P, 0.005, None)
+
+
+@pytest.mark.parametrize("speed", [260, 280])
+def test_high_speed_runs_that_lost_a_wheel_at_5_ms_run_through(speed):
+    """60 s of QN1 seed 1 on S1002 / 60E1 stopped with WheelLiftError at 43 s (260 km/h) and 22 s (280 km/h)
+    at the former automatic 5 ms step; at the step the limit along the table gives they run through."""
+    from raildyn_core.errors import WheelLiftError
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
+
+    m = simulate(Scenario.model_validate(_table_run(60.0, speed_kmh=speed))).result.models["nonlinear"]
+    assert m.step_s == 0.0025
+    with pytest.raises(WheelLiftError):  # the same run at 5 ms: what the automatic step gave before
+        simulate(Scenario.model_validate(_table_run(60.0, speed_kmh=speed, step_s=0.005)))
+
+
+def test_180_kmh_statistics_against_half_the_step():
+    """At 180 km/h the former automatic 5 ms step put the largest creepage 18 % off a run at 1.25 ms. At the
+    automatic 2.5 ms the acceleration maxima are within 0.4 % of it, their RMS within 3 % and the largest
+    creepage within 7.8 % (30 s of the track: 5 %), while the runs at 1.25 and 0.625 ms agree to 0.4 %:
+    what is left is RK4's accuracy where the right-hand side changes slope within a step (the contact
+    crossing the jump 0.2 mm off the centre, which excites the wheelset's spin mode), not its stability."""
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
+
+    def stats(doc):
+        m = simulate(Scenario.model_validate(doc)).result.models["nonlinear"]
+        acc = [m.acceleration[p].max for p in ("centre", "front", "rear")] + \
+              [m.acceleration[p].rms for p in ("centre", "front", "rear")]
+        return np.array(acc), m.creepage.max, m.step_s
+
+    acc, creep, h = stats(_table_run(60.0, speed_kmh=180))
+    assert h == 0.0025
+    acc_half, creep_half, _ = stats(_table_run(60.0, speed_kmh=180, step_s=h / 2))
+    acc_5, creep_5, _ = stats(_table_run(60.0, speed_kmh=180, step_s=0.005))
+    assert np.abs(acc / acc_half - 1).max() < 0.04
+    assert abs(creep / creep_half - 1) < 0.1
+    assert abs(creep / creep_half - 1) < 0.6 * abs(creep_5 / creep_half - 1)
