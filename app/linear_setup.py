@@ -37,9 +37,8 @@ from raildyn_core.errors import InputError
 from raildyn_core.models.params import as_params
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation import linear_response
-from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_step_limit
+from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_step_limit, table_step_limit
 from raildyn_core.simulation.simulate import WorkEstimate, _geometry_key, _linear_system, nonlinear_table
-from raildyn_core.simulation.table_step import table_step_limit
 
 GRID_KMH = 1.0
 ALPHA_MARGIN = 0.05  # 1/s: 4.5 x the largest interpolation error of alpha measured at this grid
@@ -52,7 +51,7 @@ VehicleKey = tuple[tuple[tuple[str, float], ...], str]
 @lru_cache(maxsize=4096)
 def exact(vehicle: tuple[tuple[str, float], ...], geometry: str, speed_kmh: float) -> tuple[float, float]:
     """(alpha, h_max) solved at the speed, as ``linear_unstable`` and ``choose_step`` solve them (on a
-    contact table h_max is also the limit along the table, ``simulation.table_step``)."""
+    contact table h_max is also the limit along the table, ``integrate.table_step_limit``)."""
     A, P = _linear_system(speed_kmh, vehicle, geometry)
     lam = np.linalg.eigvals(A)
     p = as_params(P)

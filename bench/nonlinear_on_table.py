@@ -7,8 +7,11 @@ run at 160 km/h, by process CPU time (a loaded machine's waiting is not counted)
   with its real-time factor; on the table also the whole run with the table built anew (its caches
   cleared: what a fresh ``raildyn run`` process pays beyond loading the kernels);
 - the S1002 / 60E1 run once more at ``"step_s": 0.005``, the step the automatic choice refuses there
-  (docs/contact-geometry.md, "Speed": it is 0.65 of the linearisation's RK4 limit and 0.98 of the
-  smallest limit of the model's own Jacobian along this run), for the figure it would give;
+  (docs/contact-geometry.md, "Speed": it is 0.65 of the linearisation's RK4 limit, 0.75 of the limit
+  along the table and 0.98 of the smallest limit of the model's own Jacobian along this run), for the
+  figure it would give;
+- per speed on S1002 / 60E1: RK4's limit of the linear model, the limit along the table
+  (``simulation.integrate.table_step_limit``), the automatic step and the CPU time of the limit along the table;
 - the contact table's build: rebuilt, and the first in a process (which also imports scipy.signal and
   scipy.interpolate and loads the compiled search).
 
@@ -71,8 +74,30 @@ def table_build() -> tuple[float, float]:
     return first, least_cpu(build)
 
 
+def step_per_speed() -> None:
+    import math
+
+    import numpy as np
+    from raildyn_core.simulation.table_step import _limit, table_step_limit
+
+    from raildyn_core.simulation.integrate import choose_step, stable_step_limit
+
+    for v in (60, 120, 160, 174, 180, 220, 260, 280):
+        s = prepare(Scenario.model_validate({**BASE, **TABLE, "speed_kmh": v, "duration_s": 1.0}))
+        flange = math.sqrt(s.P.k_yr / s.P.m_w)
+        linear = stable_step_limit(np.linalg.eigvals(s.A), (flange,))
+        _limit.cache_clear()
+        t0 = time.process_time()
+        along = table_step_limit(s.P, s.T, flange)
+        cpu = time.process_time() - t0
+        h = choose_step(s.A, s.P, s.dt_out, None, T=s.T)[0]
+        print(f"{v:4d} km/h  RK4 limit linear {linear * 1e3:.2f} ms, along the table {along * 1e3:.2f} ms "
+              f"({along / linear:.2f}; {cpu * 1e3:.0f} ms CPU)  automatic step {h * 1e3:.2f} ms")
+
+
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    step_per_speed()
     first, rebuilt = table_build()
     print(f"S1002/60E1 table build (rigid + with roll): {rebuilt:.3f} s CPU, the first in a process "
           f"{first:.3f} s (with scipy.signal's import, which the run's EN 14363 filters make anyway, and "

@@ -11,12 +11,12 @@ from numba import njit
 
 from raildyn_core.contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
 from raildyn_core.contact.table_kernel import PAPER
-from raildyn_core.contact.table_load import wheelset_forces_table
-from raildyn_core.models.params import N_Q, Params, as_params, bogie_of_wheelset, wheelset_index
+from raildyn_core.contact.table_load import H_DY, H_ONSET_1, H_ONSET_2, H_Y0, HEAD, R_1, R_2, wheelset_forces_table
+from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from raildyn_core.models.suspension import suspension_forces_into
 from raildyn_core.status import OK
 
-__all__ = ["N_AUX", "rhs", "rhs_numpy"]
+__all__ = ["N_AUX", "rhs", "rhs_numpy", "wheelset_jacobian_blocks"]
 
 
 @njit(cache=True, nogil=True)
@@ -52,6 +52,48 @@ def rhs(x, z, zd, zdd, P, T, minv, xdot, aux):
         xdot[i] = qd[i]
         xdot[N_Q + i] = f[i] * minv[i]
     return status
+
+
+@njit(cache=True)
+def wheelset_jacobian_blocks(P, T, minv, block):
+    """(cells, k, k) blocks of the model's Jacobian (rows and columns ``block``, k states of the front
+    wheelset) by central differences, in steady rolling at the mid-points of the cells of the contact
+    table T inside the flange onsets, everything else at rest (``simulation.integrate.table_step_limit``)."""
+    h = T[HEAD]
+    y0, dy = h[H_Y0], h[H_DY]
+    n = T.shape[1] - 1
+    nb = block.size
+    out = np.zeros((n, nb, nb))
+    keep = np.zeros(n, dtype=np.bool_)
+    x = np.zeros(N_STATE)
+    z = np.zeros(4)
+    xdot_p = np.empty(N_STATE)
+    xdot_m = np.empty(N_STATE)
+    aux = np.zeros((4, N_AUX))
+    V, r = P.V, P.r_w
+    for k in range(n):
+        d = y0 + (k + 0.5) * dy
+        if not (h[H_ONSET_2] < d < h[H_ONSET_1]):
+            continue
+        keep[k] = True
+        r_mean = 0.25 * (T[R_1, k] + T[R_1, k + 1] + T[R_2, k] + T[R_2, k + 1])
+        x[:] = 0.0
+        x[block[0]] = d
+        x[block[4]] = -(r_mean - r) / r * V / r  # nu_x1 + nu_x2 = 0: steady rolling
+        for c in range(nb):
+            col = block[c]
+            e = 1e-7 * max(1e-3, abs(x[col]))  # relative, the state's scale floored at 1e-3
+            x0 = x[col]
+            x[col] = x0 + e
+            aux[:] = 0.0  # each normal-load iteration from the static load
+            rhs(x, z, z, z, P, T, minv, xdot_p, aux)
+            x[col] = x0 - e
+            aux[:] = 0.0
+            rhs(x, z, z, z, P, T, minv, xdot_m, aux)
+            x[col] = x0
+            for i in range(nb):
+                out[k, i, c] = (xdot_p[block[i]] - xdot_m[block[i]]) / (2.0 * e)
+    return out[keep]
 
 
 def rhs_numpy(x, z, zd, zdd, P: Params | np.ndarray, minv, T: np.ndarray = PAPER):

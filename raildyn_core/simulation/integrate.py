@@ -4,7 +4,7 @@ exact discretisation (matrix exponential, first-order hold on the inputs) for th
 The step is chosen from the fastest eigenvalue of the linear model at the speed: the largest step
 for which |R(h lambda)| <= 1 holds for every eigenvalue and the flange contact frequency, where R is
 RK4's stability function, times ``SAFETY``; on a contact table also of the model's Jacobian along the
-table (``table_step``). A user step beyond that limit is refused.
+table (``table_step_limit``). A user step beyond that limit is refused.
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ from raildyn_core.contact.normal_load import (
     N_AUX,
 )
 from raildyn_core.errors import SimulationError, StepTooLargeError, StepTooSmallError, error_for
-from raildyn_core.models.nonlinear import rhs
-from raildyn_core.models.params import N_Q, N_STATE, SIGMA, Params, as_params, wheelset_index
+from raildyn_core.models.nonlinear import rhs, wheelset_jacobian_blocks
+from raildyn_core.models.params import N_Q, N_STATE, SIGMA, Params, as_params, mass_diagonal, wheelset_index
 from raildyn_core.status import DIVERGED, NO_CONVERGENCE, NON_FINITE, OK, WHEEL_LIFT
 
 #: A user step below this fraction of the automatic one is refused: it buys no accuracy the RK4 error
@@ -73,6 +73,45 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
     return lo
 
 
+# ------------------------------------------------------------------ the limit along a contact table
+# The linear model's limit is the non-linear model's Jacobian at the centre. On the cone the geometry is
+# the same at every displacement; on a table it changes along it: where the contact point jumps (S1002 /
+# 60E1: 0.2 mm off the centre, tread to flange root) and before the flange, radius, angle and lever change
+# within one cell, and a wheelset's spin, yaw and lateral creep damping couples through them faster than
+# at the centre. So on a table the limit is also that of the Jacobian in steady rolling at every cell
+# between the flange onsets (docs/contact-geometry.md, "Speed"): the linear limit divided by
+# max(1, linear / along the table), 1.12-1.23 on S1002 / 60E1 at 60-280 km/h; 1 on the cone by
+# construction (no table). SAFETY stays the margin for the creep slopes in motion, as on the cone.
+
+_W = wheelset_index(0)
+#: the front wheelset's states (the fast mode is a wheelset's own): y_w, alpha_w, their rates, omega_w
+TABLE_BLOCK = np.array([_W, _W + 1, N_Q + _W, N_Q + _W + 1, 2 * N_Q])
+
+
+def table_eigenvalues(P: Params, T: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the wheelset's Jacobian block at every cell of the table T between the flange onsets
+    that can set RK4's limit (the larger ones), 1/s: 10 right-hand sides and a 5 x 5 problem a cell."""
+    blocks = wheelset_jacobian_blocks(P, T, 1.0 / mass_diagonal(P), TABLE_BLOCK)
+    lam = np.linalg.eigvals(blocks).ravel() if blocks.shape[0] else np.zeros(0, dtype=complex)
+    lam = lam[np.isfinite(lam)]
+    # a step stable for the largest |lambda| has |h lambda| <= 1.4 for those below half of it, inside RK4's
+    # region (which holds the left half-disk of radius 2.5): only the rest can set the limit
+    return lam[np.abs(lam) >= 0.5 * np.abs(lam).max()] if lam.size else lam
+
+
+@lru_cache(maxsize=256)
+def _table_limit(P: Params, T_bytes: bytes, shape: tuple[int, int], flange_rad_s: float) -> float:
+    return stable_step_limit(table_eigenvalues(P, np.frombuffer(T_bytes).reshape(shape)), (flange_rad_s,))
+
+
+def table_step_limit(P: Params, T: np.ndarray, flange_rad_s: float) -> float:
+    """RK4's limit for the Jacobians along the table, s; cached by the parameters and the table's content
+    (a sweep repeats both; about 10 ms a speed otherwise)."""
+    T = np.ascontiguousarray(T, dtype=np.float64)
+    return _table_limit(P, T.tobytes(), T.shape, flange_rad_s)
+
+
+
 @lru_cache(maxsize=256)
 def _step_limit(A_bytes: bytes, flange_rad_s: float) -> float:
     # cached: a sweep repeats a vehicle and speed, and the eigenvalues and the step search are its set-up
@@ -91,7 +130,7 @@ def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: fl
     those of A, if already known (a run has them from its linear system; a forked work horse starts
     with empty caches, so it would solve the same eigenvalue problem twice). ``T``: the run's contact
     table (``contact.table_kernel``); on one the limit is also that of the model's Jacobian along the
-    table (``table_step``). None or empty: the paper's cone, where the linear model's limit holds."""
+    table (``table_step_limit``). None or empty: the paper's cone, where the linear model's limit holds."""
     P = as_params(P)
     flange = math.sqrt(P.k_yr / P.m_w)
     if eigenvalues is None:
@@ -99,8 +138,6 @@ def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: fl
     else:
         h_max = _step_limit_of(np.ascontiguousarray(eigenvalues, dtype=complex).tobytes(), flange)
     if T is not None and T.shape[1] > 0:
-        from raildyn_core.simulation.table_step import table_step_limit  # it imports this module
-
         h_max = min(h_max, table_step_limit(P, T, flange))
     if step_s is not None:
         if step_s > h_max:
