@@ -78,15 +78,14 @@ def step_per_speed() -> None:
     import math
 
     import numpy as np
-    from raildyn_core.simulation.table_step import _limit, table_step_limit
 
-    from raildyn_core.simulation.integrate import choose_step, stable_step_limit
+    from raildyn_core.simulation.integrate import _table_limit, choose_step, stable_step_limit, table_step_limit
 
     for v in (60, 120, 160, 174, 180, 220, 260, 280):
         s = prepare(Scenario.model_validate({**BASE, **TABLE, "speed_kmh": v, "duration_s": 1.0}))
         flange = math.sqrt(s.P.k_yr / s.P.m_w)
         linear = stable_step_limit(np.linalg.eigvals(s.A), (flange,))
-        _limit.cache_clear()
+        _table_limit.cache_clear()
         t0 = time.process_time()
         along = table_step_limit(s.P, s.T, flange)
         cpu = time.process_time() - t0
