@@ -56,9 +56,10 @@ def rhs(x, z, zd, zdd, P, T, minv, xdot, aux):
 
 @njit(cache=True)
 def wheelset_jacobian_blocks(P, T, minv, block):
-    """(cells, k, k) blocks of the model's Jacobian (rows and columns ``block``, k states of the front
-    wheelset) by central differences, in steady rolling at the mid-points of the cells of the contact
-    table T inside the flange onsets, everything else at rest (``simulation.integrate.table_step_limit``)."""
+    """(cells, 5, 5) blocks of the model's Jacobian (rows and columns ``block``: y_w, alpha_w, their rates
+    and omega_w of the front wheelset, in this order) by central differences, in steady rolling at the
+    mid-points of the cells of the contact table T inside the flange onsets, everything else at rest
+    (``simulation.integrate.table_step_limit``)."""
     h = T[HEAD]
     y0, dy = h[H_Y0], h[H_DY]
     n = T.shape[1] - 1

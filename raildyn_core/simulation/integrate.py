@@ -106,10 +106,9 @@ def _table_limit(P: Params, T_bytes: bytes, shape: tuple[int, int], flange_rad_s
 
 def table_step_limit(P: Params, T: np.ndarray, flange_rad_s: float) -> float:
     """RK4's limit for the Jacobians along the table, s; cached by the parameters and the table's content
-    (a sweep repeats both; about 10 ms a speed otherwise)."""
+    (a sweep repeats both; 15-40 ms CPU a speed otherwise, measured at load 10 on 2 cores)."""
     T = np.ascontiguousarray(T, dtype=np.float64)
     return _table_limit(P, T.tobytes(), T.shape, flange_rad_s)
-
 
 
 @lru_cache(maxsize=256)
