@@ -31,6 +31,12 @@ def warm_up() -> None:
     modes(150.0, None, ContactGeometry())
     conicity(ConicityRequest())
     stochastic(StochasticRequest.model_validate({"speed_kmh": 160, "track": {"type": "random", "quality": "QN1"}}))
+    # the non-linear model's kernels on a contact table (the core's warm-up runs the paper's cone only)
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
+
+    simulate(Scenario.model_validate({"speed_kmh": 100, "track": {"type": "isolated", "amplitude_mm": 1.0},
+                                      "duration_s": 0.05, "contact_geometry": {}, "models": ["nonlinear"]}))
     log.info("analyses warmed up in %.1f s", time.perf_counter() - t0)
 
 

@@ -167,7 +167,7 @@ def _hunting_run(v: Vehicle, speed_kmh: float, x: np.ndarray, duration_s: float,
     P = pack(v, speed_kmh / 3.6)
     A, _ = state_space(P)
     P, T = geometry_of(v).nonlinear(v, P)
-    h, n_sub = choose_step(A, P, dt_out, None)
+    h, n_sub = choose_step(A, P, dt_out, None, T=T)
     n = int(round(duration_s / dt_out))
     yrel = np.empty((4, n))
     for c in rk4_chunks(x, h, n_sub, n, dt_out, P, chunk=400, T=T):

@@ -66,7 +66,7 @@ def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     n, dt = setup.n_out, setup.dt_out
     X = np.empty((N_STATE, n))
     if model != "linear":
-        h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s)
+        h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s, T=setup.T)
         for c in rk4_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t), T=setup.T):
             c.raise_on_failure(dt)
             X[:, c.samples] = c.state
