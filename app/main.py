@@ -15,7 +15,7 @@ from starlette.concurrency import run_in_threadpool
 
 import raildyn_core
 from app import docs, openapi, pages, problems
-from app.api.main import api_router
+from app.api.main import include_all
 from app.api.routes.health import health_client
 from app.limits import BodyLimit
 from app.metrics import HttpMetrics, request_histogram
@@ -126,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     openapi.install(app)
     docs.install(app)
     pages.install(app)  # the results page at /
-    app.include_router(api_router)
+    include_all(app)
     return app
 
 

@@ -1,6 +1,6 @@
-from fastapi import APIRouter
+from fastapi import APIRouter, FastAPI
 
-from app.api.deps import PROTECTED  # API key, then ids in the path: every router but health
+from app.api.deps import PROTECTED, DependsParam  # API key, then ids in the path: every router but health
 from app.api.routes import (
     analysis,
     batch_figures,
@@ -17,18 +17,28 @@ from app.api.routes import (
 )
 from app.api.routes.exports import router as exports_router
 
-api_router = APIRouter()
-api_router.include_router(health.router)  # public: no API key
-api_router.include_router(metrics.router)  # its own check: API keys or the metrics key
-api_router.include_router(exports_router, dependencies=PROTECTED)  # before scenarios: figures/compare.{fmt}
-api_router.include_router(scenarios.router, dependencies=PROTECTED)
-api_router.include_router(batches.router, dependencies=PROTECTED)
-api_router.include_router(batch_figures.router, dependencies=PROTECTED)
-api_router.include_router(vehicle.router, dependencies=PROTECTED)
-api_router.include_router(analysis.router, dependencies=PROTECTED)
-api_router.include_router(stochastic.router, dependencies=PROTECTED)
-api_router.include_router(sensitivity.router, dependencies=PROTECTED)
-api_router.include_router(domain_figure.router, dependencies=PROTECTED)
-api_router.include_router(conicity.router, dependencies=PROTECTED)
-api_router.include_router(tracks.router, dependencies=PROTECTED)
-api_router.include_router(tracks.file_router, dependencies=PROTECTED)
+#: (router, router dependencies) in matching order, each included into the app itself (``include_all``): an
+#: APIRouter holding them would be one more level of FastAPI's nested matching on every request, which was
+#: a fifth of the status poll's CPU (bench/bench_service.py --only poll)
+ROUTERS: list[tuple[APIRouter, list[DependsParam]]] = [
+    (health.router, []),  # public: no API key
+    (metrics.router, []),  # its own check: API keys or the metrics key
+    (exports_router, PROTECTED),  # before scenarios: figures/compare.{fmt}
+    (scenarios.router, PROTECTED),
+    (batches.router, PROTECTED),
+    (batch_figures.router, PROTECTED),
+    (vehicle.router, PROTECTED),
+    (analysis.router, PROTECTED),
+    (stochastic.router, PROTECTED),
+    (sensitivity.router, PROTECTED),
+    (domain_figure.router, PROTECTED),
+    (conicity.router, PROTECTED),
+    (tracks.router, PROTECTED),
+    (tracks.file_router, PROTECTED),
+]
+
+
+def include_all(app: FastAPI) -> None:
+    """Include every router of the API into ``app``, in matching order."""
+    for router, dependencies in ROUTERS:
+        app.include_router(router, dependencies=dependencies)
