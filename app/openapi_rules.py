@@ -106,6 +106,28 @@ def _ensemble(components: dict[str, Any]) -> None:
     listed["uniqueItems"] = True
 
 
+def _upload_form(components: dict[str, Any]) -> None:
+    """POST /track-files' form as one object: the mapping's fields and the file. A form field is text and
+    cannot carry JSON null, so an optional field is absent by being left out (FastAPI's ``anyOf [X, null]``
+    had a generator send the text "null"); the route refuses fields it does not know (FastAPI's ``allOf``
+    of the form model let any in); exactly one of the two alignment fields is given."""
+    form = components.pop("UploadForm")
+    body = components["Body_upload_track_file"]
+    props: dict[str, Any] = {}
+    for name, prop in form["properties"].items():
+        if "anyOf" in prop:
+            (value,) = (b for b in prop["anyOf"] if b.get("type") != "null")
+            prop = {k: v for k, v in prop.items() if k != "anyOf"} | value
+        props[name] = prop
+    body.pop("allOf")
+    body.update(properties=props | body["properties"], required=form["required"] + body["required"],
+                additionalProperties=False,
+                description="The recording as a file, its mapping as form fields (those of POST /tracks but csv).")
+    body["if"] = {"required": ["alignment_columns"]}
+    body["then"] = {"not": {"required": ["alignment_column"]}}
+    body["else"] = {"required": ["alignment_column"]}
+
+
 def apply(schema: dict[str, Any]) -> None:
     """Add the rules to the document's components, and declare the bodies that take only a random-track
     scenario with a ``RandomTrack`` (POST /analysis/stochastic, a batch's ensemble)."""
@@ -119,6 +141,7 @@ def apply(schema: dict[str, Any]) -> None:
     for name in ("DomainRequest", "SensitivityRequest"):  # their runs are scenarios on the same geometry
         _profile_geometry(components[name])
     components["RecordingMapping"]["properties"]["csv"]["minLength"] = 1  # a header row at least (recording.py)
+    _upload_form(components)
     _ensemble(components)
     body = schema["paths"]["/analysis/stochastic"]["post"]["requestBody"]["content"]["application/json"]
     body["schema"] = _random_scenario(components, "StochasticRequest", "StochasticScenario",

@@ -6,12 +6,23 @@ This check keeps that relaxation honest: it records every positive case of those
 answered so (with the field and type of the first error), writes the counts to ``$RAILDYN_ST_COUNTS`` (JSON)
 for the script's closing note, and fails the run when more than ``MAX_SHARE`` of them were refused:
 schema-valid must mean "almost always run".
+
+A generated string is never a CSV whose header holds the generated column names, so ``map_case`` replaces
+the text of most positive cases of POST /tracks and POST /track-files with a recording built from the case's
+own mapping (``recording_csv``): its delimiter, column names and units, step and gap limit. The service's
+parser, cleaning and quality then run on well-formed input; one case in ``GARBAGE_ONE_IN`` keeps the
+generated text, so that the refusal path stays tested; those are counted apart and left out of the share.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import json
+import math
 import os
+import random
+import zlib
 from collections import Counter
 from typing import Any
 
@@ -20,6 +31,12 @@ import schemathesis
 #: largest share of the relaxed operations' positive cases that may get the relaxed 422 or 413
 RELAXED = (413, 422)
 MAX_SHARE = 0.25
+#: the recording operations and the body field that holds the CSV text
+RECORDING_FIELD = {"POST /tracks": "csv", "POST /track-files": "file"}
+#: one positive case of those in this many keeps its generated (garbage) text
+GARBAGE_ONE_IN = 8
+#: ids of the positive recording cases sent with their generated text (map_case; read by the check)
+GARBAGE: set[str] = set()
 
 
 def _relaxed_operations() -> set[str]:
@@ -30,6 +47,60 @@ def _relaxed_operations() -> set[str]:
     return {name for op in doc.get("operations", []) for name in op.get("include-name", [])}
 
 
+def recording_csv(mapping: dict[str, Any], rng: random.Random) -> str:
+    """A plausible recording for ``mapping``: chainage at its step (jittered by +-10 %, below the 1.5 x step
+    that is a gap), a D1-D2 alignment wave of a few mm with noise and at times a spike, each rail the
+    centreline +- half a gauge of about 1435 mm, in the mapping's units and delimiter."""
+    step = mapping.get("step_m") or rng.choice([0.1, 0.25, 0.5, 1.0])
+    n = int(min(2000, max(8, round(rng.uniform(150.0, 450.0) / step))))
+    x0 = rng.uniform(0.0, 50_000.0)
+    x = [x0 + step * (i + rng.uniform(-0.1, 0.1)) for i in range(n)]
+    amp, lam = rng.uniform(0.5, 8.0), rng.uniform(5.0, 60.0)
+    z = [amp * math.sin(2 * math.pi * xi / lam) + rng.gauss(0.0, 0.2) for xi in x]
+    if rng.random() < 0.3:
+        z[rng.randrange(n)] += rng.choice([-1, 1]) * 15.0  # a spike for the cleaning to replace
+    gauge = [1435.0 + rng.gauss(0.0, 1.5) for _ in x]
+    # every mapped column by its name as the header is read (stripped); the first role of a shared name wins
+    columns: dict[str, list[float]] = {}
+    columns.setdefault(mapping["chainage_column"].strip(), [xi / 1000.0 if mapping.get("chainage_unit") == "km"
+                                                            else xi for xi in x])
+    to_unit = 1e-3 if mapping.get("alignment_unit") == "m" else 1.0
+    rails = mapping.get("alignment_columns")
+    if rails and rails[0].strip() != rails[1].strip():
+        columns.setdefault(rails[0].strip(), [(zi + g / 2) * to_unit for zi, g in zip(z, gauge, strict=True)])
+        columns.setdefault(rails[1].strip(), [(zi - g / 2) * to_unit for zi, g in zip(z, gauge, strict=True)])
+    else:
+        columns.setdefault((rails[0] if rails else mapping.get("alignment_column") or "").strip(),
+                           [zi * to_unit for zi in z])
+    if mapping.get("gauge_column"):
+        columns.setdefault(mapping["gauge_column"].strip(), gauge)
+    buf = io.StringIO()
+    w = csv.writer(buf, delimiter=mapping.get("delimiter") or ",", lineterminator=rng.choice(["\n", "\r\n"]))
+    w.writerow(list(columns))
+    w.writerows(zip(*(map(repr, v) for v in columns.values()), strict=True))
+    return buf.getvalue()
+
+
+@schemathesis.hook
+def map_case(ctx: Any, case: Any) -> Any:
+    """Most positive cases of the recording operations carry a recording built from their own mapping."""
+    field = RECORDING_FIELD.get(case.operation.label)
+    meta = case.meta
+    if field is None or meta is None or not meta.generation.mode.is_positive or not isinstance(case.body, dict):
+        return case
+    seed = zlib.crc32(json.dumps(case.body, sort_keys=True, default=repr).encode())
+    if seed % GARBAGE_ONE_IN == 0:
+        GARBAGE.add(case.id)
+        return case
+    rng = random.Random(seed)
+    text = recording_csv(case.body, rng)
+    if field == "file":  # at times with a spreadsheet's byte-order mark, which the route drops
+        case.body = case.body | {"file": (("\ufeff" if rng.random() < 0.2 else "") + text).encode()}
+    else:
+        case.body = case.body | {"csv": text}
+    return case
+
+
 @schemathesis.check
 class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis reports it
     """Count (never fail per response) the positive cases of the relaxed operations answered 422 or 413."""
@@ -38,11 +109,18 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         self.relaxed = _relaxed_operations()
         self.positive: dict[str, set[str]] = {}
         self.refused: dict[str, dict[str, str]] = {}
+        self.garbage: dict[str, set[str]] = {}
+        self.garbage_refused: dict[str, set[str]] = {}
 
     def after_response(self, ctx: Any, response: Any, case: Any) -> None:
         label = case.operation.label
         meta = case.meta
         if label not in self.relaxed or meta is None or not meta.generation.mode.is_positive:
+            return
+        if case.id in GARBAGE:  # the generated text kept: refused by design, counted apart
+            self.garbage.setdefault(label, set()).add(case.id)
+            if response.status_code in RELAXED:
+                self.garbage_refused.setdefault(label, set()).add(case.id)
             return
         self.positive.setdefault(label, set()).add(case.id)  # sets: re-invoked on shrinking and replay
         if response.status_code in RELAXED:
@@ -61,6 +139,8 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
             "per_operation": {op: {"positive": len(self.positive[op]), "422": len(self.refused.get(op, {}))}
                               for op in sorted(self.positive)},
             "reasons": Counter(w for d in self.refused.values() for w in d.values()).most_common(),
+            "garbage": {op: {"cases": len(ids), "refused": len(self.garbage_refused.get(op, set()))}
+                        for op, ids in sorted(self.garbage.items())},
         }
         out = os.environ.get("RAILDYN_ST_COUNTS")
         if out:

@@ -42,7 +42,7 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy import signal
 
 from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM
@@ -76,6 +76,12 @@ class RecordingError(ValueError):
         self.reason, self.field, self.row, self.column, self.too_large = reason, field, row, column, too_large
 
 
+#: A column's name: a header cell is read without its surrounding spaces, so is the name; a name must keep
+#: a character then ("" is what a form sends for a field left empty, taken as not given).
+Column = Annotated[str, Field(min_length=1, max_length=200, pattern=r"\S",
+                              description="a header cell's text; surrounding spaces are ignored")]
+
+
 class RecordingColumns(BaseModel):
     """How to read a recording's columns (contract: "Stored tracks"): the mapping without the text, as
     the file upload's form fields take it."""
@@ -83,26 +89,34 @@ class RecordingColumns(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(default="recording", max_length=200)
-    delimiter: Annotated[str, Field(min_length=1, max_length=1)] = ","
-    # a column has a name: "" is what a form sends for a field left empty (taken as not given)
-    chainage_column: str = Field(min_length=1, max_length=200)
+    # a line break ends a row and '"' quotes a cell: neither can also separate cells
+    delimiter: Annotated[str, Field(min_length=1, max_length=1, pattern='^[^"\r\n]$',
+                                    description="one character, not a line break nor '\"'")] = ","
+    chainage_column: Column
     chainage_unit: Literal["m", "km"] = "m"
-    alignment_columns: list[Annotated[str, Field(min_length=1, max_length=200)]] | None = Field(
+    alignment_columns: list[Column] | None = Field(
         default=None, min_length=2, max_length=2, description="[left rail, right rail]: their mean is the centreline")
-    alignment_column: str | None = Field(default=None, min_length=1, max_length=200, description="a centreline column")
+    alignment_column: Column | None = Field(default=None, description="a centreline column")
     alignment_unit: Literal["mm", "m"] = "mm"
     sign: Literal["right", "left"] = Field(
         default="right", description="the direction the recording's positive alignment points to")
-    gauge_column: str | None = Field(default=None, min_length=1, max_length=200)
+    gauge_column: Column | None = None
     step_m: float | None = Field(default=None, gt=0.01, le=10.0, description="uniform step; default the median")
     max_gap_m: float = Field(default=5.0, gt=0.0, le=50.0)
     spike_floor_mm: float = Field(default=2.0, gt=0.0)
     band: Literal["D1", "D2", "D3"] | None = None
 
+    @field_validator("chainage_column", "alignment_columns", "alignment_column", "gauge_column")
+    @classmethod
+    def _stripped(cls, v: str | list[str] | None) -> str | list[str] | None:
+        return [c.strip() for c in v] if isinstance(v, list) else v.strip() if v is not None else None
+
     @model_validator(mode="after")
     def _one_alignment(self) -> RecordingColumns:
         if (self.alignment_columns is None) == (self.alignment_column is None):
             raise ValueError("give either alignment_columns [left, right] or alignment_column")
+        if self.chainage_column in (self.alignment_columns or [self.alignment_column]):
+            raise ValueError("the chainage column cannot also be an alignment column")
         return self
 
 
