@@ -123,9 +123,9 @@ def _upload_form(components: dict[str, Any]) -> None:
     body.update(properties=props | body["properties"], required=form["required"] + body["required"],
                 additionalProperties=False,
                 description="The recording as a file, its mapping as form fields (those of POST /tracks but csv).")
-    body["if"] = {"required": ["alignment_columns"]}
-    body["then"] = {"not": {"required": ["alignment_column"]}}
-    body["else"] = {"required": ["alignment_column"]}
+    # as oneOf, not the models' if/then/else: schemathesis' coverage phase checks a conditional against the
+    # generated file and failed on it ("Unsupported type: 'Binary'")
+    body["oneOf"] = [{"required": ["alignment_columns"]}, {"required": ["alignment_column"]}]
 
 
 def apply(schema: dict[str, Any]) -> None:

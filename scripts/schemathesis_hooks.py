@@ -27,6 +27,7 @@ from collections import Counter
 from typing import Any
 
 import schemathesis
+from schemathesis.transport.serialization import Binary  # a generated file's type (map_case keeps it)
 
 #: largest share of the relaxed operations' positive cases that may get the relaxed 422 or 413
 RELAXED = (413, 422)
@@ -37,6 +38,8 @@ RECORDING_FIELD = {"POST /tracks": "csv", "POST /track-files": "file"}
 GARBAGE_ONE_IN = 8
 #: ids of the positive recording cases sent with their generated text (map_case; read by the check)
 GARBAGE: set[str] = set()
+#: ids of those whose alignment column had the chainage's name (renamed: distinct_columns)
+RENAMED: set[str] = set()
 
 
 def _relaxed_operations() -> set[str]:
@@ -93,12 +96,33 @@ def map_case(ctx: Any, case: Any) -> Any:
         GARBAGE.add(case.id)
         return case
     rng = random.Random(seed)
-    text = recording_csv(case.body, rng)
+    body = distinct_columns(case.body)
+    if body != case.body:
+        RENAMED.add(case.id)
+    text = recording_csv(body, rng)
     if field == "file":  # at times with a spreadsheet's byte-order mark, which the route drops
-        case.body = case.body | {"file": (("\ufeff" if rng.random() < 0.2 else "") + text).encode()}
+        case.body = body | {"file": Binary((("\ufeff" if rng.random() < 0.2 else "") + text).encode())}
     else:
-        case.body = case.body | {"csv": text}
+        case.body = body | {"csv": text}
     return case
+
+
+def distinct_columns(mapping: dict[str, Any]) -> dict[str, Any]:
+    """``mapping`` with an alignment column that has the chainage's name renamed (a "'" appended): the
+    generator draws "0" for most names, and one column cannot be both (a rule JSON Schema cannot state,
+    refused 422 by ``RecordingColumns``; tests/service/test_tracks_upload.py)."""
+    chainage = mapping["chainage_column"].strip()
+
+    def renamed(name: str) -> str:
+        s = name.strip()
+        return s[:199] + ("~" if s.endswith("'") else "'") if s == chainage else name
+
+    out = dict(mapping)
+    if mapping.get("alignment_columns"):
+        out["alignment_columns"] = [renamed(c) for c in mapping["alignment_columns"]]
+    elif mapping.get("alignment_column"):
+        out["alignment_column"] = renamed(mapping["alignment_column"])
+    return out
 
 
 @schemathesis.check
@@ -111,6 +135,7 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         self.refused: dict[str, dict[str, str]] = {}
         self.garbage: dict[str, set[str]] = {}
         self.garbage_refused: dict[str, set[str]] = {}
+        self.renamed: dict[str, set[str]] = {}
 
     def after_response(self, ctx: Any, response: Any, case: Any) -> None:
         label = case.operation.label
@@ -123,6 +148,8 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
                 self.garbage_refused.setdefault(label, set()).add(case.id)
             return
         self.positive.setdefault(label, set()).add(case.id)  # sets: re-invoked on shrinking and replay
+        if case.id in RENAMED:
+            self.renamed.setdefault(label, set()).add(case.id)
         if response.status_code in RELAXED:
             try:
                 err = response.json()["errors"][0]
@@ -141,6 +168,7 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
             "reasons": Counter(w for d in self.refused.values() for w in d.values()).most_common(),
             "garbage": {op: {"cases": len(ids), "refused": len(self.garbage_refused.get(op, set()))}
                         for op, ids in sorted(self.garbage.items())},
+            "renamed": {op: len(ids) for op, ids in sorted(self.renamed.items())},
         }
         out = os.environ.get("RAILDYN_ST_COUNTS")
         if out:
