@@ -38,6 +38,8 @@ RECORDING_FIELD = {"POST /tracks": "csv", "POST /track-files": "file"}
 GARBAGE_ONE_IN = 8
 #: ids of the positive recording cases sent with their generated text (map_case; read by the check)
 GARBAGE: set[str] = set()
+#: ids of positive-labelled forms against the schema's oneOf (both alignment fields or neither; map_case)
+MISLABELLED: set[str] = set()
 #: ids of those whose alignment column had the chainage's name (renamed: distinct_columns)
 RENAMED: set[str] = set()
 
@@ -95,6 +97,10 @@ def map_case(ctx: Any, case: Any) -> Any:
     if seed % GARBAGE_ONE_IN == 0:
         GARBAGE.add(case.id)
         return case
+    if field == "file" and ("alignment_columns" in case.body) == ("alignment_column" in case.body):
+        # schemathesis' coverage phase labels positive a form that breaks its oneOf (both alignment fields,
+        # or neither): not schema-valid, refused by design like the garbage text
+        MISLABELLED.add(case.id)
     rng = random.Random(seed)
     body = distinct_columns(case.body)
     if body != case.body:
@@ -102,6 +108,9 @@ def map_case(ctx: Any, case: Any) -> Any:
     text = recording_csv(body, rng)
     if field == "file":  # at times with a spreadsheet's byte-order mark, which the route drops
         case.body = body | {"file": Binary((("\ufeff" if rng.random() < 0.2 else "") + text).encode())}
+        # schemathesis re-judges an edited body against the schema, and a body holding a file is never valid
+        # to it (Case._validate_component): the edit is taken as the case's start, its positive mode stands
+        case._record_starting_state()
     else:
         case.body = body | {"csv": text}
     return case
@@ -133,8 +142,8 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         self.relaxed = _relaxed_operations()
         self.positive: dict[str, set[str]] = {}
         self.refused: dict[str, dict[str, str]] = {}
-        self.garbage: dict[str, set[str]] = {}
-        self.garbage_refused: dict[str, set[str]] = {}
+        self.apart: dict[tuple[str, str], set[str]] = {}
+        self.apart_refused: dict[tuple[str, str], set[str]] = {}
         self.renamed: dict[str, set[str]] = {}
 
     def after_response(self, ctx: Any, response: Any, case: Any) -> None:
@@ -142,10 +151,11 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         meta = case.meta
         if label not in self.relaxed or meta is None or not meta.generation.mode.is_positive:
             return
-        if case.id in GARBAGE:  # the generated text kept: refused by design, counted apart
-            self.garbage.setdefault(label, set()).add(case.id)
+        if case.id in GARBAGE or case.id in MISLABELLED:  # refused by design, counted apart
+            kind = "garbage" if case.id in GARBAGE else "mislabelled"
+            self.apart.setdefault((label, kind), set()).add(case.id)
             if response.status_code in RELAXED:
-                self.garbage_refused.setdefault(label, set()).add(case.id)
+                self.apart_refused.setdefault((label, kind), set()).add(case.id)
             return
         self.positive.setdefault(label, set()).add(case.id)  # sets: re-invoked on shrinking and replay
         if case.id in RENAMED:
@@ -153,7 +163,7 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         if response.status_code in RELAXED:
             try:
                 err = response.json()["errors"][0]
-                why = f"{response.status_code} {err.get('field')}: {err.get('type') or err.get('message', '')[:60]}"
+                why = f"{response.status_code} {err.get('field')}: {err.get('type')} {err.get('message', '')[:70]!r}"
             except (ValueError, KeyError, IndexError, TypeError):
                 why = "?"
             self.refused.setdefault(label, {})[case.id] = why
@@ -166,8 +176,9 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
             "per_operation": {op: {"positive": len(self.positive[op]), "422": len(self.refused.get(op, {}))}
                               for op in sorted(self.positive)},
             "reasons": Counter(w for d in self.refused.values() for w in d.values()).most_common(),
-            "garbage": {op: {"cases": len(ids), "refused": len(self.garbage_refused.get(op, set()))}
-                        for op, ids in sorted(self.garbage.items())},
+            "apart": [{"operation": op, "kind": kind, "cases": len(ids),
+                       "refused": len(self.apart_refused.get((op, kind), set()))}
+                      for (op, kind), ids in sorted(self.apart.items())],
             "renamed": {op: len(ids) for op, ids in sorted(self.renamed.items())},
         }
         out = os.environ.get("RAILDYN_ST_COUNTS")
