@@ -115,7 +115,7 @@ class RecordingColumns(BaseModel):
     def _one_alignment(self) -> RecordingColumns:
         if (self.alignment_columns is None) == (self.alignment_column is None):
             raise ValueError("give either alignment_columns [left, right] or alignment_column")
-        if self.chainage_column in (self.alignment_columns or [self.alignment_column]):
+        if self.chainage_column in (self.alignment_columns or [self.alignment_column or ""]):
             raise ValueError("the chainage column cannot also be an alignment column")
         return self
 
