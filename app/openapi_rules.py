@@ -119,13 +119,15 @@ def _upload_form(components: dict[str, Any]) -> None:
             (value,) = (b for b in prop["anyOf"] if b.get("type") != "null")
             prop = {k: v for k, v in prop.items() if k != "anyOf"} | value
         props[name] = prop
-    body.pop("allOf")
+    del body["allOf"]  # FastAPI's reference to the form model, replaced by its fields
     body.update(properties=props | body["properties"], required=form["required"] + body["required"],
                 additionalProperties=False,
                 description="The recording as a file, its mapping as form fields (those of POST /tracks but csv).")
-    # as oneOf, not the models' if/then/else: schemathesis' coverage phase checks a conditional against the
-    # generated file and failed on it ("Unsupported type: 'Binary'")
-    body["oneOf"] = [{"required": ["alignment_columns"]}, {"required": ["alignment_column"]}]
+    # one at least (anyOf) and not both (dependentSchemas), not the models' if/then/else: schemathesis'
+    # coverage phase judges a conditional against the generated file and failed ("Unsupported type:
+    # 'Binary'"); a top-level oneOf or anyOf left the generated client's body untyped (Any)
+    body["allOf"] = [{"anyOf": [{"required": ["alignment_columns"]}, {"required": ["alignment_column"]}]}]
+    body["dependentSchemas"] = {"alignment_columns": {"properties": {"alignment_column": False}}}
 
 
 def apply(schema: dict[str, Any]) -> None:

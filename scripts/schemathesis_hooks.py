@@ -38,7 +38,7 @@ RECORDING_FIELD = {"POST /tracks": "csv", "POST /track-files": "file"}
 GARBAGE_ONE_IN = 8
 #: ids of the positive recording cases sent with their generated text (map_case; read by the check)
 GARBAGE: set[str] = set()
-#: ids of positive-labelled forms against the schema's oneOf (both alignment fields or neither; map_case)
+#: ids of positive-labelled forms against the schema's exactly-one rule (both alignment fields or neither; map_case)
 MISLABELLED: set[str] = set()
 #: ids of those whose alignment column had the chainage's name (renamed: distinct_columns)
 RENAMED: set[str] = set()
@@ -98,7 +98,7 @@ def map_case(ctx: Any, case: Any) -> Any:
         GARBAGE.add(case.id)
         return case
     if field == "file" and ("alignment_columns" in case.body) == ("alignment_column" in case.body):
-        # schemathesis' coverage phase labels positive a form that breaks its oneOf (both alignment fields,
+        # schemathesis' coverage phase labels positive a form that breaks its exactly-one rule (both alignment fields,
         # or neither): not schema-valid, refused by design like the garbage text
         MISLABELLED.add(case.id)
     rng = random.Random(seed)

@@ -79,12 +79,12 @@ def test_the_form_declares_what_a_form_carries(keyed: TestClient):
     """A form field is text: no field of the form offers null (a generator sent the text "null" for it, a
     422); unknown fields are refused and declared so; exactly one of the two alignment fields."""
     schema = form_schema(keyed)
-    assert schema["additionalProperties"] is False and "allOf" not in schema
+    assert schema["additionalProperties"] is False and "$ref" not in str(schema.get("allOf"))
     for name, prop in schema["properties"].items():
         branches = prop.get("anyOf", [prop])
         assert all(b.get("type") not in (None, "null") for b in branches), name
-    assert {"required": ["alignment_columns"]} in schema["oneOf"] and {"required": ["alignment_column"]} in schema[
-        "oneOf"]
+    assert schema["allOf"] == [{"anyOf": [{"required": ["alignment_columns"]}, {"required": ["alignment_column"]}]}]
+    assert schema["dependentSchemas"] == {"alignment_columns": {"properties": {"alignment_column": False}}}
     a = As(keyed, KEY_A)
     text = written(";", ["km", "left", "right"]).replace("1435.0", "-3.0")
     base = {"chainage_column": "km", "delimiter": ";"}
