@@ -22,6 +22,7 @@ import json
 import math
 import os
 import random
+import re
 import zlib
 from collections import Counter
 from typing import Any
@@ -163,7 +164,10 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
         if response.status_code in RELAXED:
             try:
                 err = response.json()["errors"][0]
-                why = f"{response.status_code} {err.get('field')}: {err.get('type')} {err.get('message', '')[:70]!r}"
+                # numbers blanked, so that one rule is one reason whatever the generated values
+                msg = re.sub(r"\d[\d.e+-]*", "#", err.get("message", ""))[:60]
+                field = re.sub(r"[.]\d+[.]", ".#.", str(err.get("field")))
+                why = f"{response.status_code} {field}: {err.get('type')} {msg!r}"
             except (ValueError, KeyError, IndexError, TypeError):
                 why = "?"
             self.refused.setdefault(label, {})[case.id] = why
