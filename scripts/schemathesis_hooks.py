@@ -9,7 +9,7 @@ schema-valid must mean "almost always run".
 
 A generated string is never a CSV whose header holds the generated column names, so ``map_case`` replaces
 the text of most positive cases of POST /tracks and POST /track-files with a recording built from the case's
-own mapping (``recording_csv``): its delimiter, column names and units, step and gap limit. The service's
+own mapping (``recording_csv``): its delimiter, column names, units and step. The service's
 parser, cleaning and quality then run on well-formed input; one case in ``GARBAGE_ONE_IN`` keeps the
 generated text, so that the refusal path stays tested; those are counted apart and left out of the share.
 """
