@@ -166,7 +166,7 @@ class relaxed_422_count:  # noqa: N801 - the check's name as schemathesis report
                 err = response.json()["errors"][0]
                 # numbers blanked, so that one rule is one reason whatever the generated values
                 msg = re.sub(r"\d[\d.e+-]*", "#", err.get("message", ""))[:60]
-                field = re.sub(r"[.]\d+[.]", ".#.", str(err.get("field")))
+                field = re.sub(r"[.]\d+(?=[.]|$)", ".#", str(err.get("field")))
                 why = f"{response.status_code} {field}: {err.get('type')} {msg!r}"
             except (ValueError, KeyError, IndexError, TypeError):
                 why = "?"
