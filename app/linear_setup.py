@@ -34,10 +34,9 @@ from functools import lru_cache
 import numpy as np
 
 from raildyn_core.errors import InputError
-from raildyn_core.models.params import as_params
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation import linear_response
-from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_step_limit, table_step_limit
+from raildyn_core.simulation.integrate import SAFETY, choose_step, step_limit
 from raildyn_core.simulation.simulate import WorkEstimate, _geometry_key, _linear_system, nonlinear_table
 
 GRID_KMH = 1.0
@@ -54,13 +53,7 @@ def exact(vehicle: tuple[tuple[str, float], ...], geometry: str, speed_kmh: floa
     contact table h_max is also the limit along the table, ``integrate.table_step_limit``)."""
     A, P = _linear_system(speed_kmh, vehicle, geometry)
     lam = np.linalg.eigvals(A)
-    p = as_params(P)
-    flange = math.sqrt(p.k_yr / p.m_w)
-    h_max = stable_step_limit(lam, (flange,))
-    T = nonlinear_table(vehicle, geometry)
-    if T is not None and T.shape[1] > 0:
-        h_max = min(h_max, table_step_limit(p, T, flange))
-    return float(lam.real.max()), float(h_max)
+    return float(lam.real.max()), float(step_limit(A, P, lam, nonlinear_table(vehicle, geometry)))
 
 
 class _Table:
@@ -130,9 +123,9 @@ def admission_work(scenario: Scenario) -> tuple[WorkEstimate, bool]:
     for name in models:
         if name == "nonlinear":
             if scenario.step_s is not None:  # the user's step is checked against the exact limit
-                A, P = _linear_system(scenario.speed_kmh, tuple(sorted(scenario.vehicle.items())),
-                                      _geometry_key(scenario))
-                T = nonlinear_table(tuple(sorted(scenario.vehicle.items())), _geometry_key(scenario))
+                vehicle, geometry = tuple(sorted(scenario.vehicle.items())), _geometry_key(scenario)
+                A, P = _linear_system(scenario.speed_kmh, vehicle, geometry)
+                T = nonlinear_table(vehicle, geometry)
                 steps[name] = n_out * choose_step(A, P, dt_out, scenario.step_s, T=T)[1]
             else:
                 steps[name] = n_out * n_sub

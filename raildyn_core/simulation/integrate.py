@@ -123,13 +123,13 @@ def _step_limit_of(eigenvalue_bytes: bytes, flange_rad_s: float) -> float:
     return stable_step_limit(np.frombuffer(eigenvalue_bytes, dtype=complex), (flange_rad_s,))
 
 
-def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None,
-                eigenvalues: np.ndarray | None = None, T: np.ndarray | None = None) -> tuple[float, int]:
-    """(h, substeps per output sample) for the RK4 integration of the non-linear model. ``eigenvalues``:
-    those of A, if already known (a run has them from its linear system; a forked work horse starts
-    with empty caches, so it would solve the same eigenvalue problem twice). ``T``: the run's contact
-    table (``contact.table_kernel``); on one the limit is also that of the model's Jacobian along the
-    table (``table_step_limit``). None or empty: the paper's cone, where the linear model's limit holds."""
+def step_limit(A: np.ndarray, P: Params | np.ndarray, eigenvalues: np.ndarray | None = None,
+               T: np.ndarray | None = None) -> float:
+    """RK4's largest stable step for the non-linear model, s (before ``SAFETY``). ``eigenvalues``: those of
+    A, if already known (a run has them from its linear system; a forked work horse starts with empty
+    caches, so it would solve the same eigenvalue problem twice). ``T``: the run's contact table
+    (``contact.table_kernel``); on one the limit is also that of the model's Jacobian along the table
+    (``table_step_limit``). None or empty: the paper's cone, where the linear model's limit holds."""
     P = as_params(P)
     flange = math.sqrt(P.k_yr / P.m_w)
     if eigenvalues is None:
@@ -138,6 +138,14 @@ def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: fl
         h_max = _step_limit_of(np.ascontiguousarray(eigenvalues, dtype=complex).tobytes(), flange)
     if T is not None and T.shape[1] > 0:
         h_max = min(h_max, table_step_limit(P, T, flange))
+    return h_max
+
+
+def choose_step(A: np.ndarray, P: Params | np.ndarray, dt_out: float, step_s: float | None,
+                eigenvalues: np.ndarray | None = None, T: np.ndarray | None = None) -> tuple[float, int]:
+    """(h, substeps per output sample) for the RK4 integration of the non-linear model, within
+    ``step_limit(A, P, eigenvalues, T)``."""
+    h_max = step_limit(A, P, eigenvalues, T)
     if step_s is not None:
         if step_s > h_max:
             raise StepTooLargeError(f"step_s = {step_s:.3g} s exceeds the Runge-Kutta stability limit "

@@ -322,11 +322,13 @@ def _vehicle_on_geometry(vehicle: tuple[tuple[str, float], ...], geometry: str) 
     return geometry_for(geom).linear(DEFAULT_VEHICLE.with_overrides(dict(vehicle)), geom)
 
 
+@lru_cache(maxsize=64)
 def nonlinear_table(vehicle: tuple[tuple[str, float], ...], geometry: str) -> np.ndarray | None:
-    """The non-linear model's kernel table on a geometry (cached by the table's content); None on the cone."""
+    """The non-linear model's kernel table on a geometry (read only by its callers); None on the cone.
+    Cached: every admission estimate on the geometry asks for it (0.6 ms to rebuild)."""
     if geometry == "paper":
         return None
-    v, c = _vehicle_on_geometry(vehicle, geometry)
+    v, _ = _vehicle_on_geometry(vehicle, geometry)
     return geometry_of(v).nonlinear(v, None)[1]
 
 
