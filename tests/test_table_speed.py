@@ -196,3 +196,38 @@ def test_180_kmh_statistics_against_half_the_step():
     assert np.abs(acc / acc_half - 1).max() < 0.04
     assert abs(creep / creep_half - 1) < 0.1
     assert abs(creep / creep_half - 1) < 0.6 * abs(creep_5 / creep_half - 1)
+
+
+def test_a_failure_at_the_automatic_step_is_run_again_at_half_the_step():
+    """At 250 Hz the automatic step at 280 km/h on S1002 / 60E1 is 4 ms, and 40 s of QN1 seed 1 lose a wheel
+    at 8.4 s at it (the hunting vehicle's Jacobian on its way into flange contact has RK4 limits down to 4.4 ms: 0.6 of
+    the limit in steady rolling along the table). The failure is RK4's, not the model's: the whole run is
+    done again at 2 ms, which runs through, and the result is that run's, step and all."""
+    from raildyn_core.errors import WheelLiftError
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
+
+    doc = {**_table_run(40.0, speed_kmh=280), "sample_rate_hz": 250}
+    with pytest.raises(WheelLiftError, match=r"t = 8\.\d+ s"):  # 4 ms, kept as a user's step
+        simulate(Scenario.model_validate({**doc, "step_s": 0.004}))
+    auto = simulate(Scenario.model_validate(doc)).result.models["nonlinear"]
+    half = simulate(Scenario.model_validate({**doc, "step_s": 0.002})).result.models["nonlinear"]
+    assert auto.step_s == half.step_s == 0.002
+    assert auto.creepage.max == half.creepage.max
+    assert [p.rms for p in auto.acceleration.values()] == [p.rms for p in half.acceleration.values()]
+
+
+def test_a_failure_that_stays_at_a_quarter_of_the_step_is_the_models():
+    # a 25 mm isolated defect at 200 km/h unloads a wheel within 0.3 s, at every step (tests/test_simulate.py)
+    from raildyn_core.errors import WheelLiftError
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.simulate import simulate
+
+    doc = {"speed_kmh": 200, "track": {"type": "isolated", "amplitude_mm": 25.0}, "models": ["nonlinear"],
+           "duration_s": 2, "sample_rate_hz": 100}
+    with pytest.raises(WheelLiftError) as e:
+        simulate(Scenario.model_validate(doc))
+    assert "also at 1/4 of the automatic step" in str(e.value) and 0.1 < e.value.t_s < 0.3
+    with pytest.raises(WheelLiftError) as user:  # a user's step is not refined, and says nothing of it
+        simulate(Scenario.model_validate({**doc, "step_s": 0.005}))
+    assert "automatic step" not in str(user.value)

@@ -283,9 +283,13 @@ def failure_message(status: int, t_s: float) -> str:
     return f"non-linear model failed at t = {t_s:.3f} s: {reasons.get(status, f'status {status}')}"
 
 
-def failure(status: int, t_s: float) -> SimulationError:
-    """The error of the kind a failing ``rk4_run`` status names, at time t_s: ``raise failure(st, t)``."""
-    return error_for(status, failure_message(status, t_s), t_s)
+def failure(status: int, t_s: float, halvings: int = 0) -> SimulationError:
+    """The error of the kind a failing ``rk4_run`` status names, at time t_s: ``raise failure(st, t)``.
+    ``halvings``: the automatic step was halved that often and the run failed at each (``rk4_driver``)."""
+    message = failure_message(status, t_s)
+    if halvings:
+        message += (f" (also at 1/{2 ** halvings} of the automatic step: the model's failure, not the step's)")
+    return error_for(status, message, t_s)
 
 
 def foh_discretisation(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -49,6 +49,7 @@ class Chunk:
     wheel_q: np.ndarray
     status: int
     failed_at: int
+    halvings: int = 0  # the automatic step was halved that often after failures (``simulate.run_nonlinear``)
 
     @property
     def samples(self) -> slice:
@@ -62,7 +63,7 @@ class Chunk:
     def raise_on_failure(self, dt_out: float) -> None:
         """Raise the error of the failure's kind (``integrate.failure``), at its time, if the chunk failed."""
         if self.status != 0:
-            raise failure(self.status, self.failed_at * dt_out)
+            raise failure(self.status, self.failed_at * dt_out, self.halvings)
 
 
 def default_chunk(n_sub: int) -> int:
