@@ -188,3 +188,35 @@ def test_en15302_benchmark_from_the_reference_profiles_within_the_published_limi
     m = amp <= 6.0
     assert np.isfinite(got[m]).all()
     assert np.all((got[m] >= np.asarray(c["lower"])[m] - 1e-9) & (got[m] <= np.asarray(c["upper"])[m] + 1e-9)), case
+
+
+def test_en15302_benchmark_e3_its_jump_where_the_standard_has_it_and_the_conicity_within_limits_elsewhere():
+    # E3 (wheel H): Delta r jumps by 2.3 mm from tread to flange root. Our jump lies between 2.495 and
+    # 2.500 mm (a 0.005 mm search); the reference, sampled at 0.1 mm, is still on the tread at 2.5 and
+    # on the root at 2.6 mm: the two agree to within its sampling step. Our 0.1 mm table is on the root at
+    # 2.5 mm already, which puts the conicity at amplitudes 2.5-2.7 mm (those that reach just past the
+    # jump) out of the limits (docs/contact-geometry.md#validation); every other amplitude is inside.
+    from raildyn_core.contact.contact_table import contact_table
+    from raildyn_core.contact.profiles import validate_profile
+
+    c = DATA["cases"]["E3"]
+    ref = np.asarray(c["delta_r_mm"])
+    y = c["y_start_mm"] + c["y_step_mm"] * np.arange(len(ref))
+    k = int(np.nonzero((y > 0) & (np.abs(np.diff(ref, append=ref[-1])) > 1.0))[0][0])
+    ref_lo, ref_hi = y[k], y[k + 1]  # the reference's jump lies in (ref_lo, ref_hi]
+    assert (ref_lo, ref_hi) == pytest.approx((2.5, 2.6))
+    t = _benchmark_table("RUIC519H")
+    rail = validate_profile(PROFILES["SUIC519A"]["y_mm"], PROFILES["SUIC519A"]["z_mm"], kind="rail", field="rail")
+    wheel = validate_profile(PROFILES["RUIC519H"]["y_mm"], PROFILES["RUIC519H"]["z_mm"], kind="wheel", field="wheel")
+    fine = contact_table(wheel, rail, t.geometry, roll=False, y_max_mm=3.0, dy_mm=0.005)
+    right = fine.y_mm > 1.0
+    j = int(np.argmax(np.abs(np.diff(fine.delta_r_mm)) * right[:-1]))
+    assert fine.delta_r_mm[j + 1] - fine.delta_r_mm[j] > 2.0  # the jump, found
+    ours = 0.5 * (fine.y_mm[j] + fine.y_mm[j + 1])
+    assert ref_lo - 0.1 < ours < ref_hi + 0.1
+    amp = np.asarray(c["amplitude_mm"])
+    got = equivalent_conicity(t.y_mm, t.delta_r_mm, amp)["equivalent_conicity"]
+    keep = (amp <= 6.0) & ~((amp >= ref_lo - 1e-9) & (amp <= ref_lo + 0.2 + 1e-9))
+    assert keep.sum() >= 45
+    lower, upper = np.asarray(c["lower"])[keep], np.asarray(c["upper"])[keep]
+    assert np.all((got[keep] >= lower - 1e-9) & (got[keep] <= upper + 1e-9))
