@@ -231,3 +231,51 @@ def test_a_failure_that_stays_at_a_quarter_of_the_step_is_the_models():
     with pytest.raises(WheelLiftError) as user:  # a user's step is not refined, and says nothing of it
         simulate(Scenario.model_validate({**doc, "step_s": 0.005}))
     assert "automatic step" not in str(user.value)
+
+
+def test_a_step_outside_safetys_margin_of_the_jacobian_along_the_run_is_refused_and_the_run_done_again():
+    """At 300 Hz the automatic step at 280 km/h on S1002 / 60E1 starts at 3.33 ms (0.45 of the limit in
+    steady rolling along the table), and 40 s of QN1 seed 1 ran through at it with the carbody centre's
+    RMS 0.17 m/s2 against 0.24-0.27 at 0.8-2.5 ms: the hunting wheelsets' Jacobian on that run, on their
+    way into flange contact, has RK4 limits below 3.33 ms / SAFETY. The check along the run (the
+    wheelsets' Jacobian blocks every 0.1 s) sends it back to 1.67 ms, which keeps SAFETY's margin of the
+    whole Jacobian along its own run; at 160 km/h the check keeps 3.33 ms."""
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.integrate import SAFETY
+    from raildyn_core.simulation.simulate import simulate
+
+    doc = {**_table_run(40.0, speed_kmh=280), "sample_rate_hz": 300}
+    m = simulate(Scenario.model_validate(doc)).result.models["nonlinear"]
+    assert m.step_s == pytest.approx(1 / 600)
+    _, refused = _local_step_limits({**doc, "step_s": 1 / 300}, stride=15)  # every 0.05 s, after 2 s
+    assert 1 / 300 > SAFETY * refused.min()
+    _, kept = _local_step_limits({**doc, "step_s": 1 / 600}, stride=15)
+    assert m.step_s <= SAFETY * kept.min()
+    slow = simulate(Scenario.model_validate({**doc, "speed_kmh": 160})).result.models["nonlinear"]
+    assert slow.step_s == pytest.approx(1 / 300)
+
+
+def test_the_check_along_the_run_sees_what_the_whole_jacobian_sees():
+    # the check's wheelset blocks (one pair of right-hand sides a column for all four; the bogies' and the
+    # carbody's coupling left out) against the whole 38 x 38 Jacobian at the same samples: the smallest
+    # RK4 limit of the blocks is 0.95-1.2 of the whole one's (per sample 0.96-1.18 along 40 s; 8 % above it here)
+    from raildyn_core.models.nonlinear import wheelset_jacobians_along
+    from raildyn_core.models.params import mass_diagonal
+    from raildyn_core.schema.scenario import Scenario
+    from raildyn_core.simulation.integrate import stable_step_limit
+    from raildyn_core.simulation.rk4_driver import rk4_chunks
+    from raildyn_core.simulation.simulate import excitation, initial_state, prepare
+
+    doc = {**_table_run(12.0, speed_kmh=280), "step_s": 0.00125}
+    s = prepare(Scenario.model_validate(doc))
+    (c,) = rk4_chunks(initial_state(s), 0.00125, 4, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), chunk=s.n_out,
+                      T=s.T)
+    k = int(round(2.0 / s.dt_out))  # from 2 s on, every 10th sample, as _local_step_limits
+    X = np.ascontiguousarray(c.state[:, k:])
+    Z, Zd, Zdd = (np.ascontiguousarray(c.at_samples(a)[:, k:]) for a in (c.Z, c.Zd, c.Zdd))
+    B = wheelset_jacobians_along(X, Z, Zd, Zdd, np.ascontiguousarray(c.loads[:, k:]), 10, s.P, s.T,
+                                 1.0 / mass_diagonal(s.P))
+    blocks = stable_step_limit(np.linalg.eigvals(B.reshape(-1, 5, 5)).ravel())
+    _, whole = _local_step_limits(doc, stride=10)
+    assert B.shape[0] == whole.size
+    assert 0.95 <= blocks / whole.min() < 1.2

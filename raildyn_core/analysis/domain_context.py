@@ -38,7 +38,7 @@ from raildyn_core.models.params import N_STATE, Params
 from raildyn_core.schema.scenario import Scenario
 from raildyn_core.simulation.integrate import choose_step, foh_discretisation, linear_run
 from raildyn_core.simulation.linear_response import linear_step
-from raildyn_core.simulation.rk4_driver import default_chunk, rk4_chunks
+from raildyn_core.simulation.rk4_driver import checked_chunks, default_chunk
 from raildyn_core.simulation.simulate import evaluation_start, excitation, initial_state, prepare
 from raildyn_core.track.spectrum import UIC518_ALIGNMENT_LIMITS_MM, alignment_limit_mm
 
@@ -67,7 +67,8 @@ def _states(scenario: Scenario, model: str) -> tuple[np.ndarray, np.ndarray]:
     X = np.empty((N_STATE, n))
     if model != "linear":
         h, n_sub = choose_step(setup.A, setup.P, dt, scenario.step_s, T=setup.T)
-        for c in rk4_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t), T=setup.T):
+        for c in checked_chunks(x, h, n_sub, n, dt, setup.P, lambda t: excitation(setup, t), setup.T,
+                                scenario.step_s is None):  # simulate's checks of the automatic step
             c.raise_on_failure(dt)
             X[:, c.samples] = c.state
         return np.arange(n) * dt, X

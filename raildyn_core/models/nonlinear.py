@@ -9,14 +9,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from raildyn_core.contact.normal_load import AUX_LATERAL, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
+from raildyn_core.contact.normal_load import AUX_LATERAL, AUX_N_1, AUX_N_2, AUX_SPIN, AUX_YAW, N_AUX, wheelset_forces
 from raildyn_core.contact.table_kernel import PAPER
 from raildyn_core.contact.table_load import H_DY, H_ONSET_1, H_ONSET_2, H_Y0, HEAD, R_1, R_2, wheelset_forces_table
 from raildyn_core.models.params import N_Q, N_STATE, Params, as_params, bogie_of_wheelset, wheelset_index
 from raildyn_core.models.suspension import suspension_forces_into
 from raildyn_core.status import OK
 
-__all__ = ["N_AUX", "rhs", "rhs_numpy", "wheelset_jacobian_blocks"]
+__all__ = ["N_AUX", "rhs", "rhs_numpy", "wheelset_jacobian_blocks", "wheelset_jacobians_along"]
 
 
 @njit(cache=True, nogil=True)
@@ -95,6 +95,44 @@ def wheelset_jacobian_blocks(P, T, minv, block):
             for i in range(nb):
                 out[k, i, c] = (xdot_p[block[i]] - xdot_m[block[i]]) / (2.0 * e)
     return out[keep]
+
+
+@njit(cache=True, nogil=True)
+def wheelset_jacobians_along(X, Z, Zd, Zdd, loads, every, P, T, minv):
+    """(samples, 4, 5, 5) blocks of the Jacobian of the four wheelsets (rows and columns y_w, alpha_w, their
+    rates and omega_w of each) at every ``every``-th of a run's sampled states X (38, n) with its inputs
+    Z, Zd, Zdd (4, n) and loads (8, n), by central differences. A wheelset's rows depend on no other
+    wheelset's states, so one pair of right-hand sides per column gives that column of all four blocks;
+    each normal-load iteration starts from the sample's loads (``rk4_driver.along_run_limit``)."""
+    n = X.shape[1]
+    m = (n + every - 1) // every
+    out = np.empty((m, 4, 5, 5))
+    x = np.empty(N_STATE)
+    xp = np.empty(N_STATE)
+    xm = np.empty(N_STATE)
+    aux = np.zeros((4, N_AUX))
+    cols = np.empty((4, 5), dtype=np.int64)
+    eps = np.empty(4)
+    for j in range(4):
+        w = wheelset_index(j)
+        cols[j, 0], cols[j, 1], cols[j, 2], cols[j, 3], cols[j, 4] = w, w + 1, N_Q + w, N_Q + w + 1, 2 * N_Q + j
+    for i in range(m):
+        k = i * every
+        for r in range(N_STATE):
+            x[r] = X[r, k]
+        for c in range(5):
+            for sign in (1.0, -1.0):
+                for j in range(4):  # the same column of every block at once
+                    col = cols[j, c]
+                    eps[j] = 1e-7 * max(1e-3, abs(X[col, k]))  # relative, the state's scale floored at 1e-3
+                    x[col] = X[col, k] + sign * eps[j]
+                    aux[j, AUX_N_1], aux[j, AUX_N_2] = loads[2 * j, k], loads[2 * j + 1, k]
+                rhs(x, Z[:, k], Zd[:, k], Zdd[:, k], P, T, minv, xp if sign > 0.0 else xm, aux)
+            for j in range(4):
+                x[cols[j, c]] = X[cols[j, c], k]
+                for r in range(5):
+                    out[i, j, r, c] = (xp[cols[j, r]] - xm[cols[j, r]]) / (2.0 * eps[j])
+    return out
 
 
 def rhs_numpy(x, z, zd, zdd, P: Params | np.ndarray, minv, T: np.ndarray = PAPER):

@@ -5,18 +5,27 @@ samples calls it chunk by chunk, so that the inputs of one chunk bound the memor
 chunks (a job time-out signal is acted on there). ``rk4_chunks`` is that loop: it builds each chunk's
 inputs from the track excitation (or none: ideal track), calls the kernel with the state carried over,
 and yields the chunk's outputs for the caller to keep what it needs.
+
+``checked_chunks`` is the same loop with the automatic step's two checks (docs/contact-geometry.md,
+"Speed"): a run that fails is run again at half the step, twice, before its failure counts as the
+model's; and on a contact table the step must stay within ``SAFETY`` of RK4's limit for the model's own
+Jacobian along the run (its wheelset blocks every ``CHECK_EVERY_S``), else the run is done again at a
+step that does. The Jacobian in steady rolling along the table (``integrate.table_step_limit``) does not
+bound it in motion: on S1002 / 60E1 hunting into flange contact at 280 km/h it reached 0.59 of that.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from raildyn_core.contact.table_kernel import PAPER
+from raildyn_core.models.nonlinear import wheelset_jacobians_along
 from raildyn_core.models.params import N_STATE, Params, mass_diagonal
-from raildyn_core.simulation.integrate import failure, rk4_run
+from raildyn_core.simulation.integrate import SAFETY, failure, rk4_amplification, rk4_run, stable_step_limit
 
 #: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
 #: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
@@ -49,7 +58,7 @@ class Chunk:
     wheel_q: np.ndarray
     status: int
     failed_at: int
-    halvings: int = 0  # the automatic step was halved that often after failures (``simulate.run_nonlinear``)
+    halvings: int = 0  # the automatic step was halved that often after failures (``checked_chunks``)
 
     @property
     def samples(self) -> slice:
@@ -104,4 +113,60 @@ def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P
             return
 
 
-__all__ = ["CHUNK_SAMPLES", "CHUNK_STEPS", "Chunk", "Excitation", "default_chunk", "rk4_chunks"]
+#: Halvings of the automatic step a failed run is done again at before its failure counts as the model's.
+REFINE = 2
+#: Spacing of the samples at which the Jacobian along a run on a table is checked, s: every 0.1 s costs
+#: 10 right-hand sides a check, ~1/5 of the run's own work at 2.5 ms (bench/nonlinear_on_table.py).
+CHECK_EVERY_S = 0.1
+#: Runs done again because the step exceeded the limit along the run, at most (each at a smaller step).
+MAX_RESTEPS = 3
+
+
+def along_run_eigenvalues(c: Chunk, P: Params, T: np.ndarray, dt_out: float) -> np.ndarray:
+    """Eigenvalues of the wheelsets' Jacobian blocks at the chunk's samples every CHECK_EVERY_S, 1/s."""
+    every = max(1, int(round(CHECK_EVERY_S / dt_out)))
+    Z, Zd, Zdd = (np.ascontiguousarray(c.at_samples(a)) for a in (c.Z, c.Zd, c.Zdd))
+    blocks = wheelset_jacobians_along(c.state, Z, Zd, Zdd, c.loads, every, P, T, 1.0 / mass_diagonal(P))
+    lam = np.linalg.eigvals(blocks.reshape(-1, 5, 5)).ravel()
+    return lam[np.isfinite(lam)]
+
+
+def _stable_at(h: float, lam: np.ndarray, flange_rad_s: float) -> bool:
+    """|R_RK4(h lambda)| <= 1 for the eigenvalues with Re <= 0 and +-i flange (``stable_step_limit``'s test)."""
+    z = h * np.concatenate([lam[lam.real <= 0], [1j * flange_rad_s]])
+    return bool(np.all(rk4_amplification(z) <= 1 + 1e-12))
+
+
+def checked_chunks(x0: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: Params,
+                   excitation: Excitation | None, T: np.ndarray | None, automatic: bool) -> Iterator[Chunk]:
+    """``rk4_chunks`` from state x0 (not changed), with the automatic step's checks when ``automatic``
+    (a user's step_s is kept). A run done again is yielded again from its first chunk, so the caller
+    keeps chunks by ``Chunk.samples`` and takes the step of the last one (``dt_out / Chunk.n_sub``). The
+    last chunk is a failed one when the run fails at every step tried."""
+    table = T is not None and T.shape[1] > 0
+    halvings = resteps = 0
+    while True:
+        again = False
+        for c in rk4_chunks(x0.copy(), h, n_sub, n_out, dt_out, P, excitation, T=T):
+            c.halvings = halvings
+            if c.status != 0:
+                if automatic and halvings < REFINE:
+                    h, n_sub, halvings, again = 0.5 * h, 2 * n_sub, halvings + 1, True
+                    break
+                yield c
+                return
+            if automatic and T is not None and table and resteps < MAX_RESTEPS:
+                lam = along_run_eigenvalues(c, P, T, dt_out)
+                flange = math.sqrt(P.k_yr / P.m_w)
+                if not _stable_at(h / SAFETY, lam, flange):  # the step is not within SAFETY of the limit
+                    limit = stable_step_limit(lam, (flange,))
+                    n_sub = max(2 * n_sub, math.ceil(dt_out / (SAFETY * limit) - 1e-9))
+                    h, resteps, again = dt_out / n_sub, resteps + 1, True
+                    break
+            yield c
+        if not again:
+            return
+
+
+__all__ = ["CHECK_EVERY_S", "CHUNK_SAMPLES", "CHUNK_STEPS", "MAX_RESTEPS", "REFINE", "Chunk", "Excitation",
+           "along_run_eigenvalues", "checked_chunks", "default_chunk", "rk4_chunks"]

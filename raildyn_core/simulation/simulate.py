@@ -42,7 +42,7 @@ from raildyn_core.schema.scenario import (
 from raildyn_core.simulation import linear_response
 from raildyn_core.simulation.fidelity import simulate_auto
 from raildyn_core.simulation.integrate import choose_step
-from raildyn_core.simulation.rk4_driver import rk4_chunks
+from raildyn_core.simulation.rk4_driver import checked_chunks
 from raildyn_core.vehicle import DEFAULT_VEHICLE, Vehicle, derived_dict
 
 #: Integration steps per second a worker sustains at least (a loaded core): the wall-time estimate's
@@ -202,34 +202,17 @@ def run_linear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeri
 def run_nonlinear(setup: Setup, progress: Progress | None = None) -> tuple[TimeSeries, float]:
     lin = linear_response.linear_system(setup.P, setup.dt_out)  # cached: built by prepare
     h, n_sub = choose_step(setup.A, setup.P, setup.dt_out, setup.scenario.step_s, lin.eigenvalues, setup.T)
-    # a failure at the automatic step is tried again, the whole run at half the step, twice: one that goes
-    # away was RK4's (S1002 / 60E1 at 280 km/h and 250 Hz: the automatic 4 ms lost a wheel at 23 s, 2 ms
-    # runs through and agrees with 1 ms), one that stays is the model's; a user's step_s is kept
-    halvings = 0
-    while True:
-        try:
-            return _nonlinear_at(setup, h, n_sub, halvings, progress)
-        except SimulationError:
-            if setup.scenario.step_s is not None or halvings == REFINE:
-                raise
-        h, n_sub, halvings = 0.5 * h, 2 * n_sub, halvings + 1
-
-
-#: Halvings of the automatic step a failed non-linear run is tried again at before its failure is reported.
-REFINE = 2
-
-
-def _nonlinear_at(setup: Setup, h: float, n_sub: int, halvings: int,
-                  progress: Progress | None) -> tuple[TimeSeries, float]:
     n = setup.n_out
     acc, creep = np.empty((3, n)), np.empty((8, n))
     yrel, yfl = np.empty((4, n)), np.empty((4, n))
     zeta = np.empty((4, n))
     wy, wq = np.empty((8, n)), np.empty((8, n))
-    for c in rk4_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
-                        lambda t: excitation(setup, t), T=setup.T):
-        c.halvings = halvings
+    # the automatic step's checks (a failure tried again at smaller steps; on a table the step within
+    # SAFETY of the limit along the run) may run it again: a chunk overwrites its samples (rk4_driver)
+    for c in checked_chunks(initial_state(setup), h, n_sub, n, setup.dt_out, setup.P,
+                            lambda t: excitation(setup, t), setup.T, setup.scenario.step_s is None):
         c.raise_on_failure(setup.dt_out)
+        h = setup.dt_out / c.n_sub
         sl = c.samples
         acc[:, sl], creep[:, sl], yrel[:, sl], yfl[:, sl] = c.acc, c.creep, c.yrel, c.yflange
         zeta[:, sl] = c.at_samples(c.Z)
