@@ -238,7 +238,7 @@ def test_a_step_outside_safetys_margin_of_the_jacobian_along_the_run_is_refused_
     steady rolling along the table), and 40 s of QN1 seed 1 ran through at it with the carbody centre's
     RMS 0.17 m/s2 against 0.24-0.27 at 0.8-2.5 ms: the hunting wheelsets' Jacobian on that run, on their
     way into flange contact, has RK4 limits below 3.33 ms / SAFETY. The check along the run (the
-    wheelsets' Jacobian blocks every 0.1 s) sends it back to 1.67 ms, which keeps SAFETY's margin of the
+    wheelsets' Jacobian blocks every 0.2 s) sends it back to 1.67 ms, which keeps SAFETY's margin of the
     whole Jacobian along its own run; at 160 km/h the check keeps 3.33 ms."""
     from raildyn_core.schema.scenario import Scenario
     from raildyn_core.simulation.integrate import SAFETY
