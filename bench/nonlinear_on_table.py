@@ -13,7 +13,9 @@ run at 160 km/h, by process CPU time (a loaded machine's waiting is not counted)
 - per speed on S1002 / 60E1: RK4's limit of the linear model, the limit along the table
   (``simulation.integrate.table_step_limit``), the automatic step and the CPU time of the limit along the table;
 - the contact table's build: rebuilt, and the first in a process (which also imports scipy.signal and
-  scipy.interpolate and loads the compiled search).
+  scipy.interpolate and loads the compiled search);
+- the automatic step's check along the run on the table (``rk4_driver.checked_chunks``): its own CPU time
+  over the run's chunks, beside the unchecked integration's.
 
     PYTHONPATH=. python bench/nonlinear_on_table.py
 """
@@ -94,6 +96,31 @@ def step_per_speed() -> None:
               f"({along / linear:.2f}; {cpu * 1e3:.0f} ms CPU)  automatic step {h * 1e3:.2f} ms")
 
 
+def check_cost() -> None:
+    """CPU of the checks along the run alone (the wheelsets' Jacobian blocks every CHECK_EVERY_S and the
+    stability test) over the table run's chunks, against the chunks' integration without them."""
+    import math
+
+    from raildyn_core.simulation.integrate import SAFETY, choose_step
+    from raildyn_core.simulation.rk4_driver import CHECK_EVERY_S, _stable_at, along_run_eigenvalues, rk4_chunks
+    from raildyn_core.simulation.simulate import excitation, initial_state
+
+    s = prepare(Scenario.model_validate({**BASE, **TABLE}))
+    h, n_sub = choose_step(s.A, s.P, s.dt_out, None, T=s.T)
+    flange = math.sqrt(s.P.k_yr / s.P.m_w)
+    best_run = best_check = float("inf")
+    for _ in range(REPEAT):
+        t0 = time.process_time()
+        chunks = list(rk4_chunks(initial_state(s), h, n_sub, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), T=s.T))
+        t1 = time.process_time()
+        for c in chunks:
+            _stable_at(h / SAFETY, along_run_eigenvalues(c, s.P, s.T, s.dt_out), flange)
+        t2 = time.process_time()
+        best_run, best_check = min(best_run, t1 - t0), min(best_check, t2 - t1)
+    print(f"checks along the run every {CHECK_EVERY_S:g} s: {best_check:.3f} s CPU against the unchecked "
+          f"integration's {best_run:.3f} s ({best_check / best_run * 100:.0f} %)")
+
+
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     step_per_speed()
@@ -119,6 +146,7 @@ def main() -> None:
             built = least_cpu(cold)
             line += f"  (table built anew {built:.3f} s {span / built:4.0f}x)"
         print(line)
+    check_cost()
     print(f"load average {os.getloadavg()[0]:.1f}")
 
 
