@@ -7,11 +7,14 @@ differences of the compiled right-hand side (each normal-load iteration from the
 RK4 limit with the flange frequency; the minimum and percentiles, and the minimum by the largest
 |y_w - zeta| of the four wheelsets at the sample.
 
-    PYTHONPATH=. python bench/step_in_motion.py [speed_kmh ...]     (default 160 280)
+    PYTHONPATH=. python bench/step_in_motion.py [--cone] [speed_kmh ...]     (default 160 280)
+
+``--cone``: the paper's cone instead (no table: the limit along the table is not defined there).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -47,9 +50,9 @@ def _jacobian(x, z, zd, zdd, P, T, minv, loads):
     return J
 
 
-def along(speed_kmh: float) -> None:
+def along(speed_kmh: float, cone: bool = False) -> None:
     doc = {"speed_kmh": speed_kmh, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
-           "duration_s": 40.0, "contact_geometry": {}, "step_s": 0.00125}
+           "duration_s": 40.0, "step_s": 0.00125, **({} if cone else {"contact_geometry": {}})}
     s = prepare(Scenario.model_validate(doc))
     flange = float(np.sqrt(s.P.k_yr / s.P.m_w))
     minv = 1.0 / mass_diagonal(s.P)
@@ -66,11 +69,12 @@ def along(speed_kmh: float) -> None:
             dmax.append(float(np.abs(c.yrel[:, k]).max()) * 1e3)
     lim, d = np.array(limits) * 1e3, np.array(dmax)
     lin = stable_step_limit(np.linalg.eigvals(s.A), (flange,)) * 1e3
-    tab = table_step_limit(s.P, s.T, flange) * 1e3
+    tab = table_step_limit(s.P, s.T, flange) * 1e3 if s.T is not None and s.T.shape[1] else float("inf")
     p = np.percentile(lim, [0, 1, 5, 50])
-    print(f"{speed_kmh:.0f} km/h: linear limit {lin:.2f} ms, steady rolling along the table {tab:.2f} ms; along the "
-          f"run min {p[0]:.2f} ms ({p[0] / min(lin, tab):.2f} of the smaller), 1 % {p[1]:.2f}, 5 % {p[2]:.2f}, "
-          f"median {p[3]:.2f} ({lim.size} samples)")
+    along_table = f"steady rolling along the table {tab:.2f} ms" if math.isfinite(tab) else "the cone (no table)"
+    print(f"{speed_kmh:.0f} km/h: linear limit {lin:.2f} ms, {along_table}; along the run min {p[0]:.2f} ms "
+          f"({p[0] / min(lin, tab):.2f} of the smaller), 1 % {p[1]:.2f}, 5 % {p[2]:.2f}, median {p[3]:.2f} "
+          f"({lim.size} samples)")
     for lo, hi in ((0, 2), (2, 5), (5, 6.26), (6.26, 7), (7, 50)):
         m = (d >= lo) & (d < hi)
         if m.any():
@@ -78,5 +82,7 @@ def along(speed_kmh: float) -> None:
 
 
 if __name__ == "__main__":
-    for v in [float(a) for a in sys.argv[1:]] or [160.0, 280.0]:
-        along(v)
+    args = sys.argv[1:]
+    cone = "--cone" in args
+    for v in [float(a) for a in args if a != "--cone"] or [160.0, 280.0]:
+        along(v, cone)
