@@ -101,20 +101,20 @@ def check_cost() -> None:
     stability test) over the table run's chunks, against the chunks' integration without them."""
     import math
 
-    from raildyn_core.simulation.integrate import SAFETY, choose_step
-    from raildyn_core.simulation.rk4_driver import CHECK_EVERY_S, _stable_at, along_run_eigenvalues, rk4_chunks
+    from raildyn_core.simulation.integrate import SAFETY, choose_step, stable_at
+    from raildyn_core.simulation.rk4_driver import CHECK_EVERY_S, along_run_eigenvalues, rk4_chunks
     from raildyn_core.simulation.simulate import excitation, initial_state
 
     s = prepare(Scenario.model_validate({**BASE, **TABLE}))
     h, n_sub = choose_step(s.A, s.P, s.dt_out, None, T=s.T)
-    flange = math.sqrt(s.P.k_yr / s.P.m_w)
+    flange = (math.sqrt(s.P.k_yr / s.P.m_w),)
     best_run = best_check = float("inf")
     for _ in range(REPEAT):
         t0 = time.process_time()
         chunks = list(rk4_chunks(initial_state(s), h, n_sub, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), T=s.T))
         t1 = time.process_time()
         for c in chunks:
-            _stable_at(h / SAFETY, along_run_eigenvalues(c, s.P, s.T, s.dt_out), flange)
+            stable_at(h / SAFETY, along_run_eigenvalues(c, s.P, s.T, s.dt_out), flange)
         t2 = time.process_time()
         best_run, best_check = min(best_run, t1 - t0), min(best_check, t2 - t1)
     print(f"checks along the run every {CHECK_EVERY_S:g} s: {best_check:.3f} s CPU against the unchecked "

@@ -108,13 +108,13 @@ def test_automatic_step_at_high_speed_stays_inside_the_models_own_jacobian(speed
 def test_the_limit_along_the_table_binds_above_the_linear_one():
     """The contact jump 0.2 mm off the centre and the last cells before the flange make the model's
     Jacobian in steady rolling faster than at the centre (the linear model): its RK4 limit is 0.8-0.9 of
-    the linear one from 120 to 280 km/h, and the wheelset's own block (``integrate.TABLE_BLOCK``) gives the
+    the linear one from 120 to 280 km/h, and the wheelset's own block (``nonlinear.wheelset_jacobian_blocks``) gives the
     whole model's limit at the binding cell (the fast mode is the wheelset's own)."""
     from raildyn_core.contact.table_load import H_DY, H_ONSET_1, H_ONSET_2, H_Y0, HEAD
     from raildyn_core.models.nonlinear import rhs_numpy, wheelset_jacobian_blocks
     from raildyn_core.models.params import N_Q, N_STATE, mass_diagonal, wheelset_index
     from raildyn_core.schema.scenario import Scenario
-    from raildyn_core.simulation.integrate import TABLE_BLOCK, stable_step_limit, table_step_limit
+    from raildyn_core.simulation.integrate import stable_step_limit, table_step_limit
     from raildyn_core.simulation.simulate import prepare
 
     for speed in (120, 180, 280):
@@ -126,7 +126,7 @@ def test_the_limit_along_the_table_binds_above_the_linear_one():
         assert 0.7 * linear < along < 0.95 * linear, speed
     # the binding cell at 280 km/h: the whole 38-state Jacobian there, by central differences
     minv = 1.0 / mass_diagonal(P)
-    blocks = wheelset_jacobian_blocks(P, T, minv, TABLE_BLOCK)
+    blocks = wheelset_jacobian_blocks(P, T, minv)
     worst = int(np.argmin([stable_step_limit(np.linalg.eigvals(b), (flange,)) for b in blocks]))
     inside = [k for k in range(T.shape[1] - 1)
               if T[HEAD, H_ONSET_2] < T[HEAD, H_Y0] + (k + 0.5) * T[HEAD, H_DY] < T[HEAD, H_ONSET_1]]

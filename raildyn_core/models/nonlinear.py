@@ -54,47 +54,20 @@ def rhs(x, z, zd, zdd, P, T, minv, xdot, aux):
     return status
 
 
-@njit(cache=True)
-def wheelset_jacobian_blocks(P, T, minv, block):
-    """(cells, 5, 5) blocks of the model's Jacobian (rows and columns ``block``: y_w, alpha_w, their rates
-    and omega_w of the front wheelset, in this order) by central differences, in steady rolling at the
-    mid-points of the cells of the contact table T inside the flange onsets, everything else at rest
+def wheelset_jacobian_blocks(P, T, minv) -> np.ndarray:
+    """(cells, 5, 5) Jacobian blocks of the front wheelset (y_w, alpha_w, their rates, omega_w, as
+    ``wheelset_jacobians_along``) in steady rolling at the mid-points of the cells of the contact table T
+    inside the flange onsets, everything else at rest and each normal-load iteration from the static load
     (``simulation.integrate.table_step_limit``)."""
     h = T[HEAD]
-    y0, dy = h[H_Y0], h[H_DY]
-    n = T.shape[1] - 1
-    nb = block.size
-    out = np.zeros((n, nb, nb))
-    keep = np.zeros(n, dtype=np.bool_)
-    x = np.zeros(N_STATE)
-    z = np.zeros(4)
-    xdot_p = np.empty(N_STATE)
-    xdot_m = np.empty(N_STATE)
-    aux = np.zeros((4, N_AUX))
-    V, r = P.V, P.r_w
-    for k in range(n):
-        d = y0 + (k + 0.5) * dy
-        if not (h[H_ONSET_2] < d < h[H_ONSET_1]):
-            continue
-        keep[k] = True
-        r_mean = 0.25 * (T[R_1, k] + T[R_1, k + 1] + T[R_2, k] + T[R_2, k + 1])
-        x[:] = 0.0
-        x[block[0]] = d
-        x[block[4]] = -(r_mean - r) / r * V / r  # nu_x1 + nu_x2 = 0: steady rolling
-        for c in range(nb):
-            col = block[c]
-            e = 1e-7 * max(1e-3, abs(x[col]))  # relative, the state's scale floored at 1e-3
-            x0 = x[col]
-            x[col] = x0 + e
-            aux[:] = 0.0  # each normal-load iteration from the static load
-            rhs(x, z, z, z, P, T, minv, xdot_p, aux)
-            x[col] = x0 - e
-            aux[:] = 0.0
-            rhs(x, z, z, z, P, T, minv, xdot_m, aux)
-            x[col] = x0
-            for i in range(nb):
-                out[k, i, c] = (xdot_p[block[i]] - xdot_m[block[i]]) / (2.0 * e)
-    return out[keep]
+    d = h[H_Y0] + (np.arange(T.shape[1] - 1) + 0.5) * h[H_DY]
+    k = np.nonzero((h[H_ONSET_2] < d) & (d < h[H_ONSET_1]))[0]
+    r_mean = 0.25 * (T[R_1, k] + T[R_1, k + 1] + T[R_2, k] + T[R_2, k + 1])
+    X = np.zeros((N_STATE, k.size))
+    X[wheelset_index(0)] = d[k]
+    X[2 * N_Q] = -(r_mean - P.r_w) / P.r_w * P.V / P.r_w  # nu_x1 + nu_x2 = 0: steady rolling
+    z = np.zeros((4, k.size))
+    return wheelset_jacobians_along(X, z, z, z, np.zeros((8, k.size)), 1, P, T, minv)[:, 0]
 
 
 @njit(cache=True, nogil=True)
@@ -103,7 +76,7 @@ def wheelset_jacobians_along(X, Z, Zd, Zdd, loads, every, P, T, minv):
     rates and omega_w of each) at every ``every``-th of a run's sampled states X (38, n) with its inputs
     Z, Zd, Zdd (4, n) and loads (8, n), by central differences. A wheelset's rows depend on no other
     wheelset's states, so one pair of right-hand sides per column gives that column of all four blocks;
-    each normal-load iteration starts from the sample's loads (``rk4_driver.along_run_limit``)."""
+    each normal-load iteration starts from the sample's loads (``rk4_driver.along_run_eigenvalues``)."""
     n = X.shape[1]
     m = (n + every - 1) // every
     out = np.empty((m, 4, 5, 5))

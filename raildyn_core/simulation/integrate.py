@@ -50,6 +50,19 @@ _STEP_GRID = 64
 _STEP_ROUNDS = 6
 
 
+def _judged(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...]) -> np.ndarray:
+    """The eigenvalues and +-i omega of extra_freqs, without zeros: what the step limit is judged on."""
+    lam = np.concatenate([eigenvalues, 1j * np.asarray(extra_freqs, dtype=float)])
+    return lam[np.abs(lam) > 0]
+
+
+def stable_at(h: float, eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = ()) -> bool:
+    """|R_RK4(h lambda)| <= 1 for all eigenvalues with Re <= 0 (and +-i omega for extra_freqs): h is within
+    ``stable_step_limit``, tested at h alone."""
+    lam = _judged(eigenvalues, extra_freqs)
+    return bool(np.all(rk4_amplification(h * lam[lam.real <= 0]) <= 1 + 1e-12))
+
+
 def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = ()) -> float:
     """Largest h with |R_RK4(h lambda)| <= 1 for all eigenvalues (and +-i omega for extra_freqs).
 
@@ -58,8 +71,7 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
     bracket. Six rounds give the limit to 1e-11 relative, a quarter of the time of bisection
     (docs/performance.md#measured-reasons-in-the-code): a forked work horse runs it for every job, since
     its cache dies with it."""
-    lam = np.concatenate([eigenvalues, 1j * np.asarray(extra_freqs, dtype=float)])
-    lam = lam[np.abs(lam) > 0]
+    lam = _judged(eigenvalues, extra_freqs)
     lo, hi = 0.0, 3.0 / np.abs(lam).max()
     z = lam[lam.real <= 0]  # unstable modes of the system itself are not the integrator's business
     fractions = np.arange(1, _STEP_GRID + 1) / _STEP_GRID
@@ -83,15 +95,10 @@ def stable_step_limit(eigenvalues: np.ndarray, extra_freqs: tuple[float, ...] = 
 # max(1, linear / along the table), 1.12-1.23 on S1002 / 60E1 at 60-280 km/h; 1 on the cone by
 # construction (no table). SAFETY stays the margin for the creep slopes in motion, as on the cone.
 
-_W = wheelset_index(0)
-#: the front wheelset's states (the fast mode is a wheelset's own): y_w, alpha_w, their rates, omega_w
-TABLE_BLOCK = np.array([_W, _W + 1, N_Q + _W, N_Q + _W + 1, 2 * N_Q])
-
-
 def table_eigenvalues(P: Params, T: np.ndarray) -> np.ndarray:
     """Eigenvalues of the wheelset's Jacobian block at every cell of the table T between the flange onsets
     that can set RK4's limit (the larger ones), 1/s: 10 right-hand sides and a 5 x 5 problem a cell."""
-    blocks = wheelset_jacobian_blocks(P, T, 1.0 / mass_diagonal(P), TABLE_BLOCK)
+    blocks = wheelset_jacobian_blocks(P, T, 1.0 / mass_diagonal(P))  # the fast mode is a wheelset's own
     lam = np.linalg.eigvals(blocks).ravel() if blocks.shape[0] else np.zeros(0, dtype=complex)
     lam = lam[np.isfinite(lam)]
     # a step stable for the largest |lambda| has |h lambda| <= 1.4 for those below half of it, inside RK4's
@@ -328,4 +335,4 @@ def linear_run(x, Phi, W, n_sub, n_out, X):
 
 
 __all__ = ["DIVERGED", "N_STATE", "OK", "SIGMA", "choose_step", "failure", "foh_discretisation", "linear_run",
-           "rk4_run"]
+           "rk4_run", "stable_at"]

@@ -25,7 +25,7 @@ import numpy as np
 from raildyn_core.contact.table_kernel import PAPER
 from raildyn_core.models.nonlinear import wheelset_jacobians_along
 from raildyn_core.models.params import N_STATE, Params, mass_diagonal
-from raildyn_core.simulation.integrate import SAFETY, failure, rk4_amplification, rk4_run, stable_step_limit
+from raildyn_core.simulation.integrate import SAFETY, failure, rk4_run, stable_at, stable_step_limit
 
 #: Integration steps per call of the compiled loop at most: bounds its memory (inputs at half steps) and
 #: its duration (~0.5 s of RK4), after which Python runs again and a job time-out signal is acted on.
@@ -132,19 +132,14 @@ def along_run_eigenvalues(c: Chunk, P: Params, T: np.ndarray, dt_out: float) -> 
     return lam[np.isfinite(lam)]
 
 
-def _stable_at(h: float, lam: np.ndarray, flange_rad_s: float) -> bool:
-    """|R_RK4(h lambda)| <= 1 for the eigenvalues with Re <= 0 and +-i flange (``stable_step_limit``'s test)."""
-    z = h * np.concatenate([lam[lam.real <= 0], [1j * flange_rad_s]])
-    return bool(np.all(rk4_amplification(z) <= 1 + 1e-12))
-
-
 def checked_chunks(x0: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P: Params,
                    excitation: Excitation | None, T: np.ndarray | None, automatic: bool) -> Iterator[Chunk]:
     """``rk4_chunks`` from state x0 (not changed), with the automatic step's checks when ``automatic``
     (a user's step_s is kept). A run done again is yielded again from its first chunk, so the caller
     keeps chunks by ``Chunk.samples`` and takes the step of the last one (``dt_out / Chunk.n_sub``). The
     last chunk is a failed one when the run fails at every step tried."""
-    table = T is not None and T.shape[1] > 0
+    table = T if T is not None and T.shape[1] > 0 else None
+    flange = (math.sqrt(P.k_yr / P.m_w),)
     halvings = resteps = 0
     while True:
         again = False
@@ -156,11 +151,10 @@ def checked_chunks(x0: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: flo
                     break
                 yield c
                 return
-            if automatic and T is not None and table and resteps < MAX_RESTEPS:
-                lam = along_run_eigenvalues(c, P, T, dt_out)
-                flange = math.sqrt(P.k_yr / P.m_w)
-                if not _stable_at(h / SAFETY, lam, flange):  # the step is not within SAFETY of the limit
-                    limit = stable_step_limit(lam, (flange,))
+            if automatic and table is not None and resteps < MAX_RESTEPS:
+                lam = along_run_eigenvalues(c, P, table, dt_out)
+                if not stable_at(h / SAFETY, lam, flange):  # the step is not within SAFETY of the limit
+                    limit = stable_step_limit(lam, flange)
                     n_sub = max(2 * n_sub, math.ceil(dt_out / (SAFETY * limit) - 1e-9))
                     h, resteps, again = dt_out / n_sub, resteps + 1, True
                     break
