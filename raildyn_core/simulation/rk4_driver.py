@@ -116,8 +116,9 @@ def rk4_chunks(x: np.ndarray, h: float, n_sub: int, n_out: int, dt_out: float, P
 #: Halvings of the automatic step a failed run is done again at before its failure counts as the model's.
 REFINE = 2
 #: Spacing of the samples at which the Jacobian along a run on a table is checked, s: 10 right-hand sides
-#: and four 5 x 5 eigenproblems a check, 9-11 % of a 160 km/h run's integration at 2.5 ms (0.1 s: 19 %);
-#: at 0.2 s the checks still send the 300 Hz, 280 km/h run of the tests back to 1.67 ms.
+#: and four 5 x 5 eigenproblems a check, 8-10 % of a 160 km/h run's integration at 2.5 ms
+#: (bench/nonlinear_on_table.py; every 0.1 s about twice that); at 0.2 s the checks still send the 300 Hz,
+#: 280 km/h run of the tests back to 1.67 ms.
 CHECK_EVERY_S = 0.2
 #: Runs done again because the step exceeded the limit along the run, at most (each at a smaller step).
 MAX_RESTEPS = 3
