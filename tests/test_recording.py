@@ -215,3 +215,30 @@ def test_band_peak_of_a_sine_is_its_amplitude_up_to_the_ends():
     assert verdict_of_track(list(x), list(z), 120.0)["quality"] == "QN1"
     assert verdict_of_track(list(x), list(z), 125.0)["quality"] == "QN2"
     assert verdict_of_track(list(x[:100]), list(z[:100]), 120.0) is None  # 50 m: no section to classify
+
+
+def test_a_column_name_needs_a_character_that_stripping_keeps_in_every_regex_engine():
+    # the name's pattern (recording.NAME_CHAR) is read by pydantic (Rust regex), by Python's re and by
+    # ECMA-262 clients; each must accept exactly the names that keep a character after str.strip, the
+    # way the header's cells are read. U+0085 is whitespace to Rust and Python, not to ECMA's \s (a
+    # schemathesis case named '\x85' once passed the schema and failed here).
+    import re
+
+    from pydantic import ValidationError
+
+    from raildyn_core.track.recording import NAME_CHAR, RecordingMapping
+
+    csv = "x,y_mm\n0,0\n"
+    for code in [*range(0x3100), 0xFEFF]:
+        ch = chr(code)
+        keeps = bool(ch.strip()) and ch != "\ufeff"
+        assert bool(re.search(NAME_CHAR, ch)) == keeps, hex(code)
+        try:
+            m = RecordingMapping(csv=csv, chainage_column=ch, alignment_column="y_mm")
+        except ValidationError as e:
+            assert not keeps, hex(code)
+            assert "chainage_column" in str(e)
+        else:
+            assert keeps and m.chainage_column, hex(code)
+    # a name with spaces around is kept without them, as its header cell is
+    assert RecordingMapping(csv=csv, chainage_column=" x\x85", alignment_column="y_mm").chainage_column == "x"

@@ -76,8 +76,12 @@ class RecordingError(ValueError):
 
 
 #: A column's name: a header cell is read without its surrounding spaces, so is the name; a name must keep
-#: a character then ("" is what a form sends for a field left empty, taken as not given).
-Column = Annotated[str, Field(min_length=1, max_length=200, pattern=r"\S",
+#: a character then ("" is what a form sends for a field left empty, taken as not given). The pattern says
+#: so in every engine that reads it: pydantic's (Rust, Unicode White_Space), a client's or schemathesis'
+#: (ECMA-262, whose \s lacks U+0085 and has U+FEFF) and Python's str.strip (which also strips U+001C-1F):
+#: a plain \S let U+0085 pass the schema and fail here.
+NAME_CHAR = r"[^\s\x1c-\x1f\x85\ufeff]"
+Column = Annotated[str, Field(min_length=1, max_length=200, pattern=NAME_CHAR,
                               description="a header cell's text; surrounding spaces are ignored")]
 
 

@@ -28,7 +28,8 @@ def test_a_built_recording_is_accepted_for_every_generated_mapping(path: str):
     op = SCHEMA[path]["POST"]
 
     @given(op.as_strategy())
-    @settings(max_examples=40, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+    @settings(max_examples=40, deadline=None, database=None, derandomize=True,
+              suppress_health_check=list(HealthCheck))
     def check(case):
         mapping = {k: v for k, v in hooks.distinct_columns(case.body).items() if k not in ("csv", "file")}
         text = hooks.recording_csv(mapping, random.Random(len(str(mapping))))
