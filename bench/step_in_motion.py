@@ -8,8 +8,12 @@ RK4 limit with the flange frequency; the minimum and percentiles, and the minimu
 |y_w - zeta| of the four wheelsets at the sample.
 
     PYTHONPATH=. python bench/step_in_motion.py [--cone] [speed_kmh ...]     (default 160 280)
+    PYTHONPATH=. python bench/step_in_motion.py --windows
 
 ``--cone``: the paper's cone instead (no table: the limit along the table is not defined there).
+``--windows``: instead, the bench's 120 s run at the automatic 2.5 ms (bench/nonlinear_on_table.py's) with
+the four wheelsets' Jacobian blocks (what ``rk4_driver.checked_chunks`` checks) at every sample: how
+many samples, and how many windows of 0.05-2 s, would allow a 5 ms step within ``SAFETY``.
 """
 
 from __future__ import annotations
@@ -21,10 +25,10 @@ import numpy as np
 from numba import njit
 
 from raildyn_core.contact.normal_load import AUX_N_1, AUX_N_2, N_AUX
-from raildyn_core.models.nonlinear import rhs
+from raildyn_core.models.nonlinear import rhs, wheelset_jacobians_along
 from raildyn_core.models.params import N_STATE, mass_diagonal
 from raildyn_core.schema.scenario import Scenario
-from raildyn_core.simulation.integrate import stable_step_limit, table_step_limit
+from raildyn_core.simulation.integrate import SAFETY, stable_step_limit, table_step_limit
 from raildyn_core.simulation.rk4_driver import rk4_chunks
 from raildyn_core.simulation.simulate import excitation, initial_state, prepare
 
@@ -81,8 +85,33 @@ def along(speed_kmh: float, cone: bool = False) -> None:
             print(f"    max |y_w - zeta| {lo:.1f}-{hi:.1f} mm: {m.sum():4d} samples, min limit {lim[m].min():.2f} ms")
 
 
+def windows(speed_kmh: float = 160.0, step_s: float = 0.005) -> None:
+    doc = {"speed_kmh": speed_kmh, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
+           "duration_s": 120.0, "step_s": 0.0025, "contact_geometry": {}}
+    s = prepare(Scenario.model_validate(doc))
+    flange = (float(np.sqrt(s.P.k_yr / s.P.m_w)),)
+    minv = 1.0 / mass_diagonal(s.P)
+    limits = []
+    for c in rk4_chunks(initial_state(s), 0.0025, 2, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), T=s.T):
+        c.raise_on_failure(s.dt_out)
+        Z, Zd, Zdd = (np.ascontiguousarray(c.at_samples(a)) for a in (c.Z, c.Zd, c.Zdd))
+        blocks = wheelset_jacobians_along(c.state, Z, Zd, Zdd, c.loads, 1, s.P, s.T, minv)
+        limits += [min(stable_step_limit(np.linalg.eigvals(b), flange) for b in sample) for sample in blocks]
+    lim = np.array(limits)
+    ok = lim >= step_s / SAFETY
+    print(f"{speed_kmh:.0f} km/h, 120 s at 2.5 ms: the blocks' limit {lim.min() * 1e3:.2f} ms at least; "
+          f"{step_s * 1e3:g} ms within SAFETY at {ok.mean() * 100:.1f} % of {lim.size} samples")
+    for w in (10, 20, 40, 100, 200, 400):
+        n = lim.size // w
+        share = ok[:n * w].reshape(n, w).all(axis=1).mean()
+        print(f"    windows of {w * s.dt_out:.2f} s allowing it: {share * 100:.1f} %")
+
+
 if __name__ == "__main__":
     args = sys.argv[1:]
+    if "--windows" in args:
+        windows()
+        sys.exit()
     cone = "--cone" in args
     for v in [float(a) for a in args if a != "--cone"] or [160.0, 280.0]:
         along(v, cone)
