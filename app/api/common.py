@@ -2,14 +2,30 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from fastapi import Request, Response
+from pydantic import BeforeValidator
 
 from app.models import TaskAccepted
 from app.tasks import TaskQueue
 from service.problems import ProblemError
 from service.storage import NewTask, Record, Storage, TaskStatus
+
+_WHOLE = re.compile(r"-?[0-9]+")
+
+
+def _whole_number(v: Any) -> Any:
+    # pydantic's lax int takes "0.0", " 3 " and "1_000" from a query string; the document says integer
+    if isinstance(v, str) and not _WHOLE.fullmatch(v):
+        raise ValueError(f"{v!r} is not a whole number written in digits")
+    return v
+
+
+#: An integer query parameter's digits-only rule: ``Annotated[int, Query(...), WHOLE]`` (after the Query, so
+#: that its bounds stay the schema's minimum and maximum).
+WHOLE = BeforeValidator(_whole_number)
 
 #: the formats of the figure routes and their media types
 FIGURE_MEDIA = {"png": "image/png", "svg": "image/svg+xml"}

@@ -112,6 +112,12 @@ async def known_query(request: Request) -> None:
         raise ProblemError(422, f"unknown query parameter {', '.join(unknown)} (this operation takes: {known})",
                            [FieldError(field=name, message=f"not a query parameter of this operation (it takes: "
                                        f"{known})", type="extra_forbidden") for name in unknown])
+    pairs = request.query_params.multi_items()
+    if len(pairs) > len(request.query_params):  # every query parameter here takes one value; the last would win
+        twice = sorted({k for k, _ in pairs if len(request.query_params.getlist(k)) > 1})
+        raise ProblemError(422, f"query parameter {', '.join(twice)} given more than once",
+                           [FieldError(field=name, message="given more than once: this parameter takes one value",
+                                       type="too_long") for name in twice])
 
 
 async def protect(request: Request,

@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import Query
 from pydantic import BaseModel, Field
 
+from app.api.common import WHOLE
 from app.quota import current_owner
 from service.storage import Storage
 
@@ -15,8 +16,8 @@ from service.storage import Storage
 DEFAULT_LIMIT = 100
 MAX_LIMIT = 1000
 
-OffsetQuery = Annotated[int, Query(ge=0, le=10**9, description="first id of the page")]
-LimitQuery = Annotated[int, Query(ge=1, le=MAX_LIMIT, description="ids in the page")]
+OffsetQuery = Annotated[int, Query(ge=0, le=10**9, description="first id of the page"), WHOLE]
+LimitQuery = Annotated[int, Query(ge=1, le=MAX_LIMIT, description="ids in the page"), WHOLE]
 
 
 class OwnedPage(BaseModel):

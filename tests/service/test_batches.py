@@ -146,3 +146,27 @@ def test_streamed_table_crosses_chunk_boundaries_in_order(client, monkeypatch):
     assert [r["index"] for r in rows] == list(range(10)) and {r["status"] for r in rows} == {"queued"}
     text = client.get(f"/batches/{accepted['id']}/results", params={"format": "csv"}).text
     assert [t["scenario_id"] for t in csv.DictReader(io.StringIO(text))] == accepted["scenario_ids"]
+
+
+@pytest.mark.parametrize("path, field", [("/batches", "offset"), ("/batches", "limit"), ("/scenarios", "offset"),
+                                         ("/batches/{batch}", "offset"), ("/batches/{batch}", "limit"),
+                                         ("/scenarios/{scenario}/timeseries", "stride"),
+                                         ("/scenarios/{scenario}/timeseries", "max_points")])
+def test_an_integer_query_takes_digits_only_and_keeps_its_bounds(client, path, field):
+    # the document says integer; pydantic's lax int would take "0.0", " 3 " and "1_000" (schemathesis sent
+    # offset=0.0 to GET /batches and was answered 200). No worker: the objects only need to exist.
+    accepted = client.post("/batches", json={"scenarios": [short_scenario(100)]}).json()
+    path = path.format(batch=accepted["id"], scenario=accepted["scenario_ids"][0])
+    for text in ("1.0", "0.0", " 3 ", "1_000", "2e0"):
+        r = client.get(path, params={field: text})
+        assert r.status_code == 422, (path, field, text)
+        assert [e["field"] for e in r.json()["errors"]] == [field]
+        assert "whole number" in r.json()["errors"][0]["message"]
+    # the bounds are the document's minimum, still held after the digits rule
+    low = client.get(path, params={field: "-1" if field == "offset" else "0"})
+    assert low.status_code == 422 and [e["field"] for e in low.json()["errors"]] == [field]
+    # one value: a repeated parameter is refused, not read as its last value
+    twice = client.get(path, params=[(field, "1"), (field, "2")])
+    assert twice.status_code == 422 and [e["field"] for e in twice.json()["errors"]] == [field]
+    if "timeseries" not in path:  # the run has not finished: its series is a 409 with any valid query
+        assert client.get(path, params={field: "7"}).status_code == 200

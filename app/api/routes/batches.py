@@ -18,7 +18,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app import examples, table
 from app.api import listing
-from app.api.common import location
+from app.api.common import WHOLE, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import BatchAccepted, BatchCreate, BatchPublic, ResultRow, timestamp
@@ -280,8 +280,8 @@ async def _cached_status(request: Request, batch_id: str, include_results: bool,
 async def get_batch(
     batch_id: str, request: Request,
     include_results: Annotated[bool, Query(description="false: counts and progress only")] = True,
-    offset: Annotated[int, Query(ge=0, description="first row of the page")] = 0,
-    limit: Annotated[int, Query(ge=1, le=MAX_LIMIT, description="rows in the page")] = DEFAULT_LIMIT,
+    offset: Annotated[int, Query(ge=0, description="first row of the page"), WHOLE] = 0,
+    limit: Annotated[int, Query(ge=1, le=MAX_LIMIT, description="rows in the page"), WHOLE] = DEFAULT_LIMIT,
 ) -> Response:
     """Progress of a batch (counts per status, over all its scenarios) and, unless include_results=false,
     one page of its results table: rows offset to offset + limit - 1 (default the first 100; at most

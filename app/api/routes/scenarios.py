@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from app import examples
-from app.api.common import FIGURE_MEDIA, accept, figure_response, finished_result, location
+from app.api.common import FIGURE_MEDIA, WHOLE, accept, figure_response, finished_result, location
 from app.api.deps import SettingsDep, StoreDep, TasksDep
 from app.api.listing import DEFAULT_LIMIT, LimitQuery, OffsetQuery, OwnedPage, owned_page
 from app.models import ComparePublic, PointCompare, PsdPublic, ScenarioPublic, TaskAccepted, TimeseriesPublic, iso
@@ -191,11 +191,12 @@ def timeseries(
     scenario_id: str, store: StoreDep, tasks: TasksDep,
     model: Annotated[Literal["linear", "nonlinear"], Query(description="which model's run")] = "linear",
     format: Annotated[Literal["json", "csv"], Query(description="json or csv")] = "json",
-    stride: Annotated[int, Query(ge=1, le=10_000, description="keep every stride-th sample")] = 1,
-    offset: Annotated[int, Query(ge=0, description="first stored sample of the page")] = 0,
-    limit: Annotated[int | None, Query(ge=1, description="stored samples of the page (default: to the end)")] = None,
+    stride: Annotated[int, Query(ge=1, le=10_000, description="keep every stride-th sample"), WHOLE] = 1,
+    offset: Annotated[int, Query(ge=0, description="first stored sample of the page"), WHOLE] = 0,
+    limit: Annotated[int | None,
+                     Query(ge=1, description="stored samples of the page (default: to the end)"), WHOLE] = None,
     max_points: Annotated[int | None, Query(ge=1, description="at most this many rows: the stride is raised "
-                                            "to ceil(samples of the page / max_points) where needed")] = None,
+                                            "to ceil(samples of the page / max_points) where needed"), WHOLE] = None,
 ) -> Response:
     """Time, the three carbody accelerations and the creepage per wheelset of a finished scenario, streamed
     in chunks of rows. Without paging parameters the whole series; ``offset`` and ``limit`` (in stored
