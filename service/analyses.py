@@ -10,6 +10,7 @@ Each function returns the JSON document the route serves (``COMPUTE``); its cach
 from __future__ import annotations
 
 import base64
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -26,6 +27,8 @@ from service.storage import Storage
 Compute = Callable[[str, Storage], dict[str, Any]]
 
 DEFAULT_SPEED_KMH = 200.0
+#: A refusal's message that starts with the dotted field it is about ("track.fade_in_m: ...").
+_FIELD = re.compile(r"[a-z_][a-z0-9_]*(\.[a-z_][a-z0-9_]*)*")
 
 
 class SensitivityRequest(Request):
@@ -121,9 +124,11 @@ def _stochastic(request: str, store: Storage) -> dict[str, Any]:
     except (ValueError, SimulationError) as e:
         if isinstance(e, SimulationError) and numerical_failure(e):
             raise  # a 500 (problems.simulation_problem): the inputs were valid
-        field = "track.type" if "random track" in str(e) else "speed_kmh"
-        raise ProblemError(422, f"{field}: {e}", [FieldError(field=field, message=str(e),
-                                                             type="value_error")]) from None
+        field, _, why = str(e).partition(": ")
+        if not (why and _FIELD.fullmatch(field)):  # a message that does not start with the field it is about
+            field, why = ("track.type" if "random track" in str(e) else "speed_kmh"), str(e)
+        raise ProblemError(422, f"{field}: {why}", [FieldError(field=field, message=why,
+                                                               type="value_error")]) from None
 
 
 def _conicity(request: str, store: Storage) -> dict[str, Any]:

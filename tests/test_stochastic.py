@@ -7,6 +7,7 @@ approach the spectral RMS (the issue's check: five linear runs at 160 km/h on QN
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -270,3 +271,27 @@ def test_the_spectral_answer_takes_no_part_of_the_time_domain_window():
     for d in (a, b):
         d.pop("wall_time_s", None)
     assert a == b
+
+
+def test_a_track_inside_its_fade_in_or_a_band_too_narrow_to_generate_is_refused_by_field():
+    from service.analyses import _stochastic
+    from service.problems import ProblemError
+
+    base = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1"}}
+    # a 20 m track in a 100 m fade-in: eq. (61) would scale the faded realisation up (K = 4040 at seed 0,
+    # 30 times the 2 km track's) and the stationary answer would be that of the unfaded process at that K
+    inside = {**base, "track": {**base["track"], "length_m": 20.0, "fade_in_m": 100.0}}
+    with pytest.raises(ValueError, match=r"^track\.fade_in_m: .*no stationary stretch"):
+        stochastic(inside)
+    with pytest.raises(ProblemError) as e:
+        _stochastic(json.dumps(inside), None)
+    assert e.value.status == 422 and [f.field for f in e.value.errors] == ["track.fade_in_m"]
+    assert stochastic({**base, "track": {**base["track"], "length_m": 200.0, "fade_in_m": 100.0}})["track"]["K"] > 0
+    # a 999-1000 m band: its 500 components repeat after 5e8 m, a 15 M-node grid (0.7 GB a seed): refused
+    # before anything is allocated, in the generator that scenarios use too
+    narrow = {**base, "track": {**base["track"], "length_m": 5.0, "fade_in_m": 0.0, "wavelength_band_m": [999, 1000]}}
+    with pytest.raises(ValueError, match=r"^track\.wavelength_band_m: .*too narrow"):
+        rt.RandomIrregularity(1.0, 5.0, fade_in_m=0.0, wavelength_band_m=(999.0, 1000.0))
+    with pytest.raises(ProblemError) as e:
+        _stochastic(json.dumps(narrow), None)
+    assert e.value.status == 422 and [f.field for f in e.value.errors] == ["track.wavelength_band_m"]

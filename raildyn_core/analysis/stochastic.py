@@ -224,6 +224,12 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     omega_lo, omega_hi = 2 * math.pi / lam_max, 2 * math.pi / lam_min
     length_m = float(tr.length_m) if tr.length_m is not None else V * sc.resolved_duration_s()
     duration_s = length_m / V
+    if tr.scaling == "paper" and length_m <= tr.fade_in_m:
+        # eq. (61) would scale a realisation that never leaves its fade-in (eq. 62) up to zeta_adm, and the
+        # stationary answer is the unfaded process at that K: a 20 m track in a 100 m fade-in gave K = 4040
+        raise ValueError(f"track.fade_in_m: the fade-in ({tr.fade_in_m:g} m) covers the whole track "
+                         f"({length_m:.4g} m), which then has no stationary stretch for the spectral answer; "
+                         "shorten fade_in_m or lengthen the track")
 
     s_zeta = spectrum.ore_b176_alignment_psd  # m^2/(rad/m)
     sigma_unit = math.sqrt(float(spectrum.ore_b176_alignment_integral(omega_lo, omega_hi, level)))  # m, K = 1

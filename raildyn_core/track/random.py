@@ -83,6 +83,11 @@ MIN_COMPONENTS = 500
 #: Grid nodes per shortest wavelength: 0.1 m spacing for 3 m, interpolation error below 1e-6.
 DEFAULT_POINTS_PER_WAVELENGTH = 30
 
+#: Most grid nodes of one realisation (its table is 48 bytes a node: 400 MB). The widest band (1-1000 m) on
+#: the longest run the service admits (600 s at 400 km/h, 67 km) needs 2 M; a band so narrow that its
+#: MIN_COMPONENTS spread over one period of 5e8 m (999-1000 m) asked for 15 M nodes, 0.7 GB and 14 s a seed.
+MAX_GRID_NODES = 2 ** 23
+
 
 class RandomIrregularity(Irregularity):
     """Pseudo-random alignment of eq. (60)-(63).
@@ -178,6 +183,10 @@ class RandomIrregularity(Irregularity):
 
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2
         n_min = math.ceil(points_per_wavelength * self.period_m / lam_min)
+        if n_min > MAX_GRID_NODES:
+            raise ValueError(f"track.wavelength_band_m: the band {lam_min:g}-{lam_max:g} m is too narrow for the "
+                             f"generator: its {n_components} components repeat only after {self.period_m:.3g} m, "
+                             f"a grid of {n_min:.3g} nodes (at most {MAX_GRID_NODES}); widen the band")
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
         n_grid = max(n_grid, 2 * int(m[-1]) + 2)
         h = self.period_m / n_grid
