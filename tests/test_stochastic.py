@@ -288,10 +288,16 @@ def test_a_track_inside_its_fade_in_or_a_band_too_narrow_to_generate_is_refused_
     assert e.value.status == 422 and [f.field for f in e.value.errors] == ["track.fade_in_m"]
     assert stochastic({**base, "track": {**base["track"], "length_m": 200.0, "fade_in_m": 100.0}})["track"]["K"] > 0
     # a 999-1000 m band: its 500 components repeat after 5e8 m, a 15 M-node grid (0.7 GB a seed): refused
-    # before anything is allocated, in the generator that scenarios use too
+    # by the track's schema (any scenario, any analysis) and by the generator before it allocates anything
+    from pydantic import ValidationError
+
     narrow = {**base, "track": {**base["track"], "length_m": 5.0, "fade_in_m": 0.0, "wavelength_band_m": [999, 1000]}}
+    with pytest.raises(ValidationError) as v:
+        Scenario.model_validate(narrow)
+    assert [err["loc"][-1] for err in v.value.errors()] == ["wavelength_band_m"]
+    assert "too narrow" in str(v.value)
     with pytest.raises(ValueError, match=r"^track\.wavelength_band_m: .*too narrow"):
         rt.RandomIrregularity(1.0, 5.0, fade_in_m=0.0, wavelength_band_m=(999.0, 1000.0))
-    with pytest.raises(ProblemError) as e:
-        _stochastic(json.dumps(narrow), None)
-    assert e.value.status == 422 and [f.field for f in e.value.errors] == ["track.wavelength_band_m"]
+    # the bound is the band's alone at the fewest components: 1 - 15000 / 2^23 of shortest / longest
+    assert rt.too_narrow(998.0, 1000.0) is None and rt.too_narrow(998.4, 1000.0) is not None
+    Scenario.model_validate({**base, "track": {**base["track"], "wavelength_band_m": [100, 101]}})

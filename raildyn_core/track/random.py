@@ -89,6 +89,29 @@ DEFAULT_POINTS_PER_WAVELENGTH = 30
 MAX_GRID_NODES = 2 ** 23
 
 
+def period_m(lam_min: float, lam_max: float, n_components: int) -> float:
+    """The realisation's period 2 pi / dOmega, m, for n components across the band (as the generator does)."""
+    d_omega = (2.0 * math.pi / lam_min - 2.0 * math.pi / lam_max) / n_components
+    return 2.0 * math.pi / d_omega
+
+
+def grid_nodes(period: float, lam_min: float, points_per_wavelength: int = DEFAULT_POINTS_PER_WAVELENGTH) -> int:
+    """Fewest grid nodes over one period at points_per_wavelength per shortest wavelength."""
+    return math.ceil(points_per_wavelength * period / lam_min)
+
+
+def too_narrow(lam_min: float, lam_max: float, n_components: int = MIN_COMPONENTS,
+               points_per_wavelength: int = DEFAULT_POINTS_PER_WAVELENGTH) -> str | None:
+    """Why the band cannot be generated (its grid over MAX_GRID_NODES), or None. At MIN_COMPONENTS this
+    depends on the band alone: bands with shortest / longest above 1 - 15000 / 2^23 (0.9982)."""
+    p = period_m(lam_min, lam_max, n_components)
+    n = grid_nodes(p, lam_min, points_per_wavelength)
+    if n <= MAX_GRID_NODES:
+        return None
+    return (f"the band {lam_min:g}-{lam_max:g} m is too narrow for the generator: its {n_components} components "
+            f"repeat only after {p:.3g} m, a grid of {n:.3g} nodes (at most {MAX_GRID_NODES}); widen the band")
+
+
 class RandomIrregularity(Irregularity):
     """Pseudo-random alignment of eq. (60)-(63).
 
@@ -182,11 +205,9 @@ class RandomIrregularity(Irregularity):
         import scipy.fft
 
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2
-        n_min = math.ceil(points_per_wavelength * self.period_m / lam_min)
-        if n_min > MAX_GRID_NODES:
-            raise ValueError(f"track.wavelength_band_m: the band {lam_min:g}-{lam_max:g} m is too narrow for the "
-                             f"generator: its {n_components} components repeat only after {self.period_m:.3g} m, "
-                             f"a grid of {n_min:.3g} nodes (at most {MAX_GRID_NODES}); widen the band")
+        n_min = grid_nodes(self.period_m, lam_min, points_per_wavelength)
+        if (why := too_narrow(lam_min, lam_max, n_components, points_per_wavelength)) is not None:
+            raise ValueError(f"track.wavelength_band_m: {why}")
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
         n_grid = max(n_grid, 2 * int(m[-1]) + 2)
         h = self.period_m / n_grid
@@ -321,6 +342,8 @@ class RandomTrack(TrackSpec):
         lo, hi = sorted(v)  # its two ends in either order (JSON Schema can state that, not an order)
         if not (1.0 <= lo < hi <= 1000.0):
             raise ValueError(f"wavelength_band_m must be two different wavelengths within 1-1000 m, got {v}")
+        if (why := too_narrow(lo, hi)) is not None:  # at the fewest components: whatever the track's length
+            raise ValueError(why)
         return [lo, hi]  # stored as [shortest, longest], so either order gives the same scenario id
 
     def irregularity(self, speed_ms: float, duration_s: float) -> RandomIrregularity:
