@@ -127,8 +127,7 @@ def _stochastic(request: str, store: Storage) -> dict[str, Any]:
         field, _, why = str(e).partition(": ")
         if not (why and _FIELD.fullmatch(field)):  # a message that does not start with the field it is about
             field, why = ("track.type" if "random track" in str(e) else "speed_kmh"), str(e)
-        raise ProblemError(422, f"{field}: {why}", [FieldError(field=field, message=why,
-                                                               type="value_error")]) from None
+        raise unprocessable(field, why) from None
 
 
 def _conicity(request: str, store: Storage) -> dict[str, Any]:

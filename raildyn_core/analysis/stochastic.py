@@ -171,10 +171,23 @@ def _rice(m0: np.ndarray, m2: np.ndarray, level: float, duration_s: float) -> np
     return np.where(m0 > 0, n, 0.0)
 
 
+def _length_m(sc: Scenario, track: RandomTrack) -> float:
+    return float(track.length_m) if track.length_m is not None else sc.speed_ms * sc.resolved_duration_s()
+
+
 def _spec(scenario: Scenario | dict) -> Scenario:
+    """The request as a scenario this analysis can answer (refused before its linear system is built)."""
     sc = scenario if isinstance(scenario, Scenario) else StochasticRequest.model_validate(scenario)
-    if not isinstance(sc.track, RandomTrack):
-        raise ValueError(f"track.type: the spectral response needs a random track, got {sc.track.type!r}")
+    tr = sc.track
+    if not isinstance(tr, RandomTrack):
+        raise ValueError(f"track.type: the spectral response needs a random track, got {tr.type!r}")
+    length_m = _length_m(sc, tr)
+    if tr.scaling == "paper" and length_m <= tr.fade_in_m:
+        # eq. (61) would scale a realisation that never leaves its fade-in (eq. 62) up to zeta_adm, and the
+        # stationary answer is the unfaded process at that K: a 20 m track in a 100 m fade-in gave K = 4040
+        raise ValueError(f"track.fade_in_m: the fade-in ({tr.fade_in_m:g} m) covers the whole track "
+                         f"({length_m:.4g} m), which then has no stationary stretch for the spectral answer; "
+                         "shorten fade_in_m or lengthen the track")
     return sc
 
 
@@ -222,14 +235,8 @@ def stochastic(scenario: Scenario | dict, confidence: float | None = None) -> di
     level = spectrum.QUALITY_SPECTRUM_LEVEL[tr.quality]
     lam_min, lam_max = (float(v) for v in tr.wavelength_band_m)
     omega_lo, omega_hi = 2 * math.pi / lam_max, 2 * math.pi / lam_min
-    length_m = float(tr.length_m) if tr.length_m is not None else V * sc.resolved_duration_s()
+    length_m = _length_m(sc, tr)
     duration_s = length_m / V
-    if tr.scaling == "paper" and length_m <= tr.fade_in_m:
-        # eq. (61) would scale a realisation that never leaves its fade-in (eq. 62) up to zeta_adm, and the
-        # stationary answer is the unfaded process at that K: a 20 m track in a 100 m fade-in gave K = 4040
-        raise ValueError(f"track.fade_in_m: the fade-in ({tr.fade_in_m:g} m) covers the whole track "
-                         f"({length_m:.4g} m), which then has no stationary stretch for the spectral answer; "
-                         "shorten fade_in_m or lengthen the track")
 
     s_zeta = spectrum.ore_b176_alignment_psd  # m^2/(rad/m)
     sigma_unit = math.sqrt(float(spectrum.ore_b176_alignment_integral(omega_lo, omega_hi, level)))  # m, K = 1

@@ -89,10 +89,9 @@ DEFAULT_POINTS_PER_WAVELENGTH = 30
 MAX_GRID_NODES = 2 ** 23
 
 
-def period_m(lam_min: float, lam_max: float, n_components: int) -> float:
-    """The realisation's period 2 pi / dOmega, m, for n components across the band (as the generator does)."""
-    d_omega = (2.0 * math.pi / lam_min - 2.0 * math.pi / lam_max) / n_components
-    return 2.0 * math.pi / d_omega
+def component_step(lam_min: float, lam_max: float, n_components: int) -> float:
+    """dOmega, rad/m, of n components across the band; the realisation's period is 2 pi / dOmega."""
+    return (2.0 * math.pi / lam_min - 2.0 * math.pi / lam_max) / n_components
 
 
 def grid_nodes(period: float, lam_min: float, points_per_wavelength: int = DEFAULT_POINTS_PER_WAVELENGTH) -> int:
@@ -100,16 +99,19 @@ def grid_nodes(period: float, lam_min: float, points_per_wavelength: int = DEFAU
     return math.ceil(points_per_wavelength * period / lam_min)
 
 
+def _grid_too_large(lam_min: float, lam_max: float, n_components: int, period: float, nodes: int) -> str | None:
+    if nodes <= MAX_GRID_NODES:
+        return None
+    return (f"the band {lam_min:g}-{lam_max:g} m is too narrow for the generator: its {n_components} components "
+            f"repeat only after {period:.3g} m, a grid of {nodes:.3g} nodes (at most {MAX_GRID_NODES}); widen the band")
+
+
 def too_narrow(lam_min: float, lam_max: float, n_components: int = MIN_COMPONENTS,
                points_per_wavelength: int = DEFAULT_POINTS_PER_WAVELENGTH) -> str | None:
     """Why the band cannot be generated (its grid over MAX_GRID_NODES), or None. At MIN_COMPONENTS this
     depends on the band alone: bands with shortest / longest above 1 - 15000 / 2^23 (0.9982)."""
-    p = period_m(lam_min, lam_max, n_components)
-    n = grid_nodes(p, lam_min, points_per_wavelength)
-    if n <= MAX_GRID_NODES:
-        return None
-    return (f"the band {lam_min:g}-{lam_max:g} m is too narrow for the generator: its {n_components} components "
-            f"repeat only after {p:.3g} m, a grid of {n:.3g} nodes (at most {MAX_GRID_NODES}); widen the band")
+    period = 2.0 * math.pi / component_step(lam_min, lam_max, n_components)
+    return _grid_too_large(lam_min, lam_max, n_components, period, grid_nodes(period, lam_min, points_per_wavelength))
 
 
 class RandomIrregularity(Irregularity):
@@ -187,7 +189,7 @@ class RandomIrregularity(Irregularity):
         self.level = level
         self.scaling = scaling
         self.wavelength_band_m = (lam_min, lam_max)
-        d_omega = (omega_hi - omega_lo) / n_components
+        d_omega = component_step(lam_min, lam_max, n_components)
         # integer multiples of d_omega, centred on the band
         m = int(math.floor(omega_lo / d_omega + 0.5)) + np.arange(n_components)
         m = np.maximum(m, 1)
@@ -206,7 +208,7 @@ class RandomIrregularity(Irregularity):
 
         # inverse real FFT: irfft(X)[n] = sum_m Re(2 X_m / N exp(2 pi i m n / N)) for 0 < m < N / 2
         n_min = grid_nodes(self.period_m, lam_min, points_per_wavelength)
-        if (why := too_narrow(lam_min, lam_max, n_components, points_per_wavelength)) is not None:
+        if (why := _grid_too_large(lam_min, lam_max, n_components, self.period_m, n_min)) is not None:
             raise ValueError(f"track.wavelength_band_m: {why}")
         n_grid = scipy.fft.next_fast_len(n_min, real=True)
         n_grid = max(n_grid, 2 * int(m[-1]) + 2)
