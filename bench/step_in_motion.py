@@ -54,16 +54,21 @@ def _jacobian(x, z, zd, zdd, P, T, minv, loads):
     return J
 
 
-def along(speed_kmh: float, cone: bool = False) -> None:
+def _run(speed_kmh: float, duration_s: float, step_s: float, cone: bool = False):
+    """(set-up, 1 / masses, flange frequency, the chunks) of a QN1 seed 1 run at the step."""
     doc = {"speed_kmh": speed_kmh, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
-           "duration_s": 40.0, "step_s": 0.00125, **({} if cone else {"contact_geometry": {}})}
+           "duration_s": duration_s, "step_s": step_s, **({} if cone else {"contact_geometry": {}})}
     s = prepare(Scenario.model_validate(doc))
-    flange = float(np.sqrt(s.P.k_yr / s.P.m_w))
-    minv = 1.0 / mass_diagonal(s.P)
-    n_sub = int(round(s.dt_out / 0.00125))
+    n_sub = int(round(s.dt_out / step_s))
+    chunks = rk4_chunks(initial_state(s), s.dt_out / n_sub, n_sub, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t),
+                        T=s.T)
+    return s, 1.0 / mass_diagonal(s.P), float(np.sqrt(s.P.k_yr / s.P.m_w)), chunks
+
+
+def along(speed_kmh: float, cone: bool = False) -> None:
+    s, minv, flange, chunks = _run(speed_kmh, 40.0, 0.00125, cone)
     limits, dmax = [], []
-    for c in rk4_chunks(initial_state(s), s.dt_out / n_sub, n_sub, s.n_out, s.dt_out, s.P,
-                        lambda t: excitation(s, t), T=s.T):
+    for c in chunks:
         c.raise_on_failure(s.dt_out)
         Z, Zd, Zdd = (c.at_samples(a) for a in (c.Z, c.Zd, c.Zdd))
         for k in range(0, c.m, EVERY):
@@ -86,17 +91,15 @@ def along(speed_kmh: float, cone: bool = False) -> None:
 
 
 def windows(speed_kmh: float = 160.0, step_s: float = 0.005) -> None:
-    doc = {"speed_kmh": speed_kmh, "track": {"type": "random", "quality": "QN1", "seed": 1}, "models": ["nonlinear"],
-           "duration_s": 120.0, "step_s": 0.0025, "contact_geometry": {}}
-    s = prepare(Scenario.model_validate(doc))
-    flange = (float(np.sqrt(s.P.k_yr / s.P.m_w)),)
-    minv = 1.0 / mass_diagonal(s.P)
+    s, minv, flange, chunks = _run(speed_kmh, 120.0, 0.0025)
     limits = []
-    for c in rk4_chunks(initial_state(s), 0.0025, 2, s.n_out, s.dt_out, s.P, lambda t: excitation(s, t), T=s.T):
+    for c in chunks:
         c.raise_on_failure(s.dt_out)
         Z, Zd, Zdd = (np.ascontiguousarray(c.at_samples(a)) for a in (c.Z, c.Zd, c.Zdd))
         blocks = wheelset_jacobians_along(c.state, Z, Zd, Zdd, c.loads, 1, s.P, s.T, minv)
-        limits += [min(stable_step_limit(np.linalg.eigvals(b), flange) for b in sample) for sample in blocks]
+        # a sample's limit is that of its four blocks' eigenvalues together (the smallest of theirs)
+        lam = np.linalg.eigvals(blocks).reshape(blocks.shape[0], -1)
+        limits += [stable_step_limit(sample, (flange,)) for sample in lam]
     lim = np.array(limits)
     ok = lim >= step_s / SAFETY
     print(f"{speed_kmh:.0f} km/h, 120 s at 2.5 ms: the blocks' limit {lim.min() * 1e3:.2f} ms at least; "
