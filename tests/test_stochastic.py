@@ -7,7 +7,6 @@ approach the spectral RMS (the issue's check: five linear runs at 160 km/h on QN
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -274,23 +273,22 @@ def test_the_spectral_answer_takes_no_part_of_the_time_domain_window():
 
 
 def test_a_track_inside_its_fade_in_or_a_band_too_narrow_to_generate_is_refused_by_field():
-    from service.analyses import _stochastic
-    from service.problems import ProblemError
+    from pydantic import ValidationError
+
+    from raildyn_core.analysis.stochastic import StochasticRequest
 
     base = {"speed_kmh": 160, "track": {"type": "random", "quality": "QN1"}}
     # a 20 m track in a 100 m fade-in: eq. (61) would scale the faded realisation up (K = 4040 at seed 0,
     # 30 times the 2 km track's) and the stationary answer would be that of the unfaded process at that K
     inside = {**base, "track": {**base["track"], "length_m": 20.0, "fade_in_m": 100.0}}
     with pytest.raises(ValueError, match=r"^track\.fade_in_m: .*no stationary stretch"):
-        stochastic(inside)
-    with pytest.raises(ProblemError) as e:
-        _stochastic(json.dumps(inside), None)
-    assert e.value.status == 422 and [f.field for f in e.value.errors] == ["track.fade_in_m"]
+        stochastic(Scenario.model_validate(inside))  # a plain scenario, as the library takes one
+    with pytest.raises(ValidationError) as request_error:  # the request refuses it (the service's 422)
+        StochasticRequest.model_validate(inside)
+    assert [err["ctx"]["field"] for err in request_error.value.errors()] == ["track.fade_in_m"]
     assert stochastic({**base, "track": {**base["track"], "length_m": 200.0, "fade_in_m": 100.0}})["track"]["K"] > 0
     # a 999-1000 m band: its 500 components repeat after 5e8 m, a 15 M-node grid (0.7 GB a seed): refused
     # by the track's schema (any scenario, any analysis) and by the generator before it allocates anything
-    from pydantic import ValidationError
-
     narrow = {**base, "track": {**base["track"], "length_m": 5.0, "fade_in_m": 0.0, "wavelength_band_m": [999, 1000]}}
     with pytest.raises(ValidationError) as v:
         Scenario.model_validate(narrow)

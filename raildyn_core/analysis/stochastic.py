@@ -83,7 +83,8 @@ from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
+from pydantic_core import PydanticCustomError
 
 from raildyn_core.analysis.frequency_response import creepage_components, steady_states
 from raildyn_core.analysis.modes import linear_system, linearisation_of, vehicle_on
@@ -132,6 +133,13 @@ class StochasticRequest(Scenario):
         description="the linear model is valid when P(no creepage exceedance and no flange contact over the "
                     "track) >= confidence; strictly between 0 and 1")
 
+    @model_validator(mode="after")
+    def _stationary_stretch(self) -> StochasticRequest:
+        # at validation, so that the service refuses it with its field before any job is queued
+        if (why := inside_fade_in(self)) is not None:
+            raise PydanticCustomError("value_error", "{why}", {"why": why, "field": "track.fade_in_m"})
+        return self
+
 
 def _spectral_grid(omega_lo: float, omega_hi: float, V: float, eig: np.ndarray, extra: list[float]) -> np.ndarray:
     """Omega grid (rad/m): log-spaced base, refined around each lightly damped eigenvalue in the band."""
@@ -175,19 +183,28 @@ def _length_m(sc: Scenario, track: RandomTrack) -> float:
     return float(track.length_m) if track.length_m is not None else sc.speed_ms * sc.resolved_duration_s()
 
 
+def inside_fade_in(sc: Scenario) -> str | None:
+    """Why a random track with "paper" scaling has no stationary stretch (no longer than its fade-in), or None.
+    Eq. (61) would scale a realisation that never leaves its fade-in (eq. 62) up to zeta_adm, and the
+    stationary answer is the unfaded process at that K: a 20 m track in a 100 m fade-in gave K = 4040."""
+    tr = sc.track
+    if not isinstance(tr, RandomTrack) or tr.scaling != "paper":
+        return None
+    length_m = _length_m(sc, tr)
+    if length_m > tr.fade_in_m:
+        return None
+    return (f"the fade-in ({tr.fade_in_m:g} m) covers the whole track ({length_m:.4g} m), which then has no "
+            "stationary stretch for the spectral answer; shorten fade_in_m or lengthen the track")
+
+
 def _spec(scenario: Scenario | dict) -> Scenario:
     """The request as a scenario this analysis can answer (refused before its linear system is built)."""
     sc = scenario if isinstance(scenario, Scenario) else StochasticRequest.model_validate(scenario)
     tr = sc.track
     if not isinstance(tr, RandomTrack):
         raise ValueError(f"track.type: the spectral response needs a random track, got {tr.type!r}")
-    length_m = _length_m(sc, tr)
-    if tr.scaling == "paper" and length_m <= tr.fade_in_m:
-        # eq. (61) would scale a realisation that never leaves its fade-in (eq. 62) up to zeta_adm, and the
-        # stationary answer is the unfaded process at that K: a 20 m track in a 100 m fade-in gave K = 4040
-        raise ValueError(f"track.fade_in_m: the fade-in ({tr.fade_in_m:g} m) covers the whole track "
-                         f"({length_m:.4g} m), which then has no stationary stretch for the spectral answer; "
-                         "shorten fade_in_m or lengthen the track")
+    if (why := inside_fade_in(sc)) is not None:  # a plain Scenario: StochasticRequest refused it already
+        raise ValueError(f"track.fade_in_m: {why}")
     return sc
 
 

@@ -90,6 +90,20 @@ def test_stochastic_endpoint_answers_synchronously_and_scales_with_the_level(cli
     assert r.status_code == 422 and "unstable" in r.text
 
 
+def test_a_track_inside_its_fade_in_or_a_band_too_narrow_is_refused_before_any_job(client):
+    # no worker runs: a deferred miss would wait 60 s for one and answer 503; these are 422s at validation
+    random = {"type": "random", "quality": "QN1"}
+    inside = {"speed_kmh": 160, "track": {**random, "length_m": 20, "fade_in_m": 100}}
+    narrow = {"speed_kmh": 160, "track": {**random, "wavelength_band_m": [999, 1000]}}
+    for path, body, field in (("/analysis/stochastic", inside, "track.fade_in_m"),
+                              ("/analysis/stochastic", narrow, "track.wavelength_band_m"),
+                              ("/scenarios", narrow, "track.wavelength_band_m")):
+        r = client.post(path, json=body)
+        assert r.status_code == 422 and [e["field"] for e in r.json()["errors"]] == [field], (path, r.text)
+    # the time-domain run of a track inside its fade-in is what it says (its maximum zeta_adm): accepted
+    assert client.post("/scenarios", json=inside).status_code == 202
+
+
 def test_submit_seeds_runs_an_ensemble_and_writes_its_statistics(live_server, workers, tmp_path, capsys):
     from app import client as submit
 
